@@ -1,0 +1,346 @@
+"""Generate ``urdf/nao.urdf``: the RoboCup 3D (SimSpark) Nao, "type 0".
+
+The tables below are copied from ``/work/shared/reference/simspark_nao.md``,
+which reads them from the SimSpark server's Nao description files
+(``rcssserver3d/data/rsg/agent/nao/nao.rsg``, ``naoneckhead.rsg``,
+``naoarm.rsg``, ``naoleg.rsg`` and ``hingejoint.rsg``). They are kept in the
+server's frame and units (x right, y forward, z up; metres, kilograms,
+degrees) so they can be checked line by line against the rsg files; the
+conversion to the URDF frame (x forward, y left, z up) happens in one place,
+:func:`to_urdf`.
+
+Layout rules (shared with the rest of nao-walk, which relies on the names):
+
+* ``LR = +1`` for the right side and ``-1`` for the left, as in the server,
+  so left bodies end up at +y in the URDF.
+* Every child link's frame sits at its joint's anchor; the body's centre
+  (inertial, visual and collision origin) is then at ``-anchor`` in the link
+  frame. The base link ``torso`` has its frame at the torso box centre.
+* Joint axes are the server axes converted to the URDF frame, so every joint
+  keeps the server's positive direction (right-hand rule about the axis).
+* The neck "capsule" follows ODE's convention (``dMassSetCapsuleTotal``):
+  ``length`` is the cylindrical section, without the two hemispherical caps.
+
+Run ``python urdf/generate_nao_urdf.py``: it rewrites ``nao.urdf`` with
+deterministic formatting, so the committed file is reproduced byte for byte.
+Only numpy and the standard library are used.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+URDF_PATH = Path(__file__).with_name("nao.urdf")
+
+# The server's effector speed limit, 351.77 deg/s, for every joint.
+VELOCITY_LIMIT = 6.1395
+# Placeholder: the rsg files read give no motor torque; the env passes its own.
+EFFORT_LIMIT = 10.0
+
+
+class Body(NamedTuple):
+    """A rigid body: its shape, mass and centre offset from its parent's centre."""
+
+    name: str
+    parent: str | None
+    shape: str  # "box" (sx, sy, sz), "sphere" (r,), "capsule" (r, length)
+    size: tuple[float, ...]  # server frame
+    mass: float
+    offset: tuple[float, float, float]  # server frame, from the parent's centre
+    collides: bool  # only the bodies that collide in the server get a collision
+
+
+class Joint(NamedTuple):
+    """A hinge: parent and child bodies, server axis, anchor in the child frame."""
+
+    name: str
+    parent: str
+    child: str
+    axis: tuple[float, float, float]  # server frame
+    anchor: tuple[float, float, float]  # server frame, from the child's centre
+    limits_deg: tuple[float, float]
+
+
+def head_tables() -> tuple[list[Body], list[Joint]]:
+    """Torso, neck and head (nao.rsg, naoneckhead.rsg)."""
+    bodies = [
+        Body("torso", None, "box", (0.10, 0.10, 0.18), 1.2171, (0, 0, 0), True),
+        Body("neck", "torso", "capsule", (0.015, 0.08), 0.050, (0, 0, 0.09), False),
+        Body("head", "neck", "sphere", (0.065,), 0.350, (0, 0, 0.065), True),
+    ]
+    joints = [
+        Joint("hj1", "torso", "neck", (0, 0, 1), (0, 0, 0), (-120, 120)),
+        Joint("hj2", "neck", "head", (1, 0, 0), (0, 0, -0.005), (-45, 45)),
+    ]
+    return bodies, joints
+
+
+def arm_tables(side: str) -> tuple[list[Body], list[Joint]]:
+    """One arm (naoarm.rsg); ``side`` is "l" or "r"."""
+    lr = 1 if side == "r" else -1
+    right = side == "r"
+    s = side
+    bodies = [
+        Body(f"{s}_shoulder", "torso", "sphere", (0.01,), 0.070,
+             (lr * 0.098, 0, 0.075), False),
+        Body(f"{s}_upperarm", f"{s}_shoulder", "box", (0.07, 0.08, 0.06), 0.150,
+             (lr * 0.01, 0.02, 0), True),
+        Body(f"{s}_elbow", f"{s}_upperarm", "sphere", (0.01,), 0.035,
+             (lr * -0.01, 0.07, 0.009), False),
+        Body(f"{s}_lowerarm", f"{s}_elbow", "box", (0.05, 0.11, 0.05), 0.200,
+             (0, 0.05, 0), True),
+    ]
+    joints = [
+        Joint(f"{s}aj1", "torso", f"{s}_shoulder", (1, 0, 0), (0, 0, 0), (-120, 120)),
+        Joint(f"{s}aj2", f"{s}_shoulder", f"{s}_upperarm", (0, 0, 1),
+              (-lr * 0.01, -0.02, 0), (-95, 1) if right else (-1, 95)),
+        Joint(f"{s}aj3", f"{s}_upperarm", f"{s}_elbow", (0, 1, 0), (0, 0, 0), (-120, 120)),
+        Joint(f"{s}aj4", f"{s}_elbow", f"{s}_lowerarm", (0, 0, 1),
+              (0, -0.05, 0), (-1, 90) if right else (-90, 1)),
+    ]
+    return bodies, joints
+
+
+def leg_tables(side: str) -> tuple[list[Body], list[Joint]]:
+    """One leg (naoleg.rsg); ``side`` is "l" or "r"."""
+    lr = 1 if side == "r" else -1
+    right = side == "r"
+    s = side
+    bodies = [
+        Body(f"{s}_hip1", "torso", "sphere", (0.01,), 0.090,
+             (lr * 0.055, -0.01, -0.115), False),
+        Body(f"{s}_hip2", f"{s}_hip1", "sphere", (0.01,), 0.125, (0, 0, 0), False),
+        Body(f"{s}_thigh", f"{s}_hip2", "box", (0.07, 0.07, 0.14), 0.275,
+             (0, 0.01, -0.04), True),
+        Body(f"{s}_shank", f"{s}_thigh", "box", (0.08, 0.07, 0.11), 0.225,
+             (0, 0.005, -0.125), True),
+        Body(f"{s}_ankle", f"{s}_shank", "sphere", (0.01,), 0.125,
+             (0, -0.01, -0.055), False),
+        Body(f"{s}_foot", f"{s}_ankle", "box", (0.08, 0.16, 0.02), 0.200,
+             (0, 0.03, -0.04), True),
+    ]
+    joints = [
+        Joint(f"{s}lj1", "torso", f"{s}_hip1", (-0.7071, 0, lr * 0.7071), (0, 0, 0), (-90, 1)),
+        Joint(f"{s}lj2", f"{s}_hip1", f"{s}_hip2", (0, 1, 0), (0, 0, 0),
+              (-45, 25) if right else (-25, 45)),
+        Joint(f"{s}lj3", f"{s}_hip2", f"{s}_thigh", (1, 0, 0), (0, -0.01, 0.04), (-25, 100)),
+        Joint(f"{s}lj4", f"{s}_thigh", f"{s}_shank", (1, 0, 0), (0, -0.01, 0.045), (-130, 1)),
+        Joint(f"{s}lj5", f"{s}_shank", f"{s}_ankle", (1, 0, 0), (0, 0, 0), (-45, 75)),
+        Joint(f"{s}lj6", f"{s}_ankle", f"{s}_foot", (0, 1, 0), (0, -0.03, 0.035),
+              (-25, 45) if right else (-45, 25)),
+    ]
+    return bodies, joints
+
+
+def robot_tables() -> tuple[list[Body], list[Joint]]:
+    """All bodies and joints, joints in the server's perceptor order."""
+    bodies: list[Body] = []
+    joints: list[Joint] = []
+    for b, j in (head_tables(), arm_tables("l"), arm_tables("r"),
+                 leg_tables("l"), leg_tables("r")):
+        bodies += b
+        joints += j
+    return bodies, joints
+
+
+def to_urdf(v: tuple[float, ...] | np.ndarray) -> np.ndarray:
+    """Server (x right, y forward, z up) -> URDF (x forward, y left, z up)."""
+    x, y, z = (float(c) for c in v)
+    return np.array([y, -x, z])
+
+
+def urdf_size(shape: str, size: tuple[float, ...]) -> tuple[float, ...]:
+    """Shape size in the URDF frame: a box's x and y extents swap."""
+    if shape == "box":
+        sx, sy, sz = size
+        return (sy, sx, sz)
+    return size
+
+
+def inertia_diag(shape: str, size: tuple[float, ...], mass: float) -> np.ndarray:
+    """Principal moments (ixx, iyy, izz) of a solid shape, URDF-frame size."""
+    if shape == "box":
+        a, b, c = size
+        return mass / 12.0 * np.array([b * b + c * c, a * a + c * c, a * a + b * b])
+    if shape == "sphere":
+        (r,) = size
+        return np.full(3, 0.4 * mass * r * r)
+    if shape == "capsule":
+        # Cylinder of length L plus two hemispheres (ODE's dMassSetCapsule),
+        # axis along z; the mass splits between the parts by volume.
+        r, length = size
+        v_cyl = math.pi * r * r * length
+        v_caps = 4.0 / 3.0 * math.pi * r**3
+        m_cyl = mass * v_cyl / (v_cyl + v_caps)
+        m_caps = mass - m_cyl
+        transverse = m_cyl * (0.25 * r * r + length * length / 12.0) + m_caps * (
+            0.4 * r * r + 0.375 * r * length + 0.25 * length * length
+        )
+        axial = (0.5 * m_cyl + 0.4 * m_caps) * r * r
+        return np.array([transverse, transverse, axial])
+    raise ValueError(f"unknown shape {shape!r}")
+
+
+def fmt(v: float) -> str:
+    """A length or axis component: rounded so float noise never shows."""
+    r = round(float(v), 12)
+    return f"{r + 0.0:.12g}"  # + 0.0 turns -0.0 into 0.0
+
+
+def fmt_vec(v: np.ndarray | tuple[float, ...]) -> str:
+    """Space-separated components."""
+    return " ".join(fmt(c) for c in v)
+
+
+# Simple colours so TinyRenderer images read as a robot: white shell, left
+# limbs blue, right limbs red, the mass-only parts dark grey.
+MATERIALS = {
+    "shell": (0.92, 0.92, 0.92, 1.0),
+    "left": (0.25, 0.45, 0.85, 1.0),
+    "right": (0.85, 0.3, 0.25, 1.0),
+    "joint": (0.2, 0.2, 0.2, 1.0),
+}
+
+
+def material_of(body: Body) -> str:
+    """The colour name of a body."""
+    if not body.collides:
+        return "joint"
+    if body.name.startswith("l_"):
+        return "left"
+    if body.name.startswith("r_"):
+        return "right"
+    return "shell"
+
+
+def geometry_xml(shape: str, size: tuple[float, ...]) -> str:
+    """A ``<geometry>`` element; the capsule is handled by the caller."""
+    if shape == "box":
+        return f'<geometry><box size="{fmt_vec(size)}"/></geometry>'
+    if shape == "sphere":
+        return f'<geometry><sphere radius="{fmt(size[0])}"/></geometry>'
+    raise ValueError(f"no single geometry for {shape!r}")
+
+
+def link_xml(body: Body, centre: np.ndarray) -> list[str]:
+    """The ``<link>`` lines; ``centre`` is the body centre in the link frame."""
+    size = urdf_size(body.shape, body.size)
+    ixx, iyy, izz = inertia_diag(body.shape, size, body.mass)
+    origin = f'<origin xyz="{fmt_vec(centre)}" rpy="0 0 0"/>'
+    mat = f'<material name="{material_of(body)}"/>'
+    lines = [
+        f'  <link name="{body.name}">',
+        "    <inertial>",
+        f"      {origin}",
+        f'      <mass value="{fmt(body.mass)}"/>',
+        f'      <inertia ixx="{ixx:.8g}" ixy="0" ixz="0" iyy="{iyy:.8g}" iyz="0"'
+        f' izz="{izz:.8g}"/>',
+        "    </inertial>",
+    ]
+    if body.shape == "capsule":
+        # URDF has no standard capsule: draw a cylinder and its two caps.
+        r, length = size
+        for dz, geom in (
+            (0.0, f'<cylinder radius="{fmt(r)}" length="{fmt(length)}"/>'),
+            (length / 2, f'<sphere radius="{fmt(r)}"/>'),
+            (-length / 2, f'<sphere radius="{fmt(r)}"/>'),
+        ):
+            part = centre + np.array([0.0, 0.0, dz])
+            lines += [
+                "    <visual>",
+                f'      <origin xyz="{fmt_vec(part)}" rpy="0 0 0"/>',
+                f"      <geometry>{geom}</geometry>",
+                f"      {mat}",
+                "    </visual>",
+            ]
+    else:
+        geom = geometry_xml(body.shape, size)
+        lines += ["    <visual>", f"      {origin}", f"      {geom}", f"      {mat}"]
+        lines.append("    </visual>")
+        if body.collides:
+            lines += ["    <collision>", f"      {origin}", f"      {geom}", "    </collision>"]
+    lines.append("  </link>")
+    return lines
+
+
+def joint_xml(joint: Joint, origin: np.ndarray) -> list[str]:
+    """The ``<joint>`` lines; ``origin`` is the anchor in the parent link frame."""
+    axis = to_urdf(joint.axis)
+    axis = axis / np.linalg.norm(axis)  # the table's 0.7071 is rounded
+    lo, hi = (math.radians(d) for d in joint.limits_deg)
+    return [
+        f'  <joint name="{joint.name}" type="revolute">',
+        f'    <parent link="{joint.parent}"/>',
+        f'    <child link="{joint.child}"/>',
+        f'    <origin xyz="{fmt_vec(origin)}" rpy="0 0 0"/>',
+        f'    <axis xyz="{fmt_vec(axis)}"/>',
+        f'    <limit lower="{fmt(lo)}" upper="{fmt(hi)}" effort="{fmt(EFFORT_LIMIT)}"'
+        f' velocity="{fmt(VELOCITY_LIMIT)}"/>',
+        "  </joint>",
+    ]
+
+
+HEADER = """\
+<?xml version="1.0"?>
+<!--
+  The RoboCup 3D (SimSpark) Nao, standard robot ("type 0"): box, sphere and
+  capsule bodies with the server's masses and hinge layout.
+  GENERATED by urdf/generate_nao_urdf.py from the tables in simspark_nao.md
+  (SimSpark rsg/agent/nao/*.rsg); do not edit by hand, rerun the script.
+
+  Frames: URDF x forward, y left, z up. Server positions and hinge axes
+  (x right, y forward, z up) are converted as (x_s, y_s, z_s) -> (y_s, -x_s, z_s),
+  so left bodies are at +y. Each joint axis is the converted server axis and
+  angles follow the right-hand rule about it: every joint keeps the server's
+  positive direction (e.g. +hip pitch and +shoulder pitch swing the limb
+  forward/up, a negative knee angle bends the shank backward, +left hip roll
+  moves the left leg outward to +y).
+  Each link frame sits at its joint's anchor; torso's frame is the torso box
+  centre. velocity = 351.77 deg/s (server limit); effort = 10 N m is a
+  placeholder (the environment applies its own torque limit).
+  Only torso, head, upper/lower arms, thighs, shanks and feet collide; the
+  small spheres and the neck carry mass only.
+-->
+"""
+
+
+def build_urdf() -> str:
+    """The URDF text, deterministic."""
+    bodies, joints = robot_tables()
+    by_name = {b.name: b for b in bodies}
+
+    # Body centres in the server frame: child centre = parent centre + offset.
+    centre: dict[str, np.ndarray] = {}
+    for b in bodies:  # parents precede children in the tables
+        base = centre[b.parent] if b.parent else np.zeros(3)
+        centre[b.name] = base + np.asarray(b.offset, dtype=float)
+
+    # Link frame origins (server frame): the joint anchor, torso at its centre.
+    frame: dict[str, np.ndarray] = {"torso": centre["torso"]}
+    for j in joints:
+        frame[j.child] = centre[j.child] + np.asarray(j.anchor, dtype=float)
+
+    lines = [HEADER.rstrip("\n"), '<robot name="nao_simspark">']
+    for name, rgba in MATERIALS.items():
+        lines.append(f'  <material name="{name}"><color rgba="{fmt_vec(rgba)}"/></material>')
+    for b in bodies:
+        lines += link_xml(by_name[b.name], to_urdf(centre[b.name] - frame[b.name]))
+    for j in joints:
+        lines += joint_xml(j, to_urdf(frame[j.child] - frame[j.parent]))
+    lines.append("</robot>")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    """Write ``nao.urdf`` next to this script."""
+    URDF_PATH.write_text(build_urdf(), encoding="utf-8")
+    bodies, _ = robot_tables()
+    print(f"wrote {URDF_PATH} (total mass {sum(b.mass for b in bodies):.4f} kg)")
+
+
+if __name__ == "__main__":
+    main()
