@@ -1,0 +1,56 @@
+"""Trial reward and the paper's fitness, eq. (8).
+
+The env's reward is the paper's later-stage fitness of one trial::
+
+    reward = d - c1 |d_y| - c2 sum_t |g_y(t)| dt
+
+``d``: forward distance of the torso from its start (m), ``d_y``: its
+sideways displacement (m), ``g_y``: the roll gyro (rad/s), so the last sum is
+the integral of the roll rate's magnitude (rad) (``method.md`` section 4).
+
+Eq. (8) switches on the generation's mean distance ``d_ave``::
+
+    fitness_i = d_i                                      if d_ave < s
+                d_i - c1 |d_iy| - c2 sum_t |g_iy(t)|     otherwise     (8)
+
+The switch depends on the whole generation, so it belongs to the optimizer;
+:func:`paper_fitness` is the pure formula it uses.
+"""
+
+from __future__ import annotations
+
+
+def reward_terms(
+    forward_m: float, drift_m: float, gyro_integral_rad: float, c1: float, c2: float
+) -> dict[str, float]:
+    """Signed reward terms of one trial; their sum is the reward.
+
+    :param forward_m: forward distance walked (m).
+    :param drift_m: sideways displacement (m, signed).
+    :param gyro_integral_rad: integral of ``|roll rate|`` over the trial (rad).
+    :param c1: weight of the sideways drift (1/m * m = dimensionless).
+    :param c2: weight of the roll-rate integral (m/rad).
+    :return: ``{"reward_forward", "reward_drift", "reward_gyro"}``.
+    """
+    return {
+        "reward_forward": float(forward_m),
+        "reward_drift": -float(c1) * abs(float(drift_m)),
+        "reward_gyro": -float(c2) * float(gyro_integral_rad),
+    }
+
+
+def paper_fitness(
+    d: float, d_y: float, gyro_integral: float, d_ave: float, s: float, c1: float, c2: float
+) -> float:
+    """Eq. (8): distance alone while the generation's mean distance is below ``s``.
+
+    :param d: forward distance of the individual (m).
+    :param d_y: its sideways displacement (m).
+    :param gyro_integral: integral of ``|roll rate|`` (rad).
+    :param d_ave: mean forward distance over the generation (m).
+    :param s: switch threshold (m).
+    :param c1: drift weight; :param c2: gyro weight.
+    """
+    if d_ave < s:
+        return float(d)
+    return float(d) - c1 * abs(float(d_y)) - c2 * float(gyro_integral)

@@ -1,0 +1,98 @@
+"""Leg inverse kinematics of the SimSpark Nao: sagittal plane plus roll.
+
+Frames (URDF convention, metres, radians): x forward, y left, z up, origin
+at the hip, where the hip-roll and hip-pitch axes cross. Joint signs are the
+server's (``urdf/nao.urdf``): positive hip pitch swings the leg forward,
+negative knee bends the shank backward, positive ankle pitch lifts the toes,
+positive hip roll moves the leg to +y.
+
+Geometry (``simspark_nao.md``, leg bodies): the knee axis sits 0.120 m below
+and 0.005 m in front of the hip-pitch axis, the ankle axis 0.100 m straight
+below the knee, the sole 0.050 m below the ankle axis. The ankle-roll axis is
+5 mm below the ankle-pitch axis; the IK treats them as crossing (the foot
+stays level, so this only shifts the sole sideways by ``0.005 sin(roll)``).
+
+The solution is unique: the knee bends forward of the hip-ankle line (a
+backward-bending knee, ``knee <= 0``), as in the paper. Targets out of reach
+are clamped along the hip-to-ankle ray to the nearest reachable distance
+(``|L1 - L2| .. L1 + L2``); the result is always finite. Joint limits are not
+applied here (the controller clips targets to the URDF limits).
+"""
+
+from __future__ import annotations
+
+import math
+
+#: Thigh vector hip-pitch axis -> knee axis at zero pose (x, z) in m.
+THIGH = (0.005, -0.120)
+#: Shank length knee axis -> ankle axis (m), straight down at zero pose.
+SHANK = 0.100
+#: Ankle-pitch axis to sole (m).
+ANKLE_TO_SOLE = 0.050
+
+L1 = math.hypot(*THIGH)
+L2 = SHANK
+#: Angle of the thigh vector forward of straight down at zero pose (rad).
+THIGH_OFFSET = math.atan2(THIGH[0], -THIGH[1])
+REACH_MAX = L1 + L2
+REACH_MIN = abs(L1 - L2)
+
+
+def _sagittal_ik(x: float, z: float) -> tuple[float, float, bool]:
+    """Hip pitch and knee (rad) putting the ankle at ``(x, z)``; and whether it was clamped."""
+    d = math.hypot(x, z)
+    clamped = False
+    if d > REACH_MAX:
+        d, clamped = REACH_MAX, True
+    elif d < REACH_MIN:
+        d, clamped = REACH_MIN, True
+    # direction of the hip->ankle line, measured forward from straight down
+    psi = math.atan2(x, -z) if (x != 0.0 or z != 0.0) else 0.0
+    cos_knee = (L1 * L1 + L2 * L2 - d * d) / (2.0 * L1 * L2)
+    cos_hip = (L1 * L1 + d * d - L2 * L2) / (2.0 * L1 * d)
+    beta = math.acos(max(-1.0, min(1.0, cos_knee)))  # interior angle at the knee
+    a = math.acos(max(-1.0, min(1.0, cos_hip)))  # thigh forward of the hip-ankle line
+    hip_pitch = psi + a - THIGH_OFFSET
+    knee = THIGH_OFFSET - (math.pi - beta)
+    return hip_pitch, knee, clamped
+
+
+def leg_ik(
+    x: float, y: float, z: float, foot_pitch: float = 0.0
+) -> tuple[tuple[float, float, float, float, float], bool]:
+    """Joint angles putting the ankle axis at ``(x, y, z)`` relative to the hip.
+
+    :param x: ankle target forward of the hip (m).
+    :param y: ankle target to the left of the hip (m).
+    :param z: ankle target above the hip (m; negative below).
+    :param foot_pitch: wanted sole pitch relative to the torso's sole plane
+        (rad, same sign as the pitch joints); 0 keeps the sole parallel to it.
+    :return: ``((hip_roll, hip_pitch, knee, ankle_pitch, ankle_roll), clamped)``
+        in rad; ``clamped`` tells whether the target was out of reach.
+    """
+    # hip roll turns the leg plane onto the target; the leg then reaches
+    # sqrt(y^2 + z^2) down in that plane (no link has a lateral offset)
+    hip_roll = math.atan2(y, -z) if (y != 0.0 or z != 0.0) else 0.0
+    down = math.hypot(y, z)
+    hip_pitch, knee, clamped = _sagittal_ik(x, -down)
+    ankle_pitch = foot_pitch - hip_pitch - knee
+    ankle_roll = -hip_roll  # keep the sole parallel to the torso in roll
+    return (hip_roll, hip_pitch, knee, ankle_pitch, ankle_roll), clamped
+
+
+def leg_fk(
+    hip_roll: float, hip_pitch: float, knee: float, ankle_pitch: float, ankle_roll: float
+) -> tuple[tuple[float, float, float], float, float]:
+    """Forward kinematics: ankle position (m) and sole pitch and roll (rad), hip frame.
+
+    :return: ``((x, y, z), foot_pitch, foot_roll)`` of the ankle axis.
+    """
+    t = hip_pitch + THIGH_OFFSET
+    s = hip_pitch + knee
+    # in the (rolled) leg plane, angles measured forward from straight down
+    xs = L1 * math.sin(t) + L2 * math.sin(s)
+    zs = -L1 * math.cos(t) - L2 * math.cos(s)
+    # roll the leg plane about the x axis by hip_roll: (0, 0, zs) -> (0, -zs sin, zs cos)
+    y = -zs * math.sin(hip_roll)
+    z = zs * math.cos(hip_roll)
+    return (xs, y, z), hip_pitch + knee + ankle_pitch, hip_roll + ankle_roll

@@ -1,0 +1,57 @@
+"""PD joint control producing angular velocity commands (``method.md`` section 2).
+
+The simulator's joints take angular velocity commands, so the PD output is
+the commanded velocity (reading of the paper), clipped to the joint speed
+limit of the server, 351.77 deg/s = 6.1395 rad/s::
+
+    u = p (q* - q) + d (dq*/dt - dq/dt),   u clipped to [-u_max, u_max]
+
+``p`` is in 1/s (rad/s of command per rad of error) and ``d`` is
+dimensionless. The paper's 8 gains are one ``(p, d)`` pair each for hip pitch,
+knee and ankle pitch, and one pair shared by hip roll and ankle roll.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: SimSpark's joint speed limit for every leg joint (rad/s).
+MAX_JOINT_SPEED = 6.1395
+
+
+def pd_velocity(
+    q_target: np.ndarray,
+    q: np.ndarray,
+    qd_target: np.ndarray,
+    qd: np.ndarray,
+    p_gain: np.ndarray,
+    d_gain: np.ndarray,
+    max_speed: float = MAX_JOINT_SPEED,
+) -> np.ndarray:
+    """Commanded joint angular velocities (rad/s), clipped to ``max_speed``.
+
+    :param q_target: target angles (rad).
+    :param q: measured angles (rad).
+    :param qd_target: rate of the targets (rad/s).
+    :param qd: measured angular velocities (rad/s).
+    :param p_gain: proportional gains (1/s), broadcastable to ``q``.
+    :param d_gain: derivative gains (dimensionless), broadcastable to ``q``.
+    :param max_speed: speed limit (rad/s).
+    """
+    u = p_gain * (q_target - q) + d_gain * (qd_target - qd)
+    return np.clip(u, -max_speed, max_speed)
+
+
+def leg_gains(params_pd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Expand the paper's 8 gains to per-joint gains of one leg.
+
+    :param params_pd: ``(p1, d1, p2, d2, p3, d3, p4, d4)``: hip pitch, knee,
+        ankle pitch, roll pair.
+    :return: ``(p, d)`` arrays for one leg's joints in the order
+        ``(hip_yaw_pitch, hip_roll, hip_pitch, knee, ankle_pitch, ankle_roll)``
+        (lj1..lj6). lj1, not driven by the CPG, holds 0 with the hip-pitch pair.
+    """
+    p1, d1, p2, d2, p3, d3, p4, d4 = (float(v) for v in params_pd)
+    p = np.array([p1, p4, p1, p2, p3, p4])
+    d = np.array([d1, d4, d1, d2, d3, d4])
+    return p, d

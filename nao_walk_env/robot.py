@@ -1,0 +1,303 @@
+"""The SimSpark Nao in PyBullet: load once, reset by restoring a saved state, batched I/O.
+
+One :class:`NaoSim` owns one PyBullet client (``DIRECT`` unless ``gui``).
+Per 20 ms control cycle the env calls :meth:`NaoSim.read` (one batched
+``getJointStates``, one ``getContactPoints``, base pose and velocity) and
+:meth:`NaoSim.command` (one ``setJointMotorControlArray``), then
+:meth:`NaoSim.advance` (the physics substeps).
+
+PyBullet behaviours handled here (``pybullet_notes.md``):
+
+- ``restoreState`` is repeatable only with ``deterministicOverlappingPairs=1``;
+- every revolute joint loads with a braking velocity motor: the commands
+  replace it each cycle with the torque limit as the motor's maximum force;
+- URDF velocity limits are not applied by the engine: the controller clips;
+- inertia comes from the URDF (``URDF_USE_INERTIA_FROM_FILE``), since most
+  small bodies have no collision shape;
+- lateral friction is the product of both bodies' coefficients: the ground
+  is given 1.0 and every link ``friction``, so ``friction`` is the effective one.
+"""
+
+from __future__ import annotations
+
+import math
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pybullet as p
+import pybullet_data
+
+from nao_walk_env.controller import JOINT_NAMES, LEFT_LEG, RIGHT_LEG, stance_pose
+
+GRAVITY = 9.81
+#: Torque limit of every joint motor (N m). SimSpark's files read for this
+#: project do not state one; 10 N m is the order of the real Nao's leg
+#: actuators at the joint and held the crude reference gait at 5-20 N m.
+DEFAULT_TORQUE_LIMIT = 10.0
+#: Hip height (m) of the standing pose a trial starts from.
+START_HIP_HEIGHT = 0.25
+FOOT_LINKS = ("l_foot", "r_foot")
+
+
+def urdf_path() -> Path:
+    """Path of the shipped ``nao.urdf`` (installed as package data)."""
+    return Path(str(resources.files("nao_walk_env.urdf").joinpath("nao.urdf")))
+
+
+class NaoSim:
+    """PyBullet world with the Nao on flat or rough ground.
+
+    :param time_step: physics time step (s).
+    :param substeps: physics steps per control cycle.
+    :param solver_iterations: constraint solver iterations per step.
+    :param torque_limit: maximal motor torque of every joint (N m).
+    :param friction: effective lateral friction foot-ground.
+    :param terrain: ``"flat"`` or ``"rough"`` (heightfield).
+    :param terrain_amplitude: height range of the rough heightfield (m).
+    :param terrain_seed: seed of the heightfield.
+    :param gui: open the PyBullet GUI instead of ``DIRECT``.
+    """
+
+    def __init__(
+        self,
+        time_step: float = 0.005,
+        substeps: int = 4,
+        solver_iterations: int = 50,
+        torque_limit: float = DEFAULT_TORQUE_LIMIT,
+        friction: float = 1.0,
+        terrain: str = "flat",
+        terrain_amplitude: float = 0.02,
+        terrain_seed: int = 0,
+        gui: bool = False,
+    ) -> None:
+        self.time_step = float(time_step)
+        self.substeps = int(substeps)
+        self.cid = p.connect(p.GUI if gui else p.DIRECT)
+        if self.cid < 0:
+            raise RuntimeError("could not connect to PyBullet")
+        c = self.cid
+        p.setPhysicsEngineParameter(
+            fixedTimeStep=self.time_step,
+            numSolverIterations=int(solver_iterations),
+            deterministicOverlappingPairs=1,
+            physicsClientId=c,
+        )
+        p.setGravity(0, 0, -GRAVITY, physicsClientId=c)
+        self.ground_z = 0.0
+        self.ground = self._make_ground(terrain, terrain_amplitude, terrain_seed)
+        flags = (
+            p.URDF_USE_INERTIA_FROM_FILE
+            | p.URDF_USE_SELF_COLLISION
+            | p.URDF_USE_SELF_COLLISION_EXCLUDE_ALL_PARENTS
+        )
+        self.robot = p.loadURDF(str(urdf_path()), [0, 0, 0.5], flags=flags, physicsClientId=c)
+        self._index_joints()
+        self.torque = np.full(len(JOINT_NAMES), float(torque_limit))
+        self.nominal_mass = []
+        self.nominal_inertia = []
+        for link in range(-1, p.getNumJoints(self.robot, physicsClientId=c)):
+            dyn = p.getDynamicsInfo(self.robot, link, physicsClientId=c)
+            self.nominal_mass.append(dyn[0])
+            self.nominal_inertia.append(dyn[2])
+        self.set_friction(friction)
+        # replace the braking default motors; the env commands every cycle
+        self.command(np.zeros(len(JOINT_NAMES)))
+        self.start_state = self._settle()
+
+    # -- construction -----------------------------------------------------------------
+
+    def _make_ground(self, terrain: str, amplitude: float, seed: int) -> int:
+        c = self.cid
+        if terrain == "flat":
+            p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=c)
+            return p.loadURDF("plane.urdf", physicsClientId=c)
+        if terrain == "rough":
+            # i.i.d. heights on a 5 cm grid; a 0.16 m foot spans about 3 cells
+            n, cell = 256, 0.05
+            rng = np.random.default_rng(seed)
+            heights = rng.uniform(0.0, amplitude, size=(n, n))
+            shape = p.createCollisionShape(
+                p.GEOM_HEIGHTFIELD,
+                meshScale=[cell, cell, 1.0],
+                heightfieldData=heights.ravel().tolist(),
+                numHeightfieldRows=n,
+                numHeightfieldColumns=n,
+                physicsClientId=c,
+            )
+            ground = p.createMultiBody(0, shape, physicsClientId=c)
+            # PyBullet centres the heightfield on its mid height
+            p.resetBasePositionAndOrientation(
+                ground, [0, 0, 0.5 * amplitude], [0, 0, 0, 1], physicsClientId=c
+            )
+            p.changeVisualShape(ground, -1, rgbaColor=[0.55, 0.6, 0.5, 1], physicsClientId=c)
+            self.ground_z = float(amplitude)
+            return ground
+        raise ValueError(f"unknown terrain {terrain!r}: expected 'flat' or 'rough'")
+
+    def _index_joints(self) -> None:
+        c = self.cid
+        by_name = {}
+        link_by_name = {}
+        lows, highs = [], []
+        for j in range(p.getNumJoints(self.robot, physicsClientId=c)):
+            info = p.getJointInfo(self.robot, j, physicsClientId=c)
+            by_name[info[1].decode()] = (j, info[8], info[9])
+            link_by_name[info[12].decode()] = j
+        missing = [n for n in JOINT_NAMES if n not in by_name]
+        if missing:
+            raise RuntimeError(f"nao.urdf lacks joints {missing}")
+        self.joint_ids = [by_name[n][0] for n in JOINT_NAMES]
+        for n in JOINT_NAMES:
+            lows.append(by_name[n][1])
+            highs.append(by_name[n][2])
+        self.joint_low = np.array(lows)
+        self.joint_high = np.array(highs)
+        self.link_ids = link_by_name
+        self.foot_ids = tuple(link_by_name[n] for n in FOOT_LINKS)
+
+    def set_friction(self, friction: float) -> None:
+        """Effective foot-ground lateral friction (ground 1.0 times each link's)."""
+        c = self.cid
+        p.changeDynamics(self.ground, -1, lateralFriction=1.0, physicsClientId=c)
+        for link in range(-1, p.getNumJoints(self.robot, physicsClientId=c)):
+            p.changeDynamics(self.robot, link, lateralFriction=float(friction), physicsClientId=c)
+
+    def set_mass_scale(self, scale: np.ndarray | None) -> None:
+        """Scale every body's mass and inertia by ``scale[link + 1]`` (None: nominal)."""
+        c = self.cid
+        for k, link in enumerate(range(-1, len(self.nominal_mass) - 1)):
+            f = 1.0 if scale is None else float(scale[k])
+            inertia = [f * v for v in self.nominal_inertia[k]]
+            p.changeDynamics(
+                self.robot,
+                link,
+                mass=f * self.nominal_mass[k],
+                localInertiaDiagonal=inertia,
+                physicsClientId=c,
+            )
+
+    def _settle(self) -> int:
+        """Stand the robot on the ground in the start pose, let it come to rest, save."""
+        c = self.cid
+        q0 = stance_pose(START_HIP_HEIGHT)
+        self.set_joint_angles(q0)
+        # base so that the soles are 1 mm above the ground (torso centre 0.115 m above the hips)
+        z = self.ground_z + START_HIP_HEIGHT + 0.115 + 0.001
+        p.resetBasePositionAndOrientation(self.robot, [0, 0, z], [0, 0, 0, 1], physicsClientId=c)
+        p.resetBaseVelocity(self.robot, [0, 0, 0], [0, 0, 0], physicsClientId=c)
+        for _ in range(int(round(1.0 / (self.time_step * self.substeps)))):
+            q, qd = self.joint_states()
+            self.command(np.clip(20.0 * (q0 - q), -6.0, 6.0))
+            self.advance()
+        return p.saveState(physicsClientId=c)
+
+    # -- per trial --------------------------------------------------------------------
+
+    def restore(self) -> None:
+        """Back to the settled start state (12 us; motors are re-commanded by the caller)."""
+        p.restoreState(self.start_state, physicsClientId=self.cid)
+
+    def set_joint_angles(self, q: np.ndarray, qd: np.ndarray | None = None) -> None:
+        """Set all 22 joint angles (rad) and rates (rad/s) at once."""
+        qd = np.zeros(len(q)) if qd is None else qd
+        p.resetJointStatesMultiDof(
+            self.robot,
+            self.joint_ids,
+            targetValues=[[float(v)] for v in q],
+            targetVelocities=[[float(v)] for v in qd],
+            physicsClientId=self.cid,
+        )
+
+    def set_torque_limit(self, torque: float) -> None:
+        """Maximal motor torque of every joint (N m)."""
+        self.torque = np.full(len(JOINT_NAMES), float(torque))
+
+    # -- per cycle --------------------------------------------------------------------
+
+    def joint_states(self) -> tuple[np.ndarray, np.ndarray]:
+        """Joint angles (rad) and rates (rad/s), one batched call."""
+        states = p.getJointStates(self.robot, self.joint_ids, physicsClientId=self.cid)
+        q = np.fromiter((s[0] for s in states), float, len(states))
+        qd = np.fromiter((s[1] for s in states), float, len(states))
+        return q, qd
+
+    def contacts(self) -> tuple[float, float, bool]:
+        """Normal force (N) on the left and right foot; whether any other link touches ground."""
+        fl = fr = 0.0
+        other = False
+        lf, rf = self.foot_ids
+        for cp in p.getContactPoints(self.robot, self.ground, physicsClientId=self.cid):
+            link = cp[3]
+            if link == lf:
+                fl += cp[9]
+            elif link == rf:
+                fr += cp[9]
+            else:
+                other = True
+        return fl, fr, other
+
+    def base(self) -> tuple[tuple, tuple, tuple, tuple]:
+        """Torso position (m), orientation quaternion (x, y, z, w), linear and angular velocity."""
+        c = self.cid
+        pos, orn = p.getBasePositionAndOrientation(self.robot, physicsClientId=c)
+        lin, ang = p.getBaseVelocity(self.robot, physicsClientId=c)
+        return pos, orn, lin, ang
+
+    def command(self, velocity: np.ndarray) -> None:
+        """Send all joint angular velocity commands (rad/s), one batched call."""
+        p.setJointMotorControlArray(
+            self.robot,
+            self.joint_ids,
+            p.VELOCITY_CONTROL,
+            targetVelocities=velocity.tolist(),
+            forces=self.torque.tolist(),
+            physicsClientId=self.cid,
+        )
+
+    def push(self, force: tuple[float, float, float]) -> None:
+        """Apply ``force`` (N, world frame) at the torso centre for the next physics step."""
+        pos, _ = p.getBasePositionAndOrientation(self.robot, physicsClientId=self.cid)
+        p.applyExternalForce(
+            self.robot, -1, force, pos, p.WORLD_FRAME, physicsClientId=self.cid
+        )
+
+    def advance(self, substeps: int | None = None) -> None:
+        """Run the physics substeps of one control cycle."""
+        c = self.cid
+        for _ in range(self.substeps if substeps is None else substeps):
+            p.stepSimulation(physicsClientId=c)
+
+    def close(self) -> None:
+        """Disconnect the client (idempotent)."""
+        if self.cid >= 0:
+            try:
+                p.disconnect(physicsClientId=self.cid)
+            except p.error:
+                pass
+            self.cid = -1
+
+
+def torso_axes(orn: tuple[float, float, float, float]) -> tuple[tuple, tuple]:
+    """Torso x axis (forward) and z axis (up) in the world from a quaternion (x, y, z, w)."""
+    x, y, z, w = orn
+    ax = (1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y))
+    az = (2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y))
+    return ax, az
+
+
+def roll_pitch(orn: tuple[float, float, float, float]) -> tuple[float, float]:
+    """Torso roll and pitch (rad) from a quaternion."""
+    r, pt, _ = p.getEulerFromQuaternion(orn)
+    return r, pt
+
+
+def leg_slices() -> tuple[slice, slice]:
+    """Index ranges of the left and right leg in :data:`JOINT_NAMES`."""
+    return LEFT_LEG, RIGHT_LEG
+
+
+def tilt(orn: tuple[float, float, float, float]) -> float:
+    """Angle between the torso's z axis and the world's vertical (rad)."""
+    _, az = torso_axes(orn)
+    return math.acos(max(-1.0, min(1.0, az[2])))
