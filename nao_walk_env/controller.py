@@ -121,6 +121,7 @@ class CPGController:
         self.stride.reset()
         self.air_cycles = [self.min_air_cycles, self.min_air_cycles]
         self.touchdowns = [0, 0]
+        self.touchdown_order: list[str] = []  # "L"/"R" in the order the feet landed
         self.q_target_prev: np.ndarray | None = None
 
     def targets(self) -> np.ndarray:
@@ -144,6 +145,7 @@ class CPGController:
                 if self.air_cycles[i] >= self.min_air_cycles:
                     out[i] = True
                     self.touchdowns[i] += 1
+                    self.touchdown_order.append("LR"[i])
                 self.air_cycles[i] = 0
             else:
                 self.air_cycles[i] += 1

@@ -20,9 +20,9 @@ DEFAULT_GAIT: dict[str, float] = {
     "d_gain3": 0.05,
     "p_gain4": 30.0,
     "d_gain4": 0.05,
-    "roll": 0.06,
+    "roll": 0.10,
     "stride": 0.01,
-    "alpha_max": 0.08,
+    "alpha_max": 0.06,
 }
 
 #: The default gait as a normalized action, ready for ``env.step``.

@@ -85,6 +85,8 @@ than the feet touching the ground, or a physics blow-up (non-finite or
 from __future__ import annotations
 
 import math
+import os
+import sys
 import time
 from typing import Any
 
@@ -179,6 +181,11 @@ class NaoWalkEnv(gym.Env):
                 f"unknown render_mode {render_mode!r}: expected one of "
                 f"{self.metadata['render_modes']}"
             )
+        if render_mode == "human" and sys.platform.startswith("linux") and not (
+            os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+        ):
+            # PyBullet's GUI would kill the whole process without a display
+            raise RuntimeError("render_mode='human' needs a display (DISPLAY is not set)")
         self.trial_seconds = float(trial_seconds)
         self.control_dt = float(control_dt)
         self.n_cycles = max(1, int(round(self.trial_seconds / self.control_dt)))
@@ -388,6 +395,7 @@ class NaoWalkEnv(gym.Env):
             "sim_time_s": float(sim_time),
             "touchdowns_left": int(ctrl.touchdowns[0]),
             "touchdowns_right": int(ctrl.touchdowns[1]),
+            "touchdown_order": "".join(ctrl.touchdown_order),
             "mean_forward_speed_mps": forward / sim_time,
             "final_stride_m": float(ctrl.stride.alpha),
         }

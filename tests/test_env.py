@@ -1,0 +1,334 @@
+"""NaoWalk-v0 through the public Gymnasium API."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pybullet as p
+import pytest
+
+import nao_walk_env
+from nao_walk_env.controller import JOINT_NAMES, stance_pose
+from nao_walk_env.ik import ANKLE_TO_SOLE, leg_ik
+
+SHORT = {"trial_seconds": 0.4}
+INFO_KEYS = {
+    "forward_distance_m",
+    "sideways_drift_m",
+    "gyro_roll_integral_rad",
+    "fell",
+    "fall_time_s",
+    "physics_blowup",
+    "sim_time_s",
+    "touchdowns_left",
+    "touchdowns_right",
+    "touchdown_order",
+    "mean_forward_speed_mps",
+    "final_stride_m",
+    "wall_time_s",
+    "reward_forward",
+    "reward_drift",
+    "reward_gyro",
+    "action_clipped",
+    "physics",
+}
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = gym.make("NaoWalk-v0", **SHORT)
+    yield e
+    e.close()
+
+
+def test_make_by_both_ids():
+    for env_id in ("NaoWalk-v0", "nao_walk_env:NaoWalk-v0"):
+        e = gym.make(env_id, trial_seconds=0.1)
+        assert e.action_space == gym.spaces.Box(-1, 1, (17,), np.float32)
+        e.close()
+
+
+def test_gymnasium_check_env_without_warnings():
+    from gymnasium.utils.env_checker import check_env
+    from gymnasium.utils.passive_env_checker import env_render_passive_checker
+
+    e = gym.make("NaoWalk-v0", trial_seconds=0.2, info_wall_time=False)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        # the render check would open the "human" GUI, which needs a display;
+        # the headless modes are checked below with the passive render checker
+        check_env(e.unwrapped, skip_render_check=True)
+        for mode in ("rgb_array", "rgb_array_list"):
+            r = gym.make(
+                "NaoWalk-v0", trial_seconds=0.2, render_mode=mode, render_width=32, render_height=24
+            )
+            r.reset(seed=0)
+            env_render_passive_checker(r.unwrapped)
+            r.close()
+    e.close()
+    ours = [w for w in caught if "gymnasium" in w.filename or "nao_walk" in w.filename]
+    assert not ours, [str(w.message) for w in ours]
+
+
+def test_sb3_check_env():
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.env_checker import check_env
+
+    e = gym.make("NaoWalk-v0", trial_seconds=0.2).unwrapped
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(e, warn=True)
+    e.close()
+    assert not [w for w in caught if "stable_baselines3" in w.filename]
+
+
+def test_one_step_episode_info_and_reward_terms(env):
+    obs, info0 = env.reset(seed=3)
+    assert obs in env.observation_space
+    obs, reward, terminated, truncated, info = env.step(nao_walk_env.DEFAULT_ACTION)
+    assert terminated is True and truncated is False
+    assert isinstance(reward, float) and math.isfinite(reward)
+    assert INFO_KEYS <= set(info)
+    assert reward == pytest.approx(
+        info["reward_forward"] + info["reward_drift"] + info["reward_gyro"]
+    )
+    assert info["reward_forward"] == info["forward_distance_m"]
+    assert info["reward_drift"] <= 0 and info["reward_gyro"] <= 0
+    assert info["sim_time_s"] == pytest.approx(0.4)
+    assert obs in env.observation_space
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(nao_walk_env.DEFAULT_ACTION)
+
+
+def _strip(info: dict) -> dict:
+    return {k: v for k, v in info.items() if k != "wall_time_s"}
+
+
+def test_same_seed_same_action_is_bit_identical(env):
+    rng = np.random.default_rng(0)
+    action = rng.uniform(-1, 1, 17).astype(np.float32)
+    results = []
+    for _ in range(2):
+        obs0, _ = env.reset(seed=11)
+        obs, r, *_, info = env.step(action)
+        results.append((obs0, obs, r, _strip(info)))
+    # a fresh env (fresh PyBullet client) gives the same bits as a reused one
+    fresh = gym.make("NaoWalk-v0", **SHORT)
+    obs0, _ = fresh.reset(seed=11)
+    obs, r, *_, info = fresh.step(action)
+    fresh.close()
+    results.append((obs0, obs, r, _strip(info)))
+    for other in results[1:]:
+        assert np.array_equal(results[0][0], other[0])
+        assert np.array_equal(results[0][1], other[1])
+        assert results[0][2] == other[2]
+        assert results[0][3] == other[3]
+
+
+def test_reset_noise_depends_on_seed(env):
+    a, _ = env.reset(seed=1)
+    b, _ = env.reset(seed=2)
+    assert not np.array_equal(a, b)
+    quiet = gym.make("NaoWalk-v0", reset_noise=0.0, **SHORT)
+    c, _ = quiet.reset(seed=1)
+    d, _ = quiet.reset(seed=2)
+    quiet.close()
+    assert np.array_equal(c, d)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_non_finite_action_names_the_parameter(env, bad):
+    env.reset(seed=0)
+    a = np.array(nao_walk_env.DEFAULT_ACTION, dtype=np.float32)
+    a[3] = bad
+    with pytest.raises(ValueError, match="'H'"):
+        env.step(a)
+
+
+@pytest.mark.parametrize("shape", [(16,), (18,), (1, 17), ()])
+def test_wrong_shape_raises(env, shape):
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(shape, dtype=np.float32))
+
+
+def test_out_of_range_is_clipped_and_reported(env):
+    env.reset(seed=0)
+    a = np.array(nao_walk_env.DEFAULT_ACTION)
+    _, r_in, *_, info_in = env.step(a)
+    assert info_in["action_clipped"] is False
+    env.reset(seed=0)
+    a2 = a.copy()
+    a2[0] = 5.0
+    _, r_out, *_, info_out = env.step(a2)
+    env.reset(seed=0)
+    a3 = a.copy()
+    a3[0] = 1.0
+    _, r_edge, *_, info_edge = env.step(a3)
+    assert info_out["action_clipped"] is True
+    assert r_out == r_edge  # clipped to the bound exactly
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"terrain": "lava"},
+        {"trial_seconds": -1.0},
+        {"trial_seconds": 0.0},
+        {"control_dt": float("nan")},
+        {"physics_substeps": 0},
+        {"torque_limit": 0.0},
+        {"reset_noise": -0.1},
+        {"randomize_friction": (1.0, 0.5)},
+        {"randomize_mass": (0.0, 1.0)},
+        {"render_mode": "ascii"},
+    ],
+)
+def test_bad_keyword_values_fail_at_construction(kwargs):
+    with pytest.raises(ValueError):
+        gym.make("NaoWalk-v0", **kwargs)
+
+
+def test_physics_blowup_is_a_fall_with_finite_reward():
+    # a 0.2 s physics step with huge torques and one solver iteration explodes
+    e = gym.make(
+        "NaoWalk-v0",
+        trial_seconds=5.0,
+        control_dt=0.2,
+        physics_substeps=1,
+        solver_iterations=1,
+        torque_limit=1e4,
+    )
+    e.reset(seed=0)
+    _, r, *_, info = e.step(np.ones(17, dtype=np.float32))
+    e.close()
+    assert info["fell"] is True
+    assert math.isfinite(r)
+    assert all(math.isfinite(v) for v in (info["forward_distance_m"], info["sideways_drift_m"]))
+
+
+def test_ablations_change_the_controller():
+    kw = {"trial_seconds": 1.0, "reset_noise": 0.0}
+    a = nao_walk_env.DEFAULT_ACTION
+    alpha_max = nao_walk_env.DEFAULT_GAIT["alpha_max"]
+    out = {}
+    for name, extra in {
+        "full": {},
+        "no_stride": {"stride_update": False},
+        "no_touch": {"touch_feedback": False},
+    }.items():
+        e = gym.make("NaoWalk-v0", **kw, **extra)
+        e.reset(seed=0)
+        out[name] = e.step(a)[4]
+        e.close()
+    assert out["no_stride"]["final_stride_m"] == pytest.approx(alpha_max)
+    assert out["full"]["final_stride_m"] <= alpha_max
+    assert _strip(out["no_touch"]) != _strip(out["full"])
+
+
+def test_terrain_pushes_and_randomized_physics_run_and_matter():
+    a = nao_walk_env.DEFAULT_ACTION
+    base = {"trial_seconds": 2.0, "reset_noise": 0.0}
+
+    def run(**kw):
+        e = gym.make("NaoWalk-v0", **base, **kw)
+        e.reset(seed=5)
+        info = e.step(a)[4]
+        e.close()
+        return info
+
+    flat = run()
+    rough = run(terrain="rough", terrain_amplitude=0.01)
+    pushed = run(push_impulse=1.0, push_count=2)
+    random_phys = run(
+        randomize_friction=(0.4, 0.8), randomize_torque=(4.0, 6.0), randomize_mass=(0.8, 1.2)
+    )
+    for other in (rough, pushed, random_phys):
+        assert other["forward_distance_m"] != flat["forward_distance_m"]
+    assert 0.4 <= random_phys["physics"]["friction"] <= 0.8
+    assert 4.0 <= random_phys["physics"]["torque_limit"] <= 6.0
+
+
+def test_randomized_physics_drawn_from_the_reset_seed():
+    e = gym.make("NaoWalk-v0", trial_seconds=0.1, randomize_friction=(0.3, 1.2))
+    f1 = e.reset(seed=1)[1]["physics"]["friction"]
+    f2 = e.reset(seed=2)[1]["physics"]["friction"]
+    f1b = e.reset(seed=1)[1]["physics"]["friction"]
+    e.close()
+    assert f1 == f1b != f2
+
+
+def test_render_modes():
+    e = gym.make(
+        "NaoWalk-v0", trial_seconds=0.4, render_mode="rgb_array", render_width=64, render_height=48
+    )
+    e.reset(seed=0)
+    frame = e.render()
+    assert frame.shape == (48, 64, 3) and frame.dtype == np.uint8 and frame.std() > 0
+    e.close()
+    e = gym.make(
+        "NaoWalk-v0",
+        trial_seconds=0.4,
+        render_mode="rgb_array_list",
+        render_width=64,
+        render_height=48,
+    )
+    e.reset(seed=0)
+    e.step(nao_walk_env.DEFAULT_ACTION)
+    frames = e.render()
+    # first frame plus one per 1/render_fps s of the trial
+    assert len(frames) == 1 + int(0.4 * e.metadata["render_fps"])
+    e.close()
+
+
+def test_ik_matches_the_urdf_in_pybullet():
+    """The IK's geometry and joint signs agree with the robot PyBullet simulates."""
+    e = gym.make("NaoWalk-v0", trial_seconds=0.1)
+    sim = e.unwrapped.sim
+    c = sim.cid
+    idx = {n: i for i, n in enumerate(JOINT_NAMES)}
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        x, y, z = rng.uniform([-0.06, -0.03, -0.21], [0.06, 0.03, -0.15])
+        (roll, pitch, knee, ankle, aroll), _ = leg_ik(x, y, z)
+        q = stance_pose(0.25)
+        for name, v in zip(
+            ("llj2", "llj3", "llj4", "llj5", "llj6"), (roll, pitch, knee, ankle, aroll), strict=True
+        ):
+            q[idx[name]] = v
+        sim.set_joint_angles(q)
+        p.resetBasePositionAndOrientation(sim.robot, [0, 0, 1], [0, 0, 0, 1], physicsClientId=c)
+        hip = np.array(p.getLinkState(sim.robot, sim.link_ids["l_hip2"], physicsClientId=c)[4])
+        ankle_pos = np.array(
+            p.getLinkState(sim.robot, sim.link_ids["l_ankle"], physicsClientId=c)[4]
+        )
+        foot = p.getLinkState(sim.robot, sim.link_ids["l_foot"], physicsClientId=c)[5]
+        assert np.allclose(ankle_pos - hip, [x, y, z], atol=1e-5)
+        _, _az = p.getMatrixFromQuaternion(foot)[2::3], None
+        # the sole stays parallel to the torso (level here)
+        rot = np.array(p.getMatrixFromQuaternion(foot)).reshape(3, 3)
+        assert rot[2, 2] == pytest.approx(1.0, abs=1e-6)
+    e.close()
+    assert ANKLE_TO_SOLE == 0.05
+
+
+@pytest.mark.slow
+def test_default_gait_walks():
+    """The shipped gait: >= 3 m in 10 s, no fall, drift < 0.5 m, alternating steps."""
+    e = gym.make("NaoWalk-v0")
+    for seed in (0, 1, 2):
+        e.reset(seed=seed)
+        info = e.step(nao_walk_env.DEFAULT_ACTION)[4]
+        assert info["fell"] is False, (seed, info)
+        assert info["sim_time_s"] == pytest.approx(10.0)
+        assert info["forward_distance_m"] >= 3.0, (seed, info)
+        assert abs(info["sideways_drift_m"]) < 0.5, (seed, info)
+        order = info["touchdown_order"]
+        assert info["touchdowns_left"] >= 8 and info["touchdowns_right"] >= 8
+        # real alternation: the feet land in turn (L R L R ...), allowing rare double taps
+        same = sum(a == b for a, b in zip(order, order[1:], strict=True))
+        assert same <= 0.1 * len(order), order
+    e.close()

@@ -1,0 +1,63 @@
+"""PD control, the stride update rule (eq. 7), reward terms and eq. (8)."""
+
+import numpy as np
+import pytest
+
+from nao_walk_env.fitness import paper_fitness, reward_terms
+from nao_walk_env.pd import MAX_JOINT_SPEED, leg_gains, pd_velocity
+from nao_walk_env.stride import StrideRule
+
+
+def test_pd_law_and_clip():
+    u = pd_velocity(
+        np.array([0.1, 0.0, 1.0]),
+        np.array([0.0, 0.0, 0.0]),
+        np.array([0.0, 1.0, 0.0]),
+        np.array([0.0, 0.5, 0.0]),
+        np.array([10.0, 10.0, 100.0]),
+        np.array([0.2, 0.2, 0.0]),
+    )
+    assert u[0] == pytest.approx(1.0)
+    assert u[1] == pytest.approx(0.1)
+    assert u[2] == MAX_JOINT_SPEED == 6.1395
+
+
+def test_pd_converges_on_a_velocity_joint():
+    # a joint that follows its velocity command: q' = u
+    q, dt = 0.0, 0.02
+    for _ in range(200):
+        q += dt * float(pd_velocity(np.array([0.5]), np.array([q]), 0.0, 0.0, 10.0, 0.0)[0])
+    assert q == pytest.approx(0.5, abs=1e-6)
+
+
+def test_leg_gains_map_the_papers_eight():
+    p, d = leg_gains(np.arange(1.0, 9.0))
+    # lj1..lj6: yaw-pitch, hip roll, hip pitch, knee, ankle pitch, ankle roll
+    assert p.tolist() == [1.0, 7.0, 1.0, 3.0, 5.0, 7.0]
+    assert d.tolist() == [2.0, 8.0, 2.0, 4.0, 6.0, 8.0]
+
+
+def test_stride_grows_per_touchdown_up_to_alpha_max():
+    rule = StrideRule(stride=0.02, alpha_max=0.05)
+    assert rule.alpha == 0.0
+    assert rule.touchdown() == pytest.approx(0.02)
+    assert rule.touchdown() == pytest.approx(0.04)
+    assert rule.touchdown() == 0.05
+    assert rule.touchdown(3) == 0.05
+    rule.reset()
+    assert rule.alpha == 0.0
+
+
+def test_stride_rule_off_uses_alpha_max():
+    rule = StrideRule(stride=0.02, alpha_max=0.05, enabled=False)
+    assert rule.alpha == 0.05 and rule.touchdown() == 0.05
+
+
+def test_reward_terms_are_signed():
+    t = reward_terms(2.0, -0.3, 4.0, c1=1.0, c2=0.1)
+    assert t == {"reward_forward": 2.0, "reward_drift": -0.3, "reward_gyro": pytest.approx(-0.4)}
+
+
+def test_paper_fitness_switch():
+    assert paper_fitness(2.0, 0.5, 3.0, d_ave=0.9, s=1.0, c1=1.0, c2=0.1) == 2.0
+    assert paper_fitness(2.0, -0.5, 3.0, d_ave=1.0, s=1.0, c1=1.0, c2=0.1) == pytest.approx(1.2)
