@@ -1,0 +1,446 @@
+"""The ``nao-walk`` command: optimize, list optimizers, replay and evaluate gaits.
+
+Bad input (unknown optimizer or backend, bad JSON, a missing or corrupt file)
+prints one line on stderr and exits with code 2, before anything is written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+import numpy as np
+
+#: Default budget of ``nao-walk optimize``: about five minutes on two cores.
+DEFAULT_BUDGET = 800
+
+
+class CliError(Exception):
+    """Bad input: reported as one line on stderr, exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        raise CliError(message)
+
+
+def _json_arg(text: str | None, what: str) -> dict[str, Any]:
+    """Parse a JSON object given inline or as ``@path``."""
+    if text is None:
+        return {}
+    src = text
+    if text.startswith("@"):
+        try:
+            src = Path(text[1:]).read_text(encoding="utf-8")
+        except OSError as exc:
+            raise CliError(f"{what}: cannot read {text[1:]}: {exc.strerror}") from exc
+    try:
+        value = json.loads(src)
+    except json.JSONDecodeError as exc:
+        raise CliError(f"{what} is not valid JSON ({exc.msg} at char {exc.pos})") from exc
+    if not isinstance(value, dict):
+        raise CliError(f"{what} must be a JSON object, got {type(value).__name__}")
+    return value
+
+
+def _load_best(path: str) -> dict[str, Any]:
+    """Read a ``best.json`` (or any JSON with a 17-long ``normalized`` list)."""
+    from nao_walk_env.params import N_PARAMS
+
+    p = Path(path)
+    if not p.is_file():
+        raise CliError(f"{path}: no such file")
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise CliError(f"{path} is corrupt: not valid JSON") from exc
+    x = data.get("normalized") if isinstance(data, dict) else None
+    if (
+        not isinstance(x, list)
+        or len(x) != N_PARAMS
+        or not all(isinstance(v, int | float) and math.isfinite(v) for v in x)
+    ):
+        raise CliError(f"{path} is corrupt: no 'normalized' list of {N_PARAMS} finite numbers")
+    return data
+
+
+def _check_env(env_kwargs: dict[str, Any]) -> None:
+    from .runs import RunError, check_env_kwargs
+
+    try:
+        check_env_kwargs(env_kwargs)
+    except RunError as exc:
+        raise CliError(str(exc)) from exc
+
+
+# -- optimize ----------------------------------------------------------------------
+
+
+def cmd_optimize(args: argparse.Namespace) -> int:
+    """``nao-walk optimize``."""
+    from .base import OptionsError
+    from .registry import RegistryError
+    from .runs import RunError, build_config, run_optimization
+
+    if args.resume:
+        if args.out:
+            raise CliError("give either --out (new run) or --resume DIR, not both")
+        from .runs import RunWriter
+
+        try:
+            cfg = RunWriter(Path(args.resume)).read_config()
+        except RunError as exc:
+            raise CliError(str(exc)) from exc
+        out = Path(args.resume)
+        config = None
+        override = {
+            "backend": args.backend,
+            "workers": args.workers,
+            "ray_address": args.ray_address,
+        }
+        if args.backend is not None and args.backend not in ("serial", "process", "ray"):
+            raise CliError(f"unknown backend {args.backend!r}; known: serial, process, ray")
+    else:
+        env_kwargs = _json_arg(args.env_kwargs, "--env-kwargs")
+        options = _json_arg(args.options, "--options")
+        try:
+            config = build_config(
+                args.optimizer,
+                options,
+                args.budget,
+                args.seed,
+                env_kwargs,
+                backend=args.backend or "process",
+                workers=args.workers or 2,
+                ray_address=args.ray_address,
+            )
+        except (RegistryError, OptionsError, RunError, ImportError) as exc:
+            raise CliError(str(exc).strip("'\"")) from exc
+        _check_env(env_kwargs)
+        out = Path(
+            args.out or f"runs/{args.optimizer}-seed{args.seed}-{time.strftime('%Y%m%d-%H%M%S')}"
+        )
+        if out.exists() and (not out.is_dir() or any(out.iterdir())):
+            raise CliError(f"{out} exists and is not empty (use --resume {out} to continue it)")
+        cfg = config
+        override = None
+    try:
+        res = run_optimization(
+            out,
+            config=config,
+            resume=bool(args.resume),
+            progress=not args.no_progress,
+            backend_override=override,
+        )
+    except RunError as exc:
+        raise CliError(str(exc)) from exc
+    except KeyboardInterrupt:
+        print(f"\ninterrupted; continue with: nao-walk optimize --resume {out}", file=sys.stderr)
+        return 130
+    best = res["best"]
+    print(f"run folder: {out}")
+    print(f"trials: {res['trials']} of {cfg['budget']}, wall time {res['wall_time_s']:.1f} s")
+    if best is not None:
+        info = best["info"]
+        print(
+            f"best: trial {best['trial']}, fitness {best['fitness']:.4f}, "
+            f"distance {info.get('forward_distance_m', float('nan')):.3f} m, "
+            f"speed {info.get('mean_forward_speed_mps', float('nan')):.3f} m/s, "
+            f"fell {info.get('fell')}"
+        )
+    return 0
+
+
+# -- optimizers ---------------------------------------------------------------------
+
+
+def cmd_optimizers(args: argparse.Namespace) -> int:
+    """``nao-walk optimizers``: the plugins found, with their options."""
+    import dataclasses
+
+    from .base import describe_options
+    from .registry import RegistryError, default_registry
+
+    reg = default_registry()
+    listing = []
+    for name in reg.names():
+        try:
+            cls = reg.get(name)
+        except RegistryError as exc:
+            listing.append({"name": name, "error": str(exc)})
+            continue
+        opts_cls = getattr(cls, "Options", None)
+        opts = describe_options(opts_cls) if dataclasses.is_dataclass(opts_cls) else []
+        summary = getattr(cls, "summary", "") or (cls.__doc__ or "").strip().split("\n")[0]
+        listing.append(
+            {
+                "name": name,
+                "class": f"{cls.__module__}:{cls.__qualname__}",
+                "summary": summary,
+                "options": opts,
+            }
+        )
+    if args.json:
+        print(json.dumps(listing, indent=2))
+        return 0
+    for item in listing:
+        if "error" in item:
+            print(f"{item['name']}: {item['error']}")
+            continue
+        print(f"{item['name']}  ({item['class']})\n    {item['summary']}")
+        for o in item["options"]:
+            print(
+                f"    --options '{{\"{o['name']}\": ...}}'  {o['type']} = {o['default']!r}: "
+                f"{o['doc']}"
+            )
+        print()
+    return 0
+
+
+# -- replay -------------------------------------------------------------------------
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    """``nao-walk replay BEST.json``: a video of the trial, or the GUI."""
+    import gymnasium as gym
+
+    best = _load_best(args.best)
+    if not (args.gif or args.mp4 or args.gui):
+        raise CliError("give --gif PATH, --mp4 PATH or --gui")
+    env_kwargs = dict(best.get("env_kwargs") or {})
+    env_kwargs.update(_json_arg(args.env_kwargs, "--env-kwargs"))
+    _check_env(env_kwargs)
+    seed = args.seed if args.seed is not None else int(best.get("reset_seed", 0))
+    action = np.asarray(best["normalized"], dtype=np.float32)
+    if args.mp4:
+        try:
+            import imageio_ffmpeg  # noqa: F401
+        except ImportError as exc:
+            raise CliError("--mp4 needs imageio-ffmpeg: pip install imageio-ffmpeg") from exc
+    if args.gui:
+        env = gym.make("nao_walk_env:NaoWalk-v0", render_mode="human", **env_kwargs)
+        env.reset(seed=seed)
+        _, reward, _, _, info = env.step(action)
+        env.close()
+        print(f"reward {reward:.4f}, distance {info['forward_distance_m']:.3f} m")
+        return 0
+    env = gym.make("nao_walk_env:NaoWalk-v0", render_mode="rgb_array_list", **env_kwargs)
+    env.reset(seed=seed)
+    _, reward, _, _, info = env.step(action)
+    frames = env.render()
+    fps = int(env.metadata.get("render_fps", 25))
+    env.close()
+    import imageio.v3 as iio
+
+    for path, kind in ((args.gif, "gif"), (args.mp4, "mp4")):
+        if not path:
+            continue
+        dest = Path(path)
+        fd, tmp = tempfile.mkstemp(
+            prefix=f".{dest.name}.", suffix=f".{kind}", dir=dest.parent if str(dest.parent) else "."
+        )
+        os.close(fd)
+        try:
+            if kind == "gif":
+                iio.imwrite(tmp, np.asarray(frames), duration=1000.0 / fps, loop=0)
+            else:
+                iio.imwrite(tmp, np.asarray(frames), fps=fps)
+            os.replace(tmp, dest)
+        finally:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
+        print(f"wrote {dest} ({len(frames)} frames at {fps} fps)")
+    print(f"reward {reward:.4f}, distance {info['forward_distance_m']:.3f} m, fell {info['fell']}")
+    return 0
+
+
+# -- evaluate -----------------------------------------------------------------------
+
+
+def eval_seed(seed: int, episode: int) -> int:
+    """Reset seed of evaluation episode ``episode`` (distinct from training seeds).
+
+    :param seed: the evaluation seed.
+    :param episode: episode index.
+    """
+    ss = np.random.SeedSequence(int(seed), spawn_key=(2, int(episode)))
+    return int(ss.generate_state(1, dtype=np.uint32)[0] >> 1)
+
+
+def evaluate(
+    action: np.ndarray,
+    env_kwargs: dict[str, Any],
+    episodes: int,
+    seed: int = 0,
+    backend: str = "process",
+    workers: int = 2,
+) -> dict[str, Any]:
+    """Run a gait over ``episodes`` reset seeds and summarize.
+
+    :param action: normalized parameters (17,).
+    :param env_kwargs: env keyword arguments (terrain, pushes, reset noise...).
+    :param episodes: number of reset seeds.
+    :param seed: evaluation seed.
+    :param backend: evaluation backend name.
+    :param workers: workers of the backend.
+    :return: success rate (no fall), distance and speed mean and std, per-episode rows.
+    """
+    from .backends import EnvRunner, Job, make_backend
+
+    a = np.asarray(action, dtype=np.float32)
+    jobs = [Job(i, a, eval_seed(seed, i)) for i in range(episodes)]
+    with make_backend(backend, EnvRunner(env_kwargs), workers) as be:
+        results = be.run(jobs)
+    dist = np.array([r.info["forward_distance_m"] for r in results])
+    speed = np.array([r.info["mean_forward_speed_mps"] for r in results])
+    drift = np.array([abs(r.info["sideways_drift_m"]) for r in results])
+    fell = np.array([bool(r.info["fell"]) for r in results])
+    return {
+        "episodes": episodes,
+        "seed": seed,
+        "env_kwargs": env_kwargs,
+        "success_rate": float(np.mean(~fell)),
+        "falls": int(fell.sum()),
+        "distance_mean_m": float(dist.mean()),
+        "distance_std_m": float(dist.std()),
+        "speed_mean_mps": float(speed.mean()),
+        "speed_std_mps": float(speed.std()),
+        "abs_drift_mean_m": float(drift.mean()),
+        "per_episode": [
+            {
+                "reset_seed": j.reset_seed,
+                "reward": r.reward,
+                **{
+                    k: r.info.get(k)
+                    for k in (
+                        "forward_distance_m",
+                        "mean_forward_speed_mps",
+                        "sideways_drift_m",
+                        "fell",
+                        "fall_time_s",
+                    )
+                },
+            }
+            for j, r in zip(jobs, results, strict=True)
+        ],
+    }
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    """``nao-walk evaluate BEST.json``."""
+    best = _load_best(args.best)
+    if args.episodes < 1:
+        raise CliError("--episodes must be >= 1")
+    if args.backend not in ("serial", "process", "ray"):
+        raise CliError(f"unknown backend {args.backend!r}; known: serial, process, ray")
+    env_kwargs = dict(best.get("env_kwargs") or {})
+    env_kwargs.update(_json_arg(args.env_kwargs, "--env-kwargs"))
+    _check_env(env_kwargs)
+    if args.backend == "ray":
+        from .backends import import_ray
+
+        try:
+            import_ray()
+        except ImportError as exc:
+            raise CliError(str(exc)) from exc
+    res = evaluate(
+        np.asarray(best["normalized"]),
+        env_kwargs,
+        args.episodes,
+        args.seed,
+        args.backend,
+        args.workers,
+    )
+    print(f"episodes {res['episodes']}, env kwargs {json.dumps(env_kwargs)}")
+    print(f"success rate (no fall): {res['success_rate']:.0%} ({res['falls']} falls)")
+    print(f"distance: {res['distance_mean_m']:.3f} +- {res['distance_std_m']:.3f} m")
+    print(f"speed:    {res['speed_mean_mps']:.3f} +- {res['speed_std_mps']:.3f} m/s")
+    print(f"|drift|:  {res['abs_drift_mean_m']:.3f} m")
+    if args.json:
+        from .runs import atomic_write_json
+
+        atomic_write_json(Path(args.json), res)
+        print(f"wrote {args.json}")
+    return 0
+
+
+# -- parser -------------------------------------------------------------------------
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``nao-walk``."""
+    p = _Parser(prog="nao-walk", description=__doc__.split("\n")[0])
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    o = sub.add_parser("optimize", help="evolve a gait into a run folder")
+    o.add_argument("--optimizer", default="paper-es", help="plugin name (nao-walk optimizers)")
+    o.add_argument("--options", help="optimizer options as a JSON object (or @file)")
+    o.add_argument("--budget", type=int, default=DEFAULT_BUDGET, help="number of trials")
+    o.add_argument("--workers", type=int, default=None, help="workers (default 2)")
+    o.add_argument("--backend", default=None, help="serial | process (default) | ray")
+    o.add_argument("--ray-address", default=None, help="join this Ray cluster (ray backend)")
+    o.add_argument("--seed", type=int, default=0, help="run seed")
+    o.add_argument("--env-kwargs", help="env keyword arguments as a JSON object (or @file)")
+    o.add_argument("--out", help="new run folder (default runs/NAME-seedS-TIME)")
+    o.add_argument("--resume", metavar="DIR", help="continue the run in DIR")
+    o.add_argument("--no-progress", action="store_true", help="no progress bar")
+    o.set_defaults(func=cmd_optimize)
+
+    ls = sub.add_parser("optimizers", help="list the optimizer plugins and their options")
+    ls.add_argument("--json", action="store_true", help="machine-readable listing")
+    ls.set_defaults(func=cmd_optimizers)
+
+    r = sub.add_parser("replay", help="render a trial of best.json to a video or the GUI")
+    r.add_argument("best", help="best.json of a run")
+    r.add_argument("--gif", help="write an animated GIF here")
+    r.add_argument("--mp4", help="write an MP4 here (needs imageio-ffmpeg)")
+    r.add_argument("--gui", action="store_true", help="open the PyBullet GUI")
+    r.add_argument("--seed", type=int, default=None, help="reset seed (default: the trial's)")
+    r.add_argument("--env-kwargs", help="override env keyword arguments (JSON object)")
+    r.set_defaults(func=cmd_replay)
+
+    e = sub.add_parser("evaluate", help="success rate, distance and speed over reset seeds")
+    e.add_argument("best", help="best.json of a run")
+    e.add_argument("--episodes", type=int, default=20, help="number of reset seeds")
+    e.add_argument("--seed", type=int, default=0, help="evaluation seed")
+    e.add_argument("--env-kwargs", help="override env keyword arguments (JSON object)")
+    e.add_argument("--backend", default="process", help="serial | process | ray")
+    e.add_argument("--workers", type=int, default=2, help="workers")
+    e.add_argument("--json", help="also write the figures to this JSON file")
+    e.set_defaults(func=cmd_evaluate)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``nao-walk``.
+
+    :param argv: arguments (default ``sys.argv[1:]``).
+    :return: exit code (0 ok, 2 bad input, 130 interrupted).
+    """
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if getattr(args, "workers", None) is not None and args.workers < 1:
+            raise CliError("--workers must be >= 1")
+        if getattr(args, "budget", None) is not None and args.budget < 1:
+            raise CliError("--budget must be >= 1")
+        return int(args.func(args))
+    except CliError as exc:
+        msg = " ".join(str(exc).split())
+        print(f"nao-walk: error: {msg}", file=sys.stderr)
+        return 2
+    except SystemExit as exc:  # --help
+        return int(exc.code or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
