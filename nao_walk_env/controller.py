@@ -135,7 +135,7 @@ class CPGController:
         xr, zr = foot_target(phi_r, alpha, self.H, self.h)
         q[LEFT_LEG] = _leg_angles(xl, zl, sway, self.gamma)
         q[RIGHT_LEG] = _leg_angles(xr, zr, sway, self.gamma)
-        return np.clip(q, self.joint_low, self.joint_high)
+        return np.minimum(np.maximum(q, self.joint_low), self.joint_high)
 
     def detect_touchdowns(self, contact: tuple[bool, bool]) -> tuple[bool, bool]:
         """Touchdown = no contact (for ``min_air_s``) to contact, per foot."""

@@ -97,15 +97,16 @@ class PhaseOscillators:
 
     def derivative(self, phi: list[float] | tuple[float, ...]) -> list[float]:
         """Right-hand side of eq. (1) without the touch term (rad/s)."""
-        k, d, w = self.k, self.delta, self.omega
-        out = []
-        for i in range(3):
-            s = w
-            for j in range(3):
-                if j != i:
-                    s += k[i][j] * math.sin(phi[i] - phi[j] + d[i][j])
-            out.append(s)
-        return out
+        (_, k12, k13), (k21, _, k23), (k31, k32, _) = self.k
+        (_, d12, d13), (d21, _, d23), (d31, d32, _) = self.delta
+        p1, p2, p3 = phi
+        w, sin = self.omega, math.sin
+        # unrolled: this runs every 20 ms cycle
+        return [
+            w + k12 * sin(p1 - p2 + d12) + k13 * sin(p1 - p3 + d13),
+            w + k21 * sin(p2 - p1 + d21) + k23 * sin(p2 - p3 + d23),
+            w + k31 * sin(p3 - p1 + d31) + k32 * sin(p3 - p2 + d32),
+        ]
 
     def step(self, dt: float, touched: tuple[bool, bool] = (False, False)) -> list[float]:
         """Advance the phases by ``dt`` seconds; then apply the touch reset (2).

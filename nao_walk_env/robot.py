@@ -28,7 +28,7 @@ import numpy as np
 import pybullet as p
 import pybullet_data
 
-from nao_walk_env.controller import JOINT_NAMES, LEFT_LEG, RIGHT_LEG, stance_pose
+from nao_walk_env.controller import JOINT_NAMES, stance_pose
 
 GRAVITY = 9.81
 #: Torque limit of every joint motor (N m). SimSpark's files read for this
@@ -41,8 +41,19 @@ FOOT_LINKS = ("l_foot", "r_foot")
 
 
 def urdf_path() -> Path:
-    """Path of the shipped ``nao.urdf`` (installed as package data)."""
-    return Path(str(resources.files("nao_walk_env.urdf").joinpath("nao.urdf")))
+    """Path of the shipped ``nao.urdf``.
+
+    Installed, it is package data of ``nao_walk_env.urdf`` (setup.cfg maps the
+    top-level ``urdf/`` there); run from a source checkout without installing,
+    it is ``../urdf/nao.urdf`` beside this package.
+    """
+    try:
+        path = Path(str(resources.files("nao_walk_env.urdf").joinpath("nao.urdf")))
+    except ModuleNotFoundError:
+        path = Path(__file__).resolve().parent.parent / "urdf" / "nao.urdf"
+    if not path.is_file():
+        raise FileNotFoundError(f"nao.urdf not found at {path}: reinstall nao-walk")
+    return path
 
 
 class NaoSim:
@@ -290,11 +301,6 @@ def roll_pitch(orn: tuple[float, float, float, float]) -> tuple[float, float]:
     """Torso roll and pitch (rad) from a quaternion."""
     r, pt, _ = p.getEulerFromQuaternion(orn)
     return r, pt
-
-
-def leg_slices() -> tuple[slice, slice]:
-    """Index ranges of the left and right leg in :data:`JOINT_NAMES`."""
-    return LEFT_LEG, RIGHT_LEG
 
 
 def tilt(orn: tuple[float, float, float, float]) -> float:
