@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -301,6 +301,7 @@ def _jsonable(obj: Any) -> Any:
 def replay(
     optimizer: Optimizer,
     records: Iterable[Mapping[str, Any]],
+    on_told: Callable[[Optimizer], None] | None = None,
 ) -> tuple[list[Mapping[str, Any]], np.ndarray | None]:
     """Replay logged trials through a fresh optimizer (resume by replay).
 
@@ -312,6 +313,8 @@ def replay(
     :param optimizer: a fresh optimizer of the logged seed, budget and options.
     :param records: trial records with ``trial``, ``normalized``, ``reward``,
         ``info`` and ``fitness``.
+    :param on_told: called with the optimizer after each replayed ``tell``
+        (before the next ``ask``), e.g. to compare its state with a checkpoint.
     :return: ``(consumed, pending)``: the records told, in trial order, and the
         candidates of the first batch not fully logged (asked, not yet told;
         the caller evaluates its missing trials and tells), or None when the
@@ -339,6 +342,8 @@ def replay(
                     f"{r['fitness']!r}"
                 )
         used.extend(batch)
+        if on_told is not None:
+            on_told(optimizer)
     return used, None
 
 

@@ -197,11 +197,10 @@ def cmd_optimizers(args: argparse.Namespace) -> int:
             print(f"{item['name']}: {item['error']}")
             continue
         print(f"{item['name']}  ({item['class']})\n    {item['summary']}")
+        if item["options"]:
+            print("    options (--options JSON): name, type, default, meaning")
         for o in item["options"]:
-            print(
-                f"    --options '{{\"{o['name']}\": ...}}'  {o['type']} = {o['default']!r}: "
-                f"{o['doc']}"
-            )
+            print(f"      {o['name']:<24} {o['type']:<5} {o['default']!r:<10} {o['doc']}")
         print()
     return 0
 
@@ -227,7 +226,10 @@ def cmd_replay(args: argparse.Namespace) -> int:
         except ImportError as exc:
             raise CliError("--mp4 needs imageio-ffmpeg: pip install imageio-ffmpeg") from exc
     if args.gui:
-        env = gym.make("nao_walk_env:NaoWalk-v0", render_mode="human", **env_kwargs)
+        try:
+            env = gym.make("nao_walk_env:NaoWalk-v0", render_mode="human", **env_kwargs)
+        except RuntimeError as exc:  # no display
+            raise CliError(f"--gui: {exc}") from exc
         env.reset(seed=seed)
         _, reward, _, _, info = env.step(action)
         env.close()

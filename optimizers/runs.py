@@ -590,8 +590,19 @@ def _restore(
     """
     committed, torn = writer.load_trials()
     partial = writer.load_partial()
+    ck = writer.read_checkpoint()
+
+    def compare(o: Optimizer) -> None:
+        # The checkpoint is written after a generation's tell, before the next ask.
+        if ck is not None and ck.get("trials_committed") == o.n_told:
+            if json.loads(json.dumps(_checkpoint(o))) != ck:
+                raise ReplayMismatch(
+                    f"the replayed optimizer state differs from {CHECKPOINT} "
+                    "(different code or options?)"
+                )
+
     try:
-        used, pending = replay(opt, committed)
+        used, pending = replay(opt, committed, on_told=compare)
     except (ReplayMismatch, KeyError, TypeError, ValueError) as exc:
         raise RunError(f"cannot resume {writer.dir}: {exc}") from exc
     for r in used:
@@ -607,14 +618,6 @@ def _restore(
     atomic_write_text(
         writer.dir / PARTIAL, "".join(json.dumps(pool[i]) + "\n" for i in sorted(pool))
     )
-    ck = writer.read_checkpoint()
-    if ck is not None and ck.get("trials_committed") == opt.n_told:
-        now = json.loads(json.dumps(_checkpoint(opt)))
-        if now != ck:
-            raise RunError(
-                f"cannot resume {writer.dir}: the replayed optimizer state differs from "
-                f"{CHECKPOINT} (different code or options?)"
-            )
     writer.event(
         {
             "kind": "resumed",
