@@ -1,0 +1,196 @@
+"""The ``nao-walk`` command: listing, error paths (exit 2, one line, nothing written),
+evaluate, replay, and an outside plugin found through its entry point."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from conftest import REPO, SHORT, run_cli
+
+from optimizers.cli import main
+
+SHORT_JSON = json.dumps(SHORT)
+PLUGINS = str(REPO / "tests" / "plugins")
+
+
+def _error(capsys, argv: list[str]) -> str:
+    rc = main(argv)
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    lines = [x for x in err.splitlines() if x.strip()]
+    assert len(lines) == 1, err
+    assert lines[0].startswith("nao-walk: error: ")
+    return lines[0]
+
+
+def test_optimizers_lists_builtins_with_options(capsys):
+    assert main(["optimizers"]) == 0
+    out = capsys.readouterr().out
+    for name in (
+        "paper-es",
+        "cma",
+        "random",
+        "crossover_rate",
+        "popsize",
+        "sigma0",
+        "init_distance",
+    ):
+        assert name in out
+    assert main(["optimizers", "--json"]) == 0
+    listing = json.loads(capsys.readouterr().out)
+    pes = next(x for x in listing if x["name"] == "paper-es")
+    assert {o["name"]: o["default"] for o in pes["options"]}["mu"] == 40
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--optimizer", "nope"], "unknown optimizer 'nope'; known: cma, paper-es, random"),
+        (["--backend", "gpu"], "unknown backend 'gpu'"),
+        (["--env-kwargs", "{bad json"], "--env-kwargs is not valid JSON"),
+        (["--env-kwargs", "[1, 2]"], "--env-kwargs must be a JSON object"),
+        (["--env-kwargs", '{"terrain": "lava"}'], "bad env kwargs"),
+        (["--env-kwargs", '{"no_such_kwarg": 1}'], "bad env kwargs"),
+        (["--options", '{"mu": "many"}'], "option mu must be an integer"),
+        (["--options", '{"nope": 1}'], "unknown option(s) nope"),
+        (["--budget", "0"], "--budget must be >= 1"),
+        (["--workers", "0"], "--workers must be >= 1"),
+        (["--budget", "ten"], "invalid int value"),
+        (["--env-kwargs", "@/no/such/file.json"], "cannot read"),
+    ],
+)
+def test_optimize_bad_input_exit_2_nothing_written(capsys, tmp_path, argv, message):
+    out = tmp_path / "run"
+    line = _error(capsys, ["optimize", "--out", str(out), "--no-progress", *argv])
+    assert message in line
+    assert not out.exists()
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_optimize_refuses_non_empty_out_and_bad_resume(capsys, tmp_path):
+    (tmp_path / "keep.txt").write_text("x")
+    assert "not empty" in _error(capsys, ["optimize", "--out", str(tmp_path), "--budget", "2"])
+    assert "not found" in _error(capsys, ["optimize", "--resume", str(tmp_path / "missing")])
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "config.json").write_text("{not json")
+    assert "corrupt" in _error(capsys, ["optimize", "--resume", str(bad)])
+    assert "not both" in _error(capsys, ["optimize", "--resume", str(bad), "--out", "x"])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad", "keep.txt"]
+    assert [p.name for p in bad.iterdir()] == ["config.json"]
+
+
+def test_unknown_subcommand_and_replay_evaluate_bad_files(capsys, tmp_path):
+    _error(capsys, ["fly"])
+    assert "no such file" in _error(capsys, ["replay", str(tmp_path / "best.json"), "--gif", "a"])
+    corrupt = tmp_path / "best.json"
+    corrupt.write_text('{"normalized": [1, 2]}')
+    assert "corrupt" in _error(capsys, ["evaluate", str(corrupt)])
+    corrupt.write_text("\x00\x01garbage")
+    assert "corrupt" in _error(capsys, ["replay", str(corrupt), "--gif", str(tmp_path / "a.gif")])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["best.json"]
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("cli") / "run"
+    rc = main(
+        [
+            "optimize",
+            "--optimizer",
+            "random",
+            "--options",
+            '{"batch_size": 3}',
+            "--budget",
+            "6",
+            "--backend",
+            "serial",
+            "--env-kwargs",
+            SHORT_JSON,
+            "--seed",
+            "4",
+            "--out",
+            str(out),
+            "--no-progress",
+        ]
+    )
+    assert rc == 0
+    return out
+
+
+def test_optimize_prints_result_and_resume_of_finished_run_is_a_no_op(tiny_run, capsys):
+    before = (tiny_run / "trials.jsonl").read_text()
+    assert main(["optimize", "--resume", str(tiny_run), "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert "trials: 6 of 6" in out and "best: trial" in out
+    assert (tiny_run / "trials.jsonl").read_text() == before
+
+
+def test_evaluate(tiny_run, capsys, tmp_path):
+    js = tmp_path / "eval.json"
+    rc = main(
+        [
+            "evaluate",
+            str(tiny_run / "best.json"),
+            "--episodes",
+            "3",
+            "--backend",
+            "serial",
+            "--env-kwargs",
+            '{"reset_noise": 0.01}',
+            "--json",
+            str(js),
+        ]
+    )
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "success rate (no fall)" in out and "distance:" in out and "speed:" in out
+    res = json.loads(js.read_text())
+    assert res["episodes"] == 3 and len(res["per_episode"]) == 3
+    assert res["env_kwargs"] == {**SHORT, "reset_noise": 0.01}
+    assert len({e["reset_seed"] for e in res["per_episode"]}) == 3
+    assert 0.0 <= res["success_rate"] <= 1.0
+
+
+def test_replay_gif(tiny_run, capsys, tmp_path):
+    import imageio.v3 as iio
+
+    gif = tmp_path / "best.gif"
+    assert main(["replay", str(tiny_run / "best.json"), "--gif", str(gif)]) == 0
+    frames = iio.imread(gif, index=None)
+    assert frames.ndim == 4 and frames.shape[0] >= 5
+    assert "give --gif" in _error(capsys, ["replay", str(tiny_run / "best.json")])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["best.gif"]
+
+
+@pytest.mark.slow
+def test_outside_plugin_registered_through_entry_point(tmp_path):
+    env = {"PYTHONPATH": PLUGINS}
+    listing = run_cli("optimizers", env=env)
+    assert listing.returncode == 0, listing.stderr
+    assert "demo-hill" in listing.stdout and "nao_walk_demo_plugin:HillClimb" in listing.stdout
+    out = tmp_path / "plugin-run"
+    r = run_cli(
+        "optimize",
+        "--optimizer",
+        "demo-hill",
+        "--budget",
+        "5",
+        "--workers",
+        "2",
+        "--env-kwargs",
+        SHORT_JSON,
+        "--out",
+        str(out),
+        "--no-progress",
+        env=env,
+    )
+    assert r.returncode == 0, r.stderr
+    assert len((out / "trials.jsonl").read_text().splitlines()) == 5
+    assert json.loads((out / "config.json").read_text())["optimizer"] == "demo-hill"
+    # without the plugin on the path, the name is unknown (exit 2, one line)
+    r = run_cli("optimize", "--optimizer", "demo-hill", "--out", str(tmp_path / "x"))
+    assert r.returncode == 2 and "unknown optimizer 'demo-hill'" in r.stderr
+    assert not (tmp_path / "x").exists()
