@@ -141,7 +141,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
             backend_override=override,
         )
-    except RunError as exc:
+    except (RunError, ImportError) as exc:
         raise CliError(str(exc)) from exc
     except KeyboardInterrupt:
         print(f"\ninterrupted; continue with: nao-walk optimize --resume {out}", file=sys.stderr)
