@@ -32,14 +32,19 @@ def ray_session():
     ray.shutdown()
 
 
-def run_cli(*args: str, env: dict | None = None, timeout: float = 120,
-            cwd: Path | None = None) -> subprocess.CompletedProcess:
+def run_cli(
+    *args: str, env: dict | None = None, timeout: float = 120, cwd: Path | None = None
+) -> subprocess.CompletedProcess:
     """Run ``python -m optimizers.cli ARGS`` in a subprocess (text output)."""
     e = dict(os.environ)
     e.update(env or {})
     return subprocess.run(
         [sys.executable, "-m", "optimizers.cli", *args],
-        capture_output=True, text=True, timeout=timeout, env=e, cwd=cwd or REPO,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=e,
+        cwd=cwd or REPO,
     )
 
 

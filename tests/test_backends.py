@@ -86,8 +86,9 @@ def test_dead_worker_is_replaced_and_trial_retried(tmp_path):
     with SerialBackend(EnvRunner(SHORT)) as s:
         ref = s.run(jobs)
     events = []
-    with ProcessBackend(CrashOnce(str(tmp_path / "crashed"), 2), workers=2,
-                        on_event=events.append) as p:
+    with ProcessBackend(
+        CrashOnce(str(tmp_path / "crashed"), 2), workers=2, on_event=events.append
+    ) as p:
         got = p.run(jobs)
     assert _strip(got) == _strip(ref)
     assert [e["trial"] for e in events] == [2] and events[0]["kind"] == "worker_died"
@@ -134,8 +135,9 @@ def test_ray_actors_give_the_same_trials_and_replace_dead_actors(ray_session, tm
     with RayBackend(EnvRunner(SHORT), workers=2) as rb:
         assert _strip(rb.run(jobs)) == _strip(ref)
     events = []
-    with RayBackend(CrashOnce(str(tmp_path / "crashed"), 3), workers=2,
-                    on_event=events.append) as rb:
+    with RayBackend(
+        CrashOnce(str(tmp_path / "crashed"), 3), workers=2, on_event=events.append
+    ) as rb:
         assert _strip(rb.run(jobs)) == _strip(ref)
     assert [e["trial"] for e in events] == [3]
     assert ray_session.is_initialized()  # the shared session survives the backends
