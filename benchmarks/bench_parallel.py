@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 
 import numpy as np
@@ -44,6 +45,12 @@ def main(argv: list[str] | None = None) -> int:
     env_kwargs = {"trial_seconds": args.trial_seconds}
     action = np.asarray(nao_walk_env.DEFAULT_ACTION, dtype=np.float32)
     jobs = [Job(i, action, trial_seed(0, i)) for i in range(args.trials)]
+    load = os.getloadavg()[0]
+    print(
+        f"load average before the run: {load:.2f} on {os.cpu_count()} cores "
+        "(figures are only meaningful on an otherwise idle machine)",
+        flush=True,
+    )
     figures: dict[str, float] = {}
     results = {}
     for name, make in (

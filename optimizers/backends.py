@@ -394,7 +394,10 @@ class RayBackend(Backend):
             if address:
                 ray.init(address=address, include_dashboard=False, log_to_driver=False)
             else:
-                ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+                # "local": a new local instance, even if another cluster was started here
+                ray.init(
+                    address="local", num_cpus=workers, include_dashboard=False, log_to_driver=False
+                )
             self._owns = True
         self._cls = ray.remote(num_cpus=1, max_restarts=0)(_RayWorker)
         self._actors: list[Any] = [None] * workers

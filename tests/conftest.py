@@ -27,7 +27,8 @@ def ray_session():
     """One local Ray session (2 CPUs, no dashboard) shared by every Ray test."""
     ray = pytest.importorskip("ray", reason="ray backend tests need pip install 'nao-walk[ray]'")
     if not ray.is_initialized():
-        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+        # address="local": always a fresh local instance, never a stale ray_current_cluster
+        ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     yield ray
     ray.shutdown()
 

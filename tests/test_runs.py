@@ -114,6 +114,18 @@ def _count_lines(run) -> int:
     return n
 
 
+def _finished_trials(run) -> set[int]:
+    """Indices of the trials written completely (newline-terminated) to the log or journal."""
+    done = set()
+    for name in (TRIALS, PARTIAL):
+        p = run / name
+        if p.exists():
+            for line in p.read_text().split("\n")[:-1]:
+                if line.strip():
+                    done.add(json.loads(line)["trial"])
+    return done
+
+
 def _start(args):
     return subprocess.Popen(
         [sys.executable, "-m", "optimizers.cli", "optimize", *args, "--no-progress"],
@@ -145,6 +157,7 @@ def test_resume_after_sigkill_loses_nothing_and_matches_uninterrupted(tmp_path, 
 
     run = tmp_path / "run"
     kills = 0
+    finished: list[set[int]] = []
     proc = _start([*common, "--backend", backend, "--workers", "2", "--out", str(run)])
     for target in (2, 9, 17, 26):  # inside the initial draws, mid-generation, ...
         deadline = time.time() + 60
@@ -152,16 +165,18 @@ def test_resume_after_sigkill_loses_nothing_and_matches_uninterrupted(tmp_path, 
             time.sleep(0.005)
         if proc.poll() is not None:
             break
-        before = _count_lines(run)
         os.kill(proc.pid, signal.SIGKILL)  # a real kill, no clean-up
         proc.wait()
         kills += 1
-        # everything journaled before the kill is still there after the resume
-        assert before >= target - 1
+        finished.append(_finished_trials(run))
         proc = _start(["--resume", str(run)])
     assert proc.wait(timeout=120) == 0, proc.stderr.read().decode()
     assert kills >= 3
     assert read_trials(run) == read_trials(ref)
     assert read_best(run) == read_best(ref)
     events = [json.loads(x) for x in (run / "events.jsonl").read_text().splitlines()]
-    assert sum(e["kind"] == "resumed" for e in events) == kills
+    resumed = [e for e in events if e["kind"] == "resumed"]
+    assert len(resumed) == kills
+    # every trial finished before a kill was reused by the resume, none was run again
+    for e, done in zip(resumed, finished, strict=True):
+        assert e["trials_committed"] + e["journaled"] == len(done)
