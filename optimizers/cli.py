@@ -384,13 +384,17 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     o = sub.add_parser("optimize", help="evolve a gait into a run folder")
-    o.add_argument("--optimizer", default="paper-es", help="plugin name (nao-walk optimizers)")
+    o.add_argument(
+        "--optimizer", default="paper-es", help="plugin name, see nao-walk optimizers (paper-es)"
+    )
     o.add_argument("--options", help="optimizer options as a JSON object (or @file)")
-    o.add_argument("--budget", type=int, default=DEFAULT_BUDGET, help="number of trials")
+    o.add_argument(
+        "--budget", type=int, default=DEFAULT_BUDGET, help=f"number of trials ({DEFAULT_BUDGET})"
+    )
     o.add_argument("--workers", type=int, default=None, help="workers (default 2)")
     o.add_argument("--backend", default=None, help="serial | process (default) | ray")
     o.add_argument("--ray-address", default=None, help="join this Ray cluster (ray backend)")
-    o.add_argument("--seed", type=int, default=0, help="run seed")
+    o.add_argument("--seed", type=int, default=0, help="run seed (0)")
     o.add_argument("--env-kwargs", help="env keyword arguments as a JSON object (or @file)")
     o.add_argument("--out", help="new run folder (default runs/NAME-seedS-TIME)")
     o.add_argument("--resume", metavar="DIR", help="continue the run in DIR")
