@@ -7,7 +7,11 @@ built before the clock starts (``warmup``), so the figures are steady-state
 throughput. Goals: 2 process workers >= 1.8 x one; Ray's overhead over the
 2-worker process pool < 10 %.
 
-    python benchmarks/bench_parallel.py [--trials 24] [--trial-seconds 10]
+    python benchmarks/bench_parallel.py [--trials 8] [--rounds 3] [--trial-seconds 10]
+
+The three backends are kept alive side by side and measured in interleaved
+rounds (x1, x2, Ray, x1, x2, Ray, ...), because this VM's speed drifts by tens
+of percent from minute to minute.
 """
 
 from __future__ import annotations
@@ -23,13 +27,10 @@ import nao_walk_env
 from optimizers.backends import EnvRunner, Job, ProcessBackend, RayBackend, trial_seed
 
 
-def _measure(backend, jobs: list[Job]) -> tuple[float, list]:
-    backend.warmup()
-    backend.run(jobs[: backend.workers])  # one trial per worker untimed
+def _timed(backend, jobs: list[Job]) -> tuple[float, list]:
     t0 = time.perf_counter()
     res = backend.run(jobs)
-    dt = time.perf_counter() - t0
-    return len(jobs) / dt, res
+    return time.perf_counter() - t0, res
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -38,7 +39,8 @@ def main(argv: list[str] | None = None) -> int:
     :param argv: command-line arguments.
     """
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--trials", type=int, default=24, help="trials per configuration")
+    ap.add_argument("--trials", type=int, default=8, help="trials per configuration and round")
+    ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds")
     ap.add_argument("--trial-seconds", type=float, default=10.0, help="simulated s per trial")
     ap.add_argument("--json", help="also write the figures here")
     args = ap.parse_args(argv)
@@ -51,23 +53,33 @@ def main(argv: list[str] | None = None) -> int:
         "(figures are only meaningful on an otherwise idle machine)",
         flush=True,
     )
-    figures: dict[str, float] = {}
-    results = {}
-    for name, make in (
-        ("process x1", lambda: ProcessBackend(EnvRunner(env_kwargs), workers=1)),
-        ("process x2", lambda: ProcessBackend(EnvRunner(env_kwargs), workers=2)),
-        ("ray x2", lambda: RayBackend(EnvRunner(env_kwargs), workers=2)),
-    ):
-        with make() as be:
-            tps, res = _measure(be, jobs)
-        figures[name] = tps
-        results[name] = [(r.reward, r.info["forward_distance_m"]) for r in res]
-        fell = sum(bool(r.info["fell"]) for r in res)
-        print(
-            f"{name:<11} {tps:6.3f} trials/s  ({args.trials} trials of "
-            f"{args.trial_seconds:g} s, {fell} fell)",
-            flush=True,
-        )
+    backends = {
+        "process x1": ProcessBackend(EnvRunner(env_kwargs), workers=1),
+        "process x2": ProcessBackend(EnvRunner(env_kwargs), workers=2),
+        "ray x2": RayBackend(EnvRunner(env_kwargs), workers=2),
+    }
+    elapsed = dict.fromkeys(backends, 0.0)
+    results: dict[str, list] = {}
+    fell = 0
+    try:
+        for be in backends.values():  # start workers, build envs, two trials each untimed
+            be.warmup()
+            be.run(jobs[: 2 * be.workers])
+        # Interleaved rounds: a slow drift of the machine's speed hits every backend alike.
+        for _ in range(args.rounds):
+            for name, be in backends.items():
+                dt, res = _timed(be, jobs)
+                elapsed[name] += dt
+                results[name] = [(r.reward, r.info["forward_distance_m"]) for r in res]
+                fell = sum(bool(r.info["fell"]) for r in res)
+    finally:
+        for be in backends.values():
+            be.close()
+    n = args.trials * args.rounds
+    figures = {name: n / t for name, t in elapsed.items()}
+    for name, tps in figures.items():
+        print(f"{name:<11} {tps:6.3f} trials/s  ({n} trials of {args.trial_seconds:g} s)")
+    print(f"trials that fell: {fell} of {args.trials} per batch")
     same = results["process x1"] == results["process x2"] == results["ray x2"]
     scaling = figures["process x2"] / figures["process x1"]
     overhead = 1.0 - figures["ray x2"] / figures["process x2"]
@@ -82,6 +94,7 @@ def main(argv: list[str] | None = None) -> int:
                     "scaling_2_over_1": scaling,
                     "ray_overhead": overhead,
                     "same_results": same,
+                    "load_before": load,
                     **vars(args),
                 },
                 f,
