@@ -10,7 +10,9 @@ In one run, alternating, ``--repeats`` times:
    physics floor.
 
 Prints trials per second, simulated seconds per wall second and the ratios
-env / raw-replay and env / stepSimulation-only (medians over repeats).
+env / raw-replay and env / stepSimulation-only (medians over repeats), in
+this thread's CPU time (``time.thread_time``: another busy process on the
+machine does not skew the ratios) and in wall-clock time.
 
     python benchmarks/bench_env.py --repeats 5
 """
@@ -28,7 +30,23 @@ import pybullet as p
 import nao_walk_env
 
 
+class _Clock:
+    """Accumulates wall and CPU time of the timed sections."""
+
+    def __init__(self) -> None:
+        self.wall = self.cpu = 0.0
+
+    def __enter__(self) -> _Clock:
+        self._w, self._c = time.perf_counter(), time.thread_time()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.wall += time.perf_counter() - self._w
+        self.cpu += time.thread_time() - self._c
+
+
 def run(repeats: int, seed: int, env_kwargs: dict) -> dict[str, float]:
+    """Time ``repeats`` env trials and raw replays; medians in seconds."""
     env = gym.make("NaoWalk-v0", **env_kwargs).unwrapped
     sim = env.sim
     recorded: list[list[float]] = []
@@ -38,47 +56,36 @@ def run(repeats: int, seed: int, env_kwargs: dict) -> dict[str, float]:
         recorded.append(u.tolist())
         send(u)
 
-    t_env, t_raw, t_step, sim_s = [], [], [], []
+    rows = []
     for _ in range(repeats):
         recorded.clear()
         sim.command = recording_command
         env.reset(seed=seed)
-        t0 = time.perf_counter()
-        _, _, _, _, info = env.step(nao_walk_env.DEFAULT_ACTION)
-        t_env.append(time.perf_counter() - t0)
+        with _Clock() as t_env:
+            _, _, _, _, info = env.step(nao_walk_env.DEFAULT_ACTION)
         sim.command = send
-        sim_s.append(info["sim_time_s"])
 
         # raw replay of the same commands from the same start state
         env.reset(seed=seed)
         ids, torque, cid, robot = sim.joint_ids, sim.torque.tolist(), sim.cid, sim.robot
         substeps = sim.substeps
-        stepping = 0.0
-        t0 = time.perf_counter()
-        for u in recorded:
-            p.setJointMotorControlArray(
-                robot, ids, p.VELOCITY_CONTROL, targetVelocities=u, forces=torque,
-                physicsClientId=cid,
-            )  # fmt: skip
-            s0 = time.perf_counter()
-            for _ in range(substeps):
-                p.stepSimulation(physicsClientId=cid)
-            stepping += time.perf_counter() - s0
-        t_raw.append(time.perf_counter() - t0)
-        t_step.append(stepping)
+        t_step = _Clock()
+        with _Clock() as t_raw:
+            for u in recorded:
+                p.setJointMotorControlArray(
+                    robot, ids, p.VELOCITY_CONTROL, targetVelocities=u, forces=torque,
+                    physicsClientId=cid,
+                )  # fmt: skip
+                with t_step:
+                    for _ in range(substeps):
+                        p.stepSimulation(physicsClientId=cid)
+        rows.append((t_env, t_raw, t_step))
     env.close()
-    te, tr, ts = (statistics.median(v) for v in (t_env, t_raw, t_step))
-    return {
-        "cycles": len(recorded),
-        "sim_s": sim_s[-1],
-        "env_s": te,
-        "raw_s": tr,
-        "step_s": ts,
-        "trials_per_s": 1.0 / te,
-        "sim_per_wall": sim_s[-1] / te,
-        "env_over_raw": te / tr,
-        "env_over_step": te / ts,
-    }
+    out: dict[str, float] = {"cycles": len(recorded), "sim_s": info["sim_time_s"]}
+    for kind in ("cpu", "wall"):
+        te, tr, ts = (statistics.median(getattr(r[i], kind) for r in rows) for i in range(3))
+        out.update({f"env_{kind}": te, f"raw_{kind}": tr, f"step_{kind}": ts})
+    return out
 
 
 def main() -> None:
@@ -88,15 +95,20 @@ def main() -> None:
     ap.add_argument("--trial-seconds", type=float, default=10.0)
     args = ap.parse_args()
     r = run(args.repeats, args.seed, {"trial_seconds": args.trial_seconds})
-    print(f"trial: {r['sim_s']:.2f} s simulated, {r['cycles']} control cycles, "
-          f"median of {args.repeats}")  # fmt: skip
-    print(f"env trial            {r['env_s'] * 1e3:8.1f} ms  ({r['trials_per_s']:.2f} trials/s, "
-          f"{r['sim_per_wall']:.1f} sim s per wall s)")  # fmt: skip
-    print(f"raw replay           {r['raw_s'] * 1e3:8.1f} ms")
-    print(f"stepSimulation only  {r['step_s'] * 1e3:8.1f} ms")
-    print(f"env / raw replay     {r['env_over_raw']:.3f}")
-    print(f"env / stepSimulation {r['env_over_step']:.3f}")
-    print(f"controller + I/O per cycle: {(r['env_s'] - r['step_s']) / r['cycles'] * 1e6:.1f} us")
+    n = r["cycles"]
+    print(f"trial of DEFAULT_ACTION: {r['sim_s']:.2f} s simulated, {n} control cycles, "
+          f"median of {args.repeats} repeats")  # fmt: skip
+    print(f"{'':22s}{'cpu ms':>10s}{'wall ms':>10s}")
+    rows = (("env trial", "env"), ("raw replay", "raw"), ("stepSimulation only", "step"))
+    for label, key in rows:
+        print(f"{label:22s}{r[key + '_cpu'] * 1e3:10.1f}{r[key + '_wall'] * 1e3:10.1f}")
+    for kind in ("cpu", "wall"):
+        env_t, raw_t, step_t = r[f"env_{kind}"], r[f"raw_{kind}"], r[f"step_{kind}"]
+        print(f"[{kind}] env / raw replay {env_t / raw_t:.3f}, "
+              f"env / stepSimulation {env_t / step_t:.3f}, "
+              f"controller+I/O {(env_t - step_t) / n * 1e6:.0f} us/cycle")  # fmt: skip
+    print(f"trials per second {1.0 / r['env_wall']:.2f} (wall), "
+          f"{r['sim_s'] / r['env_wall']:.1f} simulated s per wall s")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -79,8 +79,12 @@ class CPGController:
     :param joint_high: upper joint limits (rad).
     :param touch_feedback: apply the touch phase reset of eq. (2).
     :param stride_update: apply the stride update rule of eq. (7).
-    :param min_air_s: a touchdown counts only after the foot was off the ground
-        at least this long (s), so contact chatter is not counted as steps.
+    :param min_air_s: a new contact counts only after the foot was off the
+        ground at least this long (s), so contact chatter is not counted.
+
+    A touchdown (a step: the event of eq. (2) and (7)) is a new contact inside
+    the oscillator's touch window (:meth:`PhaseOscillators.in_touch_window`);
+    new contacts elsewhere in the cycle are counted in ``other_contacts``.
     :param max_speed: joint speed limit for the PD output (rad/s).
     """
 
@@ -119,9 +123,10 @@ class CPGController:
         """Start of a trial: left leg at the start of support, right at the start of swing."""
         self.cpg.reset((0.0, 0.0, math.pi))
         self.stride.reset()
-        self.air_cycles = [self.min_air_cycles, self.min_air_cycles]
+        self.air_cycles = [0, 0]  # both soles are down at the start
         self.touchdowns = [0, 0]
         self.touchdown_order: list[str] = []  # "L"/"R" in the order the feet landed
+        self.other_contacts = [0, 0]
         self.q_target_prev: np.ndarray | None = None
 
     def targets(self) -> np.ndarray:
@@ -137,15 +142,12 @@ class CPGController:
         q[RIGHT_LEG] = _leg_angles(xr, zr, sway, self.gamma)
         return np.minimum(np.maximum(q, self.joint_low), self.joint_high)
 
-    def detect_touchdowns(self, contact: tuple[bool, bool]) -> tuple[bool, bool]:
-        """Touchdown = no contact (for ``min_air_s``) to contact, per foot."""
+    def detect_contacts(self, contact: tuple[bool, bool]) -> tuple[bool, bool]:
+        """Per foot: no contact (for at least ``min_air_s``) to contact."""
         out = [False, False]
         for i in (0, 1):
             if contact[i]:
-                if self.air_cycles[i] >= self.min_air_cycles:
-                    out[i] = True
-                    self.touchdowns[i] += 1
-                    self.touchdown_order.append("LR"[i])
+                out[i] = self.air_cycles[i] >= self.min_air_cycles
                 self.air_cycles[i] = 0
             else:
                 self.air_cycles[i] += 1
@@ -158,11 +160,20 @@ class CPGController:
         :param qd: joint angular velocities (rad/s).
         :param contact: whether the left / right sole touches the ground.
         """
-        touched = self.detect_touchdowns(contact)
-        n_touch = touched[0] + touched[1]
-        if n_touch:
-            self.stride.touchdown(n_touch)  # eq. (7)
-        self.cpg.step(self.dt, touched if self.touch_feedback else (False, False))
+        new_contact = self.detect_contacts(contact)
+        self.cpg.step(self.dt)  # eq. (1)
+        for leg in (0, 1):
+            if not new_contact[leg]:
+                continue
+            if self.cpg.in_touch_window(leg):
+                # a landing: the touchdown of eq. (2) and (7)
+                self.touchdowns[leg] += 1
+                self.touchdown_order.append("LR"[leg])
+                self.stride.touchdown()
+                if self.touch_feedback:
+                    self.cpg.touch(leg)
+            else:
+                self.other_contacts[leg] += 1  # a scuff in swing or a bounce in support
         q_target = self.targets()
         if self.q_target_prev is None:
             qd_target = np.zeros_like(q_target)

@@ -19,9 +19,12 @@ Readings (``method.md`` section 1), fixed here:
   The offsets are consistent around the loop (``delta_12 + delta_23 + delta_31 = 0``),
   so all three locks hold at once.
 - The touch reset (2) is a jump of the leg's phase to ``phi_touch`` when its
-  foot lands; it is applied only while the leg is in the second half of its
-  swing (``touch_window``), because a no-contact-to-contact transition in
-  support or just after lift-off is a bouncing foot, not a landing.
+  foot lands. A landing is a no-contact-to-contact transition within
+  ``touch_window`` of ``phi_touch`` (default a quarter cycle either side:
+  late swing or early support). Early landings jump the phase forward, late
+  ones (the foot lags its target) pull it back, so the leg's support starts
+  when the foot really lands. Transitions elsewhere (a toe scuffing at
+  lift-off, a bounce in mid-support) are not landings and reset nothing.
 
 Phases are kept in ``[0, 2 pi)``. Integration is explicit Euler at the
 controller's cycle (20 ms); at ``omega <= 5 pi`` rad/s and ``|K| <= 10`` the
@@ -59,8 +62,8 @@ class PhaseOscillators:
     :param k23: left-right leg coupling (rad/s; stable locking for < 0).
     :param phi_touch: phase a leg is reset to when its foot lands (rad); 0 is
         the start of support in :func:`nao_walk_env.trajectory.foot_target`.
-    :param touch_window: ``(lo, hi)`` leg phases (rad) within which a landing
-        resets the phase; default the second half of swing ``[1.5 pi, 2 pi)``.
+    :param touch_window: ``(lo, hi)`` phase offsets from ``phi_touch`` (rad)
+        within which a contact is a landing; default ``(-pi/2, pi/2)``.
     :param delta: 3x3 phase offsets ``delta_ij`` (rad), antisymmetric.
     """
 
@@ -70,7 +73,7 @@ class PhaseOscillators:
         k12: float,
         k23: float,
         phi_touch: float = 0.0,
-        touch_window: tuple[float, float] = (1.5 * math.pi, TWO_PI),
+        touch_window: tuple[float, float] = (-0.5 * math.pi, 0.5 * math.pi),
         delta: tuple[tuple[float, float, float], ...] = DEFAULT_DELTA,
     ) -> None:
         self.omega = float(omega)
@@ -108,23 +111,30 @@ class PhaseOscillators:
             w + k31 * sin(p3 - p1 + d31) + k32 * sin(p3 - p2 + d32),
         ]
 
+    def in_touch_window(self, leg: int) -> bool:
+        """Whether a contact of ``leg`` (0 left, 1 right) now would be a landing."""
+        off = wrap(self.phi[leg + 1] - self.phi_touch + math.pi) - math.pi  # in [-pi, pi)
+        return self.touch_window[0] <= off < self.touch_window[1]
+
+    def touch(self, leg: int) -> None:
+        """Eq. (2): ``F_i = (phi_touch - phi_i) delta(t - t_touch)``, a jump to ``phi_touch``."""
+        self.phi[leg + 1] = self.phi_touch
+
     def step(self, dt: float, touched: tuple[bool, bool] = (False, False)) -> list[float]:
-        """Advance the phases by ``dt`` seconds; then apply the touch reset (2).
+        """Advance the phases by ``dt`` seconds (eq. 1); then apply the touch reset (2).
 
         :param dt: time step (s).
-        :param touched: whether the left / right foot landed during this step
-            (force sensor went from no contact to contact).
+        :param touched: whether the left / right foot's sensor went from no
+            contact to contact during this step; it resets the phase only
+            inside the touch window.
         :return: the new phases ``[roll, left, right]`` (rad, in ``[0, 2 pi)``).
         """
         dphi = self.derivative(self.phi)
-        phi = [wrap(p + dt * v) for p, v in zip(self.phi, dphi, strict=True)]
-        lo, hi = self.touch_window
+        self.phi = [wrap(p + dt * v) for p, v in zip(self.phi, dphi, strict=True)]
         for leg in (0, 1):
-            # F_i = (phi_touch - phi_i) delta(t - t_touch): a jump to phi_touch
-            if touched[leg] and lo <= phi[leg + 1] < hi:
-                phi[leg + 1] = self.phi_touch
-        self.phi = phi
-        return phi
+            if touched[leg] and self.in_touch_window(leg):
+                self.touch(leg)
+        return self.phi
 
     def phase_differences(self) -> tuple[float, float]:
         """``(phi_1 - phi_2, phi_2 - phi_3)`` wrapped to ``[0, 2 pi)`` (rad)."""

@@ -396,6 +396,8 @@ class NaoWalkEnv(gym.Env):
             "touchdowns_left": int(ctrl.touchdowns[0]),
             "touchdowns_right": int(ctrl.touchdowns[1]),
             "touchdown_order": "".join(ctrl.touchdown_order),
+            "other_contacts_left": int(ctrl.other_contacts[0]),
+            "other_contacts_right": int(ctrl.other_contacts[1]),
             "mean_forward_speed_mps": forward / sim_time,
             "final_stride_m": float(ctrl.stride.alpha),
         }

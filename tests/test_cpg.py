@@ -53,12 +53,20 @@ def test_touch_sets_phase_to_phi_touch():
     assert phi[2] != 0.0
 
 
-def test_touch_outside_the_window_is_ignored():
-    # a contact blip during support or right after lift-off is not a landing
+def test_late_landing_pulls_the_phase_back():
+    # the foot lags its target and lands early in support: support restarts
     osc = PhaseOscillators(omega=2.0, k12=0.0, k23=0.0)
-    osc.reset((0.0, 0.5 * math.pi, 1.1 * math.pi))
+    osc.reset((0.0, 0.2 * math.pi, 1.2 * math.pi))
+    assert osc.step(0.01, touched=(True, False))[1] == 0.0
+
+
+def test_touch_outside_the_window_is_ignored():
+    # a bounce in mid-support or a toe scuffing at lift-off is not a landing
+    osc = PhaseOscillators(omega=2.0, k12=0.0, k23=0.0)
+    osc.reset((0.0, 0.6 * math.pi, 1.1 * math.pi))
+    assert not osc.in_touch_window(0) and not osc.in_touch_window(1)
     phi = osc.step(0.01, touched=(True, True))
-    assert phi[1] == pytest.approx(0.5 * math.pi + 0.02)
+    assert phi[1] == pytest.approx(0.6 * math.pi + 0.02)
     assert phi[2] == pytest.approx(1.1 * math.pi + 0.02)
 
 
