@@ -59,6 +59,7 @@ def main(argv: list[str] | None = None) -> int:
         "ray x2": RayBackend(EnvRunner(env_kwargs), workers=2),
     }
     elapsed = dict.fromkeys(backends, 0.0)
+    busy = dict.fromkeys(backends, 0.0)  # sum of the trials' own wall time (info)
     results: dict[str, list] = {}
     fell = 0
     try:
@@ -70,6 +71,7 @@ def main(argv: list[str] | None = None) -> int:
             for name, be in backends.items():
                 dt, res = _timed(be, jobs)
                 elapsed[name] += dt
+                busy[name] += sum(float(r.info["wall_time_s"]) for r in res)
                 results[name] = [(r.reward, r.info["forward_distance_m"]) for r in res]
                 fell = sum(bool(r.info["fell"]) for r in res)
     finally:
@@ -77,8 +79,12 @@ def main(argv: list[str] | None = None) -> int:
             be.close()
     n = args.trials * args.rounds
     figures = {name: n / t for name, t in elapsed.items()}
+    util = {name: busy[name] / (elapsed[name] * backends[name].workers) for name in backends}
     for name, tps in figures.items():
-        print(f"{name:<11} {tps:6.3f} trials/s  ({n} trials of {args.trial_seconds:g} s)")
+        print(
+            f"{name:<11} {tps:6.3f} trials/s  ({n} trials of {args.trial_seconds:g} s; "
+            f"{busy[name] / n:.3f} s per trial inside the env, workers busy {util[name]:.1%})"
+        )
     print(f"trials that fell: {fell} of {args.trials} per batch")
     same = results["process x1"] == results["process x2"] == results["ray x2"]
     scaling = figures["process x2"] / figures["process x1"]
@@ -93,6 +99,7 @@ def main(argv: list[str] | None = None) -> int:
                     "trials_per_s": figures,
                     "scaling_2_over_1": scaling,
                     "ray_overhead": overhead,
+                    "worker_utilization": util,
                     "same_results": same,
                     "load_before": load,
                     **vars(args),
