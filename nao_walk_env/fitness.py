@@ -2,7 +2,7 @@
 
 The env's reward is the paper's later-stage fitness of one trial::
 
-    reward = d - c1 |d_y| - c2 sum_t |g_y(t)| dt
+    reward = d - c1 |d_y| - c2 sum_t |g_y(t)| dt  [- fall_penalty if fell]
 
 ``d``: forward distance of the torso from its start (m), ``d_y``: its
 sideways displacement (m), ``g_y``: the roll gyro (rad/s), so the last sum is
@@ -21,7 +21,13 @@ from __future__ import annotations
 
 
 def reward_terms(
-    forward_m: float, drift_m: float, gyro_integral_rad: float, c1: float, c2: float
+    forward_m: float,
+    drift_m: float,
+    gyro_integral_rad: float,
+    c1: float,
+    c2: float,
+    fell: bool = False,
+    fall_penalty: float = 0.0,
 ) -> dict[str, float]:
     """Signed reward terms of one trial; their sum is the reward.
 
@@ -30,12 +36,15 @@ def reward_terms(
     :param gyro_integral_rad: integral of ``|roll rate|`` over the trial (rad).
     :param c1: weight of the sideways drift (1/m * m = dimensionless).
     :param c2: weight of the roll-rate integral (m/rad).
-    :return: ``{"reward_forward", "reward_drift", "reward_gyro"}``.
+    :param fell: whether the trial ended in a fall.
+    :param fall_penalty: subtracted when the robot fell (m); 0 in the paper.
+    :return: ``{"reward_forward", "reward_drift", "reward_gyro", "reward_fall"}``.
     """
     return {
         "reward_forward": float(forward_m),
         "reward_drift": -float(c1) * abs(float(drift_m)),
         "reward_gyro": -float(c2) * float(gyro_integral_rad),
+        "reward_fall": -float(fall_penalty) if fell else 0.0,
     }
 
 

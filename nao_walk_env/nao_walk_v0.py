@@ -27,8 +27,8 @@ the end of the trial.
 The paper's later-stage fitness (eq. 8, second line) of one trial, with
 signed terms in ``info``::
 
-    reward = reward_forward + reward_drift + reward_gyro
-           = d - c1 |d_y| - c2 * integral |roll rate| dt
+    reward = reward_forward + reward_drift + reward_gyro + reward_fall
+           = d - c1 |d_y| - c2 * integral |roll rate| dt  [- fall_penalty if fell]
 
 ``d`` is the torso's forward (world x) displacement (m), ``d_y`` its
 sideways displacement (m). The generation-dependent switch of eq. (8) is
@@ -71,6 +71,7 @@ than the feet touching the ground, or a physics blow-up (non-finite or
 | ``randomize_mass`` | None | 1 | ``(low, high)`` scale of each body's mass per reset |
 | ``c1`` | 1.0 | 1 | weight of the sideways drift |
 | ``c2`` | 0.1 | m/rad | weight of the roll-rate integral |
+| ``fall_penalty`` | 0.0 | m | subtracted from the reward of a fall (not in the paper) |
 | ``fall_height`` | 0.20 | m | torso centre height below which the robot has fallen |
 | ``fall_tilt`` | 0.8 | rad | torso tilt beyond which the robot has fallen |
 | ``info_wall_time`` | True | | report ``wall_time_s`` (the one non-deterministic entry) |
@@ -139,6 +140,7 @@ class NaoWalkEnv(gym.Env):
         randomize_mass: tuple[float, float] | None = None,
         c1: float = 1.0,
         c2: float = 0.1,
+        fall_penalty: float = 0.0,
         fall_height: float = 0.20,
         fall_tilt: float = 0.8,
         info_wall_time: bool = True,
@@ -164,6 +166,7 @@ class NaoWalkEnv(gym.Env):
             "push_count": push_count,
             "c1": c1,
             "c2": c2,
+            "fall_penalty": fall_penalty,
             "fall_height": fall_height,
             "fall_tilt": fall_tilt,
         }
@@ -200,6 +203,7 @@ class NaoWalkEnv(gym.Env):
         self.randomize_torque = _check_range("randomize_torque", randomize_torque)
         self.randomize_mass = _check_range("randomize_mass", randomize_mass)
         self.c1, self.c2 = float(c1), float(c2)
+        self.fall_penalty = float(fall_penalty)
         self.fall_height, self.fall_tilt = float(fall_height), float(fall_tilt)
         self.info_wall_time = bool(info_wall_time)
         self.render_mode = render_mode
@@ -288,6 +292,8 @@ class NaoWalkEnv(gym.Env):
             stats["gyro_roll_integral_rad"],
             self.c1,
             self.c2,
+            stats["fell"],
+            self.fall_penalty,
         )
         reward = float(sum(terms.values()))
         info: dict[str, Any] = {**terms, **stats, "action_clipped": clipped}

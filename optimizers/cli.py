@@ -21,7 +21,7 @@ from typing import Any, NoReturn
 import numpy as np
 
 #: Default budget of ``nao-walk optimize``: about five minutes on two cores.
-DEFAULT_BUDGET = 800
+DEFAULT_BUDGET = 600
 
 
 class CliError(Exception):

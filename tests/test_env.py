@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import warnings
 
@@ -32,6 +33,7 @@ INFO_KEYS = {
     "reward_forward",
     "reward_drift",
     "reward_gyro",
+    "reward_fall",
     "action_clipped",
     "physics",
 }
@@ -92,9 +94,9 @@ def test_one_step_episode_info_and_reward_terms(env):
     assert terminated is True and truncated is False
     assert isinstance(reward, float) and math.isfinite(reward)
     assert INFO_KEYS <= set(info)
-    assert reward == pytest.approx(
-        info["reward_forward"] + info["reward_drift"] + info["reward_gyro"]
-    )
+    terms = [v for k, v in info.items() if k.startswith("reward_")]
+    assert len(terms) == 4
+    assert reward == sum(terms)
     assert info["reward_forward"] == info["forward_distance_m"]
     assert info["reward_drift"] <= 0 and info["reward_gyro"] <= 0
     assert info["sim_time_s"] == pytest.approx(0.4)
@@ -201,11 +203,13 @@ def test_physics_blowup_is_a_fall_with_finite_reward():
         physics_substeps=1,
         solver_iterations=1,
         torque_limit=1e4,
+        fall_penalty=2.0,
     )
     e.reset(seed=0)
     _, r, *_, info = e.step(np.ones(17, dtype=np.float32))
     e.close()
     assert info["fell"] is True
+    assert info["reward_fall"] == -2.0
     assert math.isfinite(r)
     assert all(math.isfinite(v) for v in (info["forward_distance_m"], info["sideways_drift_m"]))
 
@@ -329,6 +333,6 @@ def test_default_gait_walks():
         order = info["touchdown_order"]
         assert info["touchdowns_left"] >= 8 and info["touchdowns_right"] >= 8
         # real alternation: the feet land in turn (L R L R ...), allowing rare double taps
-        same = sum(a == b for a, b in zip(order, order[1:], strict=True))
+        same = sum(a == b for a, b in itertools.pairwise(order))
         assert same <= 0.1 * len(order), order
     e.close()

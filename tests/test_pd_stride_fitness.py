@@ -55,7 +55,13 @@ def test_stride_rule_off_uses_alpha_max():
 
 def test_reward_terms_are_signed():
     t = reward_terms(2.0, -0.3, 4.0, c1=1.0, c2=0.1)
-    assert t == {"reward_forward": 2.0, "reward_drift": -0.3, "reward_gyro": pytest.approx(-0.4)}
+    assert t == {
+        "reward_forward": 2.0,
+        "reward_drift": -0.3,
+        "reward_gyro": pytest.approx(-0.4),
+        "reward_fall": 0.0,
+    }
+    assert reward_terms(2.0, 0.0, 0.0, 1.0, 0.1, fell=True, fall_penalty=3.0)["reward_fall"] == -3.0
 
 
 def test_paper_fitness_switch():
