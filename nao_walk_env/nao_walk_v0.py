@@ -431,9 +431,9 @@ class NaoWalkEnv(gym.Env):
         pos, _, _, _ = sim.base()
         view = p.computeViewMatrixFromYawPitchRoll(
             cameraTargetPosition=[pos[0], pos[1], 0.25],
-            distance=1.2,
-            yaw=60.0,
-            pitch=-15.0,
+            distance=1.0,
+            yaw=30.0,  # three-quarter view from the robot's right side
+            pitch=-12.0,
             roll=0.0,
             upAxisIndex=2,
             physicsClientId=sim.cid,

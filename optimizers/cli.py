@@ -53,9 +53,17 @@ def _json_arg(text: str | None, what: str) -> dict[str, Any]:
 
 
 def _load_best(path: str) -> dict[str, Any]:
-    """Read a ``best.json`` (or any JSON with a 17-long ``normalized`` list)."""
+    """Read a ``best.json`` (or any JSON with a 17-long ``normalized`` list).
+
+    The name ``default`` stands for the shipped ``nao_walk_env.DEFAULT_ACTION``.
+    """
     from nao_walk_env.params import N_PARAMS
 
+    if path == "default":
+        import nao_walk_env
+
+        action = nao_walk_env.DEFAULT_ACTION.tolist()
+        return {"normalized": action, "env_kwargs": {}, "reset_seed": 0}
     p = Path(path)
     if not p.is_file():
         raise CliError(f"{path}: no such file")
@@ -256,6 +264,10 @@ def cmd_replay(args: argparse.Namespace) -> int:
                 iio.imwrite(tmp, np.asarray(frames), duration=1000.0 / fps, loop=0)
             else:
                 iio.imwrite(tmp, np.asarray(frames), fps=fps)
+            # mkstemp makes 0600 files; a video is for sharing: the umask's usual mode
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o666 & ~umask)
             os.replace(tmp, dest)
         finally:
             with contextlib.suppress(FileNotFoundError):
@@ -406,7 +418,7 @@ def build_parser() -> argparse.ArgumentParser:
     ls.set_defaults(func=cmd_optimizers)
 
     r = sub.add_parser("replay", help="render a trial of best.json to a video or the GUI")
-    r.add_argument("best", help="best.json of a run")
+    r.add_argument("best", help="best.json of a run, or 'default' for DEFAULT_ACTION")
     r.add_argument("--gif", help="write an animated GIF here")
     r.add_argument("--mp4", help="write an MP4 here (needs imageio-ffmpeg)")
     r.add_argument("--gui", action="store_true", help="open the PyBullet GUI")
@@ -415,7 +427,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(func=cmd_replay)
 
     e = sub.add_parser("evaluate", help="success rate, distance and speed over reset seeds")
-    e.add_argument("best", help="best.json of a run")
+    e.add_argument("best", help="best.json of a run, or 'default' for DEFAULT_ACTION")
     e.add_argument("--episodes", type=int, default=20, help="number of reset seeds")
     e.add_argument("--seed", type=int, default=0, help="evaluation seed")
     e.add_argument("--env-kwargs", help="override env keyword arguments (JSON object)")
