@@ -17,8 +17,9 @@ infinite or wrong-shaped actions raise ``ValueError``.
 
 ``Box(float32, (32,))``, the robot's proprioceptive state: the 22 joint
 angles (rad, order :data:`JOINT_NAMES`), torso roll and pitch (rad), gyro
-(3, torso frame, rad/s), accelerometer (3, torso frame, m/s^2; gravity
-reaction at rest), left and right foot normal force (N). After ``reset()``
+(3, torso frame, rad/s), accelerometer (3, torso frame, m/s^2: the torso's
+acceleration over the last control cycle plus gravity; at rest after a
+reset, the gravity reaction), left and right foot normal force (N). After ``reset()``
 it shows the start state with its reset noise; after ``step()`` the state at
 the end of the trial.
 
@@ -274,6 +275,7 @@ class NaoWalkEnv(gym.Env):
             )
         self._ready = True
         self._frames = []
+        self._accel_world = [0.0, 0.0, GRAVITY]  # at rest in the restored settled state
         return self._observation(), {"physics": dict(self._physics)}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -340,7 +342,8 @@ class NaoWalkEnv(gym.Env):
             touch_feedback=self.touch_feedback,
             stride_update=self.stride_update,
         )
-        pos0, _, _, _ = sim.base()
+        pos0, _, lin_now, _ = sim.base()
+        lin_prev = lin_now
         x0, y0 = pos0[0], pos0[1]
         ground_z = sim.ground_z
         pushes = list(self._pushes)
@@ -360,13 +363,11 @@ class NaoWalkEnv(gym.Env):
             u = ctrl.step(q, qd, (fl > 0.0, fr > 0.0))
             sim.command(u)
             if pushes and pushes[0][0] == k:
-                sim.push(pushes.pop(0)[1])
-                sim.advance(1)
-                sim.advance(sim.substeps - 1)
-            else:
-                sim.advance()
+                sim.push(pushes.pop(0)[1])  # acts during the first substep only
+            sim.advance()
             cycles = k + 1
             pos, orn, lin, ang = sim.base()
+            lin_prev, lin_now = lin_now, lin
             ax, az = torso_axes(orn)
             roll_rate = ang[0] * ax[0] + ang[1] * ax[1] + ang[2] * ax[2]
             if not (
@@ -389,6 +390,9 @@ class NaoWalkEnv(gym.Env):
                 self._frames.append(self._frame())
             if human:
                 time.sleep(dt)
+        # accelerometer at the end: the torso's acceleration over the last cycle plus gravity
+        self._accel_world = [(b - a) / dt for a, b in zip(lin_prev, lin_now, strict=True)]
+        self._accel_world[2] += GRAVITY
         sim_time = cycles * dt
         forward = float(pos[0] - x0)
         return {
@@ -419,7 +423,7 @@ class NaoWalkEnv(gym.Env):
         roll, pitch, _ = p.getEulerFromQuaternion(orn)
         rot = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
         gyro = rot.T @ np.asarray(ang)
-        accel = rot.T @ np.array([0.0, 0.0, GRAVITY])
+        accel = rot.T @ np.asarray(self._accel_world)
         obs = np.concatenate([q, [roll, pitch], gyro, accel, [fl, fr]])
         obs = np.nan_to_num(obs, nan=0.0)
         return np.clip(obs, self.observation_space.low, self.observation_space.high).astype(
