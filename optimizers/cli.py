@@ -20,6 +20,8 @@ from typing import Any, NoReturn
 
 import numpy as np
 
+from .runfolder import share_mode
+
 #: Default budget of ``nao-walk optimize``: about five minutes on two cores.
 DEFAULT_BUDGET = 600
 
@@ -264,10 +266,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
                 iio.imwrite(tmp, np.asarray(frames), duration=1000.0 / fps, loop=0)
             else:
                 iio.imwrite(tmp, np.asarray(frames), fps=fps)
-            # mkstemp makes 0600 files; a video is for sharing: the umask's usual mode
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp, 0o666 & ~umask)
+            share_mode(tmp)
             os.replace(tmp, dest)
         finally:
             with contextlib.suppress(FileNotFoundError):

@@ -12,7 +12,9 @@ What the paper states, and how it is implemented here:
   needed: then the best ``mu`` of all accepted ones (by fitness) are kept.
 - Mutation: zero-mean normal noise, standard deviation ``sigma`` in normalized
   units (the paper gives no step size), added to one parent drawn uniformly;
-  the child is clipped to the bounds ``[-1, 1]``.
+  the child is clipped to the bounds ``[-1, 1]``. Default 0.2: at the default
+  600-trial budget it found 0.47 and 0.42 m/s gaits (seeds 0, 1) where 0.1
+  found 0.41 and 0.33 m/s (README, "Optimizers at the default budget").
 - Crossover with probability ``crossover_rate`` (5%): the child is the
   centroid of ``crossover_parents`` distinct parents drawn uniformly.
   **Reading:** the number of parents is not given; default 2 (intermediate
@@ -52,7 +54,7 @@ class PaperESOptions(BaseOptions):
 
     mu: int = option(40, "parents (and survivors) per generation; the paper's 40")
     lam: int = option(40, "offspring per generation; the paper's 40")
-    sigma: float = option(0.1, "mutation standard deviation in normalized units ([-1, 1] range)")
+    sigma: float = option(0.2, "mutation standard deviation in normalized units ([-1, 1] range)")
     crossover_rate: float = option(0.05, "probability that a child comes from a centroid; paper 5%")
     crossover_parents: int = option(2, "parents averaged into a crossover child (not in the paper)")
     mutate_after_crossover: bool = option(True, "add mutation noise to crossover children too")

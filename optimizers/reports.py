@@ -11,6 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from .runfolder import share_mode
+
 
 def curve_png(path: Path, records: list[dict[str, Any]], title: str = "") -> None:
     """Plot best-so-far and per-generation median fitness against trials.
@@ -47,6 +49,7 @@ def curve_png(path: Path, records: list[dict[str, Any]], title: str = "") -> Non
     os.close(fd)
     try:
         fig.savefig(tmp, format="png")
+        share_mode(tmp)
         os.replace(tmp, path)
     finally:
         plt.close(fig)

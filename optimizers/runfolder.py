@@ -39,6 +39,16 @@ class RunError(RuntimeError):
     """A run folder that cannot be created or resumed (bad input, not a crash)."""
 
 
+def share_mode(tmp: str | Path) -> None:
+    """Give a ``mkstemp`` file (0600) the mode a plain ``open`` would: 0666 less the umask.
+
+    Run folders and videos are meant to be read by others.
+    """
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
+
+
 def atomic_write_text(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` atomically (temporary file, fsync, ``os.replace``).
 
@@ -52,6 +62,7 @@ def atomic_write_text(path: Path, text: str) -> None:
             f.write(text)
             f.flush()
             os.fsync(f.fileno())
+        share_mode(tmp)
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):
