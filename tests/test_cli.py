@@ -165,6 +165,16 @@ def test_replay_gif(tiny_run, capsys, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["best.gif"]
 
 
+def test_replay_mp4(tiny_run, tmp_path):
+    import imageio.v3 as iio
+
+    mp4 = tmp_path / "best.mp4"
+    assert main(["replay", str(tiny_run / "best.json"), "--mp4", str(mp4)]) == 0
+    frames = iio.imread(mp4, index=None)
+    assert frames.ndim == 4 and frames.shape[0] >= 5
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["best.mp4"]
+
+
 @pytest.mark.slow
 def test_outside_plugin_registered_through_entry_point(tmp_path):
     env = {"PYTHONPATH": PLUGINS}
