@@ -20,7 +20,6 @@ PyBullet behaviours handled here (``pybullet_notes.md``):
 
 from __future__ import annotations
 
-import math
 from importlib import resources
 from pathlib import Path
 
@@ -295,15 +294,3 @@ def torso_axes(orn: tuple[float, float, float, float]) -> tuple[tuple, tuple]:
     ax = (1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y))
     az = (2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y))
     return ax, az
-
-
-def roll_pitch(orn: tuple[float, float, float, float]) -> tuple[float, float]:
-    """Torso roll and pitch (rad) from a quaternion."""
-    r, pt, _ = p.getEulerFromQuaternion(orn)
-    return r, pt
-
-
-def tilt(orn: tuple[float, float, float, float]) -> float:
-    """Angle between the torso's z axis and the world's vertical (rad)."""
-    _, az = torso_axes(orn)
-    return math.acos(max(-1.0, min(1.0, az[2])))
