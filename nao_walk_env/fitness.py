@@ -19,6 +19,8 @@ The switch depends on the whole generation, so it belongs to the optimizer;
 
 from __future__ import annotations
 
+import numpy as np
+
 
 def reward_terms(
     forward_m: float,
@@ -48,6 +50,17 @@ def reward_terms(
     }
 
 
+def penalized_fitness(d, d_y, gyro_integral, c1: float, c2: float):
+    """Second line of eq. (8), ``d - c1 |d_y| - c2 sum |g_y|``; floats or numpy arrays.
+
+    :param d: forward distance (m).
+    :param d_y: sideways displacement (m).
+    :param gyro_integral: integral of ``|roll rate|`` (rad).
+    :param c1: drift weight; :param c2: gyro weight.
+    """
+    return d - c1 * np.abs(d_y) - c2 * gyro_integral
+
+
 def paper_fitness(
     d: float, d_y: float, gyro_integral: float, d_ave: float, s: float, c1: float, c2: float
 ) -> float:
@@ -62,4 +75,4 @@ def paper_fitness(
     """
     if d_ave < s:
         return float(d)
-    return float(d) - c1 * abs(float(d_y)) - c2 * float(gyro_integral)
+    return float(penalized_fitness(float(d), float(d_y), float(gyro_integral), c1, c2))

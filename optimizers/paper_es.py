@@ -45,6 +45,8 @@ from typing import Any
 
 import numpy as np
 
+from nao_walk_env.fitness import penalized_fitness
+
 from .base import BaseOptions, Optimizer, OptionsError, TrialResult, option
 
 
@@ -132,7 +134,7 @@ class PaperES(Optimizer):
         o = self.options
         if not penalized:
             return m[:, 0].copy()
-        return m[:, 0] - o.c1 * m[:, 1] - o.c2 * m[:, 2]
+        return penalized_fitness(m[:, 0], m[:, 1], m[:, 2], o.c1, o.c2)
 
     def _branch(self, d_ave: float) -> bool:
         pen = bool(d_ave >= self.options.s)
