@@ -2,7 +2,7 @@
 
 SB3 drives its own loop (``learn()`` calls ``env.step()``), so this module is
 a driver, not an ask/tell plugin: a wrapper logs every trial (one episode =
-one step) through :class:`optimizers.runfolder.RunWriter`, the same
+one step) through :class:`nao_walk_runs.runfolder.RunWriter`, the same
 ``trials.jsonl`` / ``best.json`` / ``curve.png`` / ``summary.md`` as
 ``nao-walk optimize``, with reset seeds from the same ``trial_seed(run seed,
 trial index)``, so a researcher compares like with like. Fitness is the env's
@@ -27,9 +27,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from optimizers.backends import trial_seed
+from nao_walk_runs.backends import trial_seed
+from nao_walk_runs.runfolder import RunError, RunWriter, make_record, package_versions
 from optimizers.base import TrialResult
-from optimizers.runfolder import RunError, RunWriter, make_record, package_versions
 
 ENV_ID = "nao_walk_env:NaoWalk-v0"
 #: Algorithms and the settings that make sense for one-step episodes on 2 cores.

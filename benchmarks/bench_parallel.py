@@ -24,7 +24,7 @@ import time
 import numpy as np
 
 import nao_walk_env
-from optimizers.backends import EnvRunner, Job, ProcessBackend, RayBackend, trial_seed
+from nao_walk_runs.backends import EnvRunner, Job, ProcessBackend, RayBackend, trial_seed
 
 
 def _timed(backend, jobs: list[Job]) -> tuple[float, list]:

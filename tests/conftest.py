@@ -36,11 +36,11 @@ def ray_session():
 def run_cli(
     *args: str, env: dict | None = None, timeout: float = 120, cwd: Path | None = None
 ) -> subprocess.CompletedProcess:
-    """Run ``python -m optimizers.cli ARGS`` in a subprocess (text output)."""
+    """Run ``python -m nao_walk_runs.cli ARGS`` in a subprocess (text output)."""
     e = dict(os.environ)
     e.update(env or {})
     return subprocess.run(
-        [sys.executable, "-m", "optimizers.cli", *args],
+        [sys.executable, "-m", "nao_walk_runs.cli", *args],
         capture_output=True,
         text=True,
         timeout=timeout,

@@ -11,7 +11,7 @@ import pytest
 from conftest import SHORT, read_best, read_trials
 
 import nao_walk_env
-from optimizers.backends import (
+from nao_walk_runs.backends import (
     EnvRunner,
     Job,
     ProcessBackend,
@@ -21,7 +21,7 @@ from optimizers.backends import (
     make_backend,
     trial_seed,
 )
-from optimizers.runs import build_config, run_optimization
+from nao_walk_runs.driver import build_config, run_optimization
 
 
 def _jobs(n: int = 6, seed: int = 0) -> list[Job]:

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from conftest import REPO, SHORT, run_cli
 
-from optimizers.cli import main
+from nao_walk_runs.cli import main
 
 SHORT_JSON = json.dumps(SHORT)
 PLUGINS = str(REPO / "tests" / "plugins")

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from conftest import SHORT
 
+from nao_walk_runs.driver import build_config, run_optimization
 from optimizers.registry import default_registry
-from optimizers.runs import build_config, run_optimization
 
 #: Tiny options so that each optimizer runs a few generations in a few trials.
 TINY = {

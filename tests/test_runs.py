@@ -12,7 +12,7 @@ import time
 import pytest
 from conftest import REPO, SHORT, read_best, read_trials
 
-from optimizers.runs import (
+from nao_walk_runs.driver import (
     BEST,
     CHECKPOINT,
     CONFIG,
@@ -128,7 +128,7 @@ def _finished_trials(run) -> set[int]:
 
 def _start(args):
     return subprocess.Popen(
-        [sys.executable, "-m", "optimizers.cli", "optimize", *args, "--no-progress"],
+        [sys.executable, "-m", "nao_walk_runs.cli", "optimize", *args, "--no-progress"],
         cwd=REPO,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,

@@ -84,7 +84,7 @@ def _load_best(path: str) -> dict[str, Any]:
 
 
 def _check_env(env_kwargs: dict[str, Any]) -> None:
-    from .runs import RunError, check_env_kwargs
+    from .driver import RunError, check_env_kwargs
 
     try:
         check_env_kwargs(env_kwargs)
@@ -97,14 +97,15 @@ def _check_env(env_kwargs: dict[str, Any]) -> None:
 
 def cmd_optimize(args: argparse.Namespace) -> int:
     """``nao-walk optimize``."""
-    from .base import OptionsError
-    from .registry import RegistryError
-    from .runs import RunError, build_config, run_optimization
+    from optimizers.base import OptionsError
+    from optimizers.registry import RegistryError
+
+    from .driver import RunError, build_config, run_optimization
 
     if args.resume:
         if args.out:
             raise CliError("give either --out (new run) or --resume DIR, not both")
-        from .runs import RunWriter
+        from .driver import RunWriter
 
         try:
             cfg = RunWriter(Path(args.resume)).read_config()
@@ -177,8 +178,8 @@ def cmd_optimizers(args: argparse.Namespace) -> int:
     """``nao-walk optimizers``: the plugins found, with their options."""
     import dataclasses
 
-    from .base import describe_options
-    from .registry import RegistryError, default_registry
+    from optimizers.base import describe_options
+    from optimizers.registry import RegistryError, default_registry
 
     reg = default_registry()
     listing = []
@@ -379,7 +380,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     print(f"speed:    {res['speed_mean_mps']:.3f} +- {res['speed_std_mps']:.3f} m/s")
     print(f"|drift|:  {res['abs_drift_mean_m']:.3f} m")
     if args.json:
-        from .runs import atomic_write_json
+        from .driver import atomic_write_json
 
         atomic_write_json(Path(args.json), res)
         print(f"wrote {args.json}")

@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from .base import TrialResult
+from optimizers.base import TrialResult
 
 log = logging.getLogger(__name__)
 

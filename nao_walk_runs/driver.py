@@ -21,7 +21,7 @@ A run folder holds:
 - ``best.json``, ``curve.png``, ``summary.md``, and ``events.jsonl`` (worker
   replacements, resumes).
 
-:class:`~optimizers.runfolder.RunWriter` (module :mod:`optimizers.runfolder`) does
+:class:`~nao_walk_runs.runfolder.RunWriter` (module :mod:`nao_walk_runs.runfolder`) does
 the file work and does not care who drives the loop:
 an ask/tell driver (:func:`run_optimization`) uses ``journal`` + ``commit``; a
 driver that knows each trial's fitness at once (e.g. an SB3 callback) calls
@@ -42,10 +42,10 @@ from typing import Any
 import numpy as np
 
 from nao_walk_env.params import PARAM_NAMES
+from optimizers.base import Optimizer, ReplayMismatch, TrialResult, check_candidates, replay
+from optimizers.registry import Registry, default_registry
 
 from .backends import ENV_ID, EnvRunner, Job, import_ray, make_backend, trial_seed
-from .base import Optimizer, ReplayMismatch, TrialResult, check_candidates, replay
-from .registry import Registry, default_registry
 from .runfolder import (  # noqa: F401  (re-exported: the run-folder API lives here too)
     BEST,
     CHECKPOINT,

@@ -1,6 +1,6 @@
 """Run-folder files, independent of who drives the loop (ask/tell driver, SB3, ...).
 
-See :mod:`optimizers.runs` for the layout. :class:`RunWriter` writes and reads
+See :mod:`nao_walk_runs.driver` for the layout. :class:`RunWriter` writes and reads
 the files; :func:`make_record` builds one trial-log line. Every whole-file write
 is atomic (temporary file, fsync, ``os.replace``); JSON-lines files are
 appended and flushed per record and tolerate a torn last line.
@@ -21,8 +21,7 @@ from typing import Any
 import numpy as np
 
 from nao_walk_env.params import as_dict, decode
-
-from .base import TrialResult
+from optimizers.base import TrialResult
 
 CONFIG = "config.json"
 TRIALS = "trials.jsonl"
