@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from .runfolder import share_mode
+from .atomic import share_mode
 
 
 def curve_png(path: Path, records: list[dict[str, Any]], title: str = "") -> None:

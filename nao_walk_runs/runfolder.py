@@ -8,11 +8,9 @@ appended and flushed per record and tolerate a torn last line.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 import platform
-import tempfile
 import time
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -23,6 +21,14 @@ import numpy as np
 from nao_walk_env.params import as_dict, decode
 from optimizers.base import TrialResult
 
+from .atomic import (  # noqa: F401  (re-exported)
+    RunError,
+    atomic_write_json,
+    atomic_write_text,
+    read_jsonl,
+    share_mode,
+)
+
 CONFIG = "config.json"
 TRIALS = "trials.jsonl"
 PARTIAL = "trials.partial.jsonl"
@@ -32,76 +38,6 @@ CURVE = "curve.png"
 SUMMARY = "summary.md"
 EVENTS = "events.jsonl"
 FORMAT = 1
-
-
-class RunError(RuntimeError):
-    """A run folder that cannot be created or resumed (bad input, not a crash)."""
-
-
-def share_mode(tmp: str | Path) -> None:
-    """Give a ``mkstemp`` file (0600) the mode a plain ``open`` would: 0666 less the umask.
-
-    Run folders and videos are meant to be read by others.
-    """
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` atomically (temporary file, fsync, ``os.replace``).
-
-    :param path: destination.
-    :param text: content.
-    """
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        share_mode(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-
-
-def atomic_write_json(path: Path, obj: Any) -> None:
-    """Atomically write ``obj`` as indented JSON.
-
-    :param path: destination.
-    :param obj: JSON-serializable object.
-    """
-    atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=False, allow_nan=False) + "\n")
-
-
-def read_jsonl(path: Path) -> tuple[list[dict[str, Any]], bool]:
-    """Read a JSON-lines file, tolerating a torn last line (a kill mid-write).
-
-    :param path: the file (missing means empty).
-    :return: ``(records, torn)``.
-    :raises RunError: a corrupt line that is not the last one.
-    """
-    path = Path(path)
-    if not path.exists():
-        return [], False
-    lines = path.read_text(encoding="utf-8").split("\n")
-    out = []
-    torn = False
-    for k, line in enumerate(lines):
-        if not line.strip():
-            continue
-        try:
-            out.append(json.loads(line))
-        except json.JSONDecodeError as exc:
-            if k == len(lines) - 1:  # no newline after it: torn by a kill
-                torn = True
-                continue
-            raise RunError(f"{path}: line {k + 1} is not valid JSON ({exc.msg})") from exc
-    return out, torn
 
 
 def package_versions() -> dict[str, str | None]:
