@@ -6,7 +6,10 @@ Pure numpy/math glue of :mod:`cpg` (eq. 1-2), :mod:`trajectory` (eq. 3-6),
 angles and rates and the two feet's contact state, return one angular
 velocity command per joint.
 
-Joint order is :data:`JOINT_NAMES` (the server's perceptor names).
+Joint order is :data:`nao_walk_env.joints.JOINT_NAMES` (the server's perceptor
+names). An optional residual vector (:data:`RESIDUAL_NAMES`) modulates the
+generator's inputs each cycle; zero residuals give the paper's controller bit
+for bit.
 """
 
 from __future__ import annotations
@@ -16,58 +19,43 @@ import math
 import numpy as np
 
 from nao_walk_env.cpg import PhaseOscillators
-from nao_walk_env.ik import ANKLE_TO_SOLE, leg_ik
+from nao_walk_env.joints import (
+    ANKLE_PITCH,
+    ANKLE_ROLL,
+    LEFT_LEG,
+    RIGHT_LEG,
+    UPPER_BODY,
+    UPPER_BODY_POSE,
+    leg_angles,
+)
+from nao_walk_env.joints import JOINT_NAMES as JOINT_NAMES  # re-exported
+from nao_walk_env.joints import stance_pose as stance_pose  # re-exported
 from nao_walk_env.params import PARAM_INDEX
 from nao_walk_env.pd import MAX_JOINT_SPEED, leg_gains, pd_velocity
 from nao_walk_env.stride import StrideRule
 from nao_walk_env.trajectory import foot_target
 
-#: The 22 hinge joints, named as SimSpark's perceptors.
-JOINT_NAMES: tuple[str, ...] = (
-    "hj1", "hj2",
-    "laj1", "laj2", "laj3", "laj4",
-    "raj1", "raj2", "raj3", "raj4",
-    "llj1", "llj2", "llj3", "llj4", "llj5", "llj6",
-    "rlj1", "rlj2", "rlj3", "rlj4", "rlj5", "rlj6",
-)  # fmt: skip
-LEFT_LEG = slice(10, 16)
-RIGHT_LEG = slice(16, 22)
-UPPER_BODY = slice(0, 10)
-
-#: Pose held by head and arms during the walk (rad): arms down beside the body,
-#: slightly abducted and bent so they clear the thighs.
-UPPER_BODY_POSE = np.array(
-    [0.0, 0.0, -1.4, 0.15, 0.0, -0.3, -1.4, -0.15, 0.0, 0.3], dtype=np.float64
-)
 #: Gain holding head and arms (1/s): not evolved by the paper.
 UPPER_BODY_GAIN = 20.0
 
-
-def stance_pose(hip_height: float, lean: float = 0.0) -> np.ndarray:
-    """All 22 joint angles (rad) of a standing pose with the soles flat under the hips.
-
-    :param hip_height: hip-pitch axis above the ground (m).
-    :param lean: forward lean of the torso (rad).
-    """
-    q = np.zeros(len(JOINT_NAMES))
-    q[UPPER_BODY] = UPPER_BODY_POSE
-    leg = _leg_angles(0.0, -hip_height, 0.0, lean)
-    q[LEFT_LEG] = leg
-    q[RIGHT_LEG] = leg
-    return q
-
-
-def _leg_angles(x: float, z: float, sway: float, lean: float) -> list[float]:
-    """One leg's 6 joint targets (lj1..lj6, rad) for a sole target in the ground frame."""
-    # the curve lives in a ground-aligned hip frame; the torso leans forward by
-    # `lean`, so rotate the ankle target into the torso frame
-    za = z + ANKLE_TO_SOLE
-    c, s = math.cos(lean), math.sin(lean)
-    xt, zt = c * x - s * za, s * x + c * za
-    (hip_roll, hip_pitch, knee, ankle_pitch, _), _ = leg_ik(xt, 0.0, zt, foot_pitch=lean)
-    # the roll oscillator sways both legs; the ankles undo it to keep the soles flat
-    hip_roll -= sway
-    return [0.0, hip_roll, hip_pitch, knee, ankle_pitch, -hip_roll]
+#: Residual channels :meth:`CPGController.step` accepts, in physical units, in
+#: this order (see :mod:`nao_walk_env.nao_walk_residual_v0` for why these).
+RESIDUAL_NAMES: tuple[str, ...] = (
+    "d_omega",  # rad/s, added to the oscillators' base angular velocity (eq. 1)
+    "d_alpha",  # m, added to the stride of eq. (7) (the ellipse's major axis)
+    "d_h",  # m, added to the foot lift at mid-swing (eq. 6)
+    "d_gamma",  # rad, added to the torso's forward lean
+    "d_roll",  # rad, added to the sway amplitude
+    "d_x_left",  # m, left sole target forward
+    "d_z_left",  # m, left sole target up
+    "d_x_right",  # m, right sole target forward
+    "d_z_right",  # m, right sole target up
+    "d_ankle_pitch_left",  # rad, added to llj5's target
+    "d_ankle_roll_left",  # rad, added to llj6's target
+    "d_ankle_pitch_right",  # rad, added to rlj5's target
+    "d_ankle_roll_right",  # rad, added to rlj6's target
+)
+N_RESIDUALS = len(RESIDUAL_NAMES)
 
 
 class CPGController:
@@ -129,17 +117,43 @@ class CPGController:
         self.other_contacts = [0, 0]
         self.q_target_prev: np.ndarray | None = None
 
-    def targets(self) -> np.ndarray:
-        """Joint angle targets (rad) for the current phases and stride."""
+    def targets(self, residual: np.ndarray | None = None) -> np.ndarray:
+        """Joint angle targets (rad) for the current phases and stride.
+
+        :param residual: optional (:data:`N_RESIDUALS`,) offsets in physical
+            units, order :data:`RESIDUAL_NAMES`; all zeros give the same bits as None.
+        """
         phi_roll, phi_l, phi_r = self.cpg.phi
-        sway = self.roll * math.sin(phi_roll)
-        alpha = self.stride.alpha
+        if residual is None:
+            sway = self.roll * math.sin(phi_roll)
+            alpha = self.stride.alpha
+            q = np.empty(len(JOINT_NAMES))
+            q[UPPER_BODY] = UPPER_BODY_POSE
+            xl, zl = foot_target(phi_l, alpha, self.H, self.h)
+            xr, zr = foot_target(phi_r, alpha, self.H, self.h)
+            q[LEFT_LEG] = leg_angles(xl, zl, sway, self.gamma)
+            q[RIGHT_LEG] = leg_angles(xr, zr, sway, self.gamma)
+            return np.minimum(np.maximum(q, self.joint_low), self.joint_high)
+        # x + 0.0 == x and max(0, x) == x for x >= 0: zero residuals change no bit
+        (_, d_alpha, d_h, d_gamma, d_roll, dxl, dzl, dxr, dzr, apl, arl, apr, arr) = (
+            residual.tolist()
+        )
+        sway = (self.roll + d_roll) * math.sin(phi_roll)
+        alpha = max(0.0, self.stride.alpha + d_alpha)
+        h = max(0.0, self.h + d_h)
+        gamma = self.gamma + d_gamma
         q = np.empty(len(JOINT_NAMES))
         q[UPPER_BODY] = UPPER_BODY_POSE
-        xl, zl = foot_target(phi_l, alpha, self.H, self.h)
-        xr, zr = foot_target(phi_r, alpha, self.H, self.h)
-        q[LEFT_LEG] = _leg_angles(xl, zl, sway, self.gamma)
-        q[RIGHT_LEG] = _leg_angles(xr, zr, sway, self.gamma)
+        xl, zl = foot_target(phi_l, alpha, self.H, h)
+        xr, zr = foot_target(phi_r, alpha, self.H, h)
+        left = leg_angles(xl + dxl, zl + dzl, sway, gamma)
+        right = leg_angles(xr + dxr, zr + dzr, sway, gamma)
+        left[ANKLE_PITCH] += apl
+        left[ANKLE_ROLL] += arl
+        right[ANKLE_PITCH] += apr
+        right[ANKLE_ROLL] += arr
+        q[LEFT_LEG] = left
+        q[RIGHT_LEG] = right
         return np.minimum(np.maximum(q, self.joint_low), self.joint_high)
 
     def detect_contacts(self, contact: tuple[bool, bool]) -> tuple[bool, bool]:
@@ -153,15 +167,30 @@ class CPGController:
                 self.air_cycles[i] += 1
         return out[0], out[1]
 
-    def step(self, q: np.ndarray, qd: np.ndarray, contact: tuple[bool, bool]) -> np.ndarray:
+    def step(
+        self,
+        q: np.ndarray,
+        qd: np.ndarray,
+        contact: tuple[bool, bool],
+        residual: np.ndarray | None = None,
+    ) -> np.ndarray:
         """One control cycle: sensors in, joint velocity commands (rad/s) out.
 
         :param q: joint angles (rad), order :data:`JOINT_NAMES`.
         :param qd: joint angular velocities (rad/s).
         :param contact: whether the left / right sole touches the ground.
+        :param residual: optional (:data:`N_RESIDUALS`,) modulation of this
+            cycle in physical units (order :data:`RESIDUAL_NAMES`): ``d_omega``
+            speeds up the oscillators for this cycle, the others offset the
+            targets. None or all zeros: the paper's controller, bit for bit.
         """
         new_contact = self.detect_contacts(contact)
-        self.cpg.step(self.dt)  # eq. (1)
+        if residual is None:
+            self.cpg.step(self.dt)  # eq. (1)
+        else:
+            # omega + d_omega, kept >= 0; with d_omega = 0 the same bits as above
+            d_omega = max(float(residual[0]), -self.cpg.omega)
+            self.cpg.step(self.dt, omega_offset=d_omega)
         for leg in (0, 1):
             if not new_contact[leg]:
                 continue
@@ -174,7 +203,7 @@ class CPGController:
                     self.cpg.touch(leg)
             else:
                 self.other_contacts[leg] += 1  # a scuff in swing or a bounce in support
-        q_target = self.targets()
+        q_target = self.targets(residual)
         if self.q_target_prev is None:
             qd_target = np.zeros_like(q_target)
         else:

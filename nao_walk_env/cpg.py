@@ -98,12 +98,17 @@ class PhaseOscillators:
         """Set the three phases (rad): roll, left leg, right leg."""
         self.phi = [wrap(v) for v in phi]
 
-    def derivative(self, phi: list[float] | tuple[float, ...]) -> list[float]:
-        """Right-hand side of eq. (1) without the touch term (rad/s)."""
+    def derivative(
+        self, phi: list[float] | tuple[float, ...], omega_offset: float = 0.0
+    ) -> list[float]:
+        """Right-hand side of eq. (1) without the touch term (rad/s).
+
+        :param omega_offset: added to ``omega`` (rad/s); 0 changes no bit.
+        """
         (_, k12, k13), (k21, _, k23), (k31, k32, _) = self.k
         (_, d12, d13), (d21, _, d23), (d31, d32, _) = self.delta
         p1, p2, p3 = phi
-        w, sin = self.omega, math.sin
+        w, sin = self.omega + omega_offset, math.sin
         # unrolled: this runs every 20 ms cycle
         return [
             w + k12 * sin(p1 - p2 + d12) + k13 * sin(p1 - p3 + d13),
@@ -120,16 +125,20 @@ class PhaseOscillators:
         """Eq. (2): ``F_i = (phi_touch - phi_i) delta(t - t_touch)``, a jump to ``phi_touch``."""
         self.phi[leg + 1] = self.phi_touch
 
-    def step(self, dt: float, touched: tuple[bool, bool] = (False, False)) -> list[float]:
+    def step(
+        self, dt: float, touched: tuple[bool, bool] = (False, False), omega_offset: float = 0.0
+    ) -> list[float]:
         """Advance the phases by ``dt`` seconds (eq. 1); then apply the touch reset (2).
 
         :param dt: time step (s).
         :param touched: whether the left / right foot's sensor went from no
             contact to contact during this step; it resets the phase only
             inside the touch window.
+        :param omega_offset: added to ``omega`` for this step (rad/s), e.g. a
+            policy's modulation; 0 changes no bit.
         :return: the new phases ``[roll, left, right]`` (rad, in ``[0, 2 pi)``).
         """
-        dphi = self.derivative(self.phi)
+        dphi = self.derivative(self.phi, omega_offset)
         self.phi = [wrap(p + dt * v) for p, v in zip(self.phi, dphi, strict=True)]
         for leg in (0, 1):
             if touched[leg] and self.in_touch_window(leg):

@@ -27,7 +27,7 @@ import numpy as np
 import pybullet as p
 import pybullet_data
 
-from nao_walk_env.controller import JOINT_NAMES, stance_pose
+from nao_walk_env.joints import JOINT_NAMES, stance_pose
 
 GRAVITY = 9.81
 #: Torque limit of every joint motor (N m). SimSpark's files read for this
@@ -37,6 +37,24 @@ DEFAULT_TORQUE_LIMIT = 10.0
 #: Hip height (m) of the standing pose a trial starts from.
 START_HIP_HEIGHT = 0.25
 FOOT_LINKS = ("l_foot", "r_foot")
+
+#: Rough terrain: i.i.d. uniform heights on a grid of this cell size (m).
+TERRAIN_CELL = 0.05
+#: Fixed floors (an int ``terrain_seed``): cells per side of the square field.
+TERRAIN_FIXED_CELLS = 256
+#: Per-reset floors (``terrain_seed=None``): one precomputed field of this many
+#: cells (x, y), 20 m x 10 m, shifted under the robot by a whole number of
+#: cells at every reset so the robot stands on a new patch.
+TERRAIN_FIELD_CELLS = (400, 200)
+#: Area (m, world frame around the start) every shifted field must cover:
+#: x from -2.5 to 7.5, y from -3 to 3.
+TERRAIN_COVER = ((-2.5, 7.5), (-3.0, 3.0))
+#: Half size (m) of the flat start pad of per-reset floors: a square at the
+#: floor's top height the robot stands on at the start, so the one settled
+#: start state fits every floor.
+TERRAIN_PAD_HALF = 0.15
+#: Seed of the precomputed field of per-reset floors.
+TERRAIN_FIELD_SEED = 20261215
 
 
 def urdf_path() -> Path:
@@ -65,7 +83,10 @@ class NaoSim:
     :param friction: effective lateral friction foot-ground.
     :param terrain: ``"flat"`` or ``"rough"`` (heightfield).
     :param terrain_amplitude: height range of the rough heightfield (m).
-    :param terrain_seed: seed of the heightfield.
+    :param terrain_seed: seed of the heightfield: an int gives one fixed
+        256 x 256 field from ``default_rng(seed)``; None a precomputed field of
+        :data:`TERRAIN_FIELD_CELLS` cells with a flat start pad, shifted to one of
+        :attr:`n_floors` floors by :meth:`set_floor` (cheap, at every reset).
     :param gui: open the PyBullet GUI instead of ``DIRECT``.
     """
 
@@ -78,7 +99,7 @@ class NaoSim:
         friction: float = 1.0,
         terrain: str = "flat",
         terrain_amplitude: float = 0.02,
-        terrain_seed: int = 0,
+        terrain_seed: int | None = 0,
         gui: bool = False,
     ) -> None:
         self.time_step = float(time_step)
@@ -95,7 +116,12 @@ class NaoSim:
         )
         p.setGravity(0, 0, -GRAVITY, physicsClientId=c)
         self.ground_z = 0.0
+        self.n_floors = 0  # per-reset floors (terrain_seed=None): how many offsets
+        self.floor = None  # the current one's index
+        self.grounds: tuple[int, ...] = ()
         self.ground = self._make_ground(terrain, terrain_amplitude, terrain_seed)
+        if not self.grounds:
+            self.grounds = (self.ground,)
         flags = (
             p.URDF_USE_INERTIA_FROM_FILE
             | p.URDF_USE_SELF_COLLISION
@@ -122,9 +148,9 @@ class NaoSim:
         if terrain == "flat":
             p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=c)
             return p.loadURDF("plane.urdf", physicsClientId=c)
-        if terrain == "rough":
+        if terrain == "rough" and seed is not None:
             # i.i.d. heights on a 5 cm grid; a 0.16 m foot spans about 3 cells
-            n, cell = 256, 0.05
+            n, cell = TERRAIN_FIXED_CELLS, TERRAIN_CELL
             rng = np.random.default_rng(seed)
             heights = rng.uniform(0.0, amplitude, size=(n, n))
             shape = p.createCollisionShape(
@@ -143,7 +169,69 @@ class NaoSim:
             p.changeVisualShape(ground, -1, rgbaColor=[0.55, 0.6, 0.5, 1], physicsClientId=c)
             self.ground_z = float(amplitude)
             return ground
+        if terrain == "rough":
+            return self._make_field(amplitude)
         raise ValueError(f"unknown terrain {terrain!r}: expected 'flat' or 'rough'")
+
+    def _make_field(self, amplitude: float) -> int:
+        """The shifted field of per-reset floors and its flat start pad."""
+        c, cell = self.cid, TERRAIN_CELL
+        nx, ny = TERRAIN_FIELD_CELLS
+        rng = np.random.default_rng(TERRAIN_FIELD_SEED)
+        heights = rng.uniform(0.0, amplitude, size=nx * ny)  # i.i.d.: layout-free
+        shape = p.createCollisionShape(
+            p.GEOM_HEIGHTFIELD,
+            meshScale=[cell, cell, 1.0],
+            heightfieldData=heights.tolist(),
+            numHeightfieldRows=nx,
+            numHeightfieldColumns=ny,
+            physicsClientId=c,
+        )
+        ground = p.createMultiBody(0, shape, physicsClientId=c)
+        p.changeVisualShape(ground, -1, rgbaColor=[0.55, 0.6, 0.5, 1], physicsClientId=c)
+        # PyBullet centres the field on the mid of its height range: place it so
+        # that the world heights are the data's
+        self._field_z = 0.5 * float(heights.min() + heights.max())
+        half = (0.5 * (nx - 1) * cell, 0.5 * (ny - 1) * cell)
+        # whole-cell shifts (x, y) for which the field covers TERRAIN_COVER
+        self._shifts = []
+        for axis in (0, 1):
+            lo_need, hi_need = TERRAIN_COVER[axis]
+            k_lo = int(np.ceil((hi_need - half[axis]) / cell))
+            k_hi = int(np.floor((lo_need + half[axis]) / cell))
+            self._shifts.append((k_lo, k_hi - k_lo + 1))
+        self.n_floors = self._shifts[0][1] * self._shifts[1][1]
+        self.ground_z = float(amplitude)
+        # the pad: a flat box whose top is the field's highest possible point
+        pad_shape = p.createCollisionShape(
+            p.GEOM_BOX, halfExtents=[TERRAIN_PAD_HALF, TERRAIN_PAD_HALF, 0.05], physicsClientId=c
+        )
+        pad = p.createMultiBody(
+            0, pad_shape, basePosition=[0, 0, self.ground_z - 0.05], physicsClientId=c
+        )
+        p.changeVisualShape(pad, -1, rgbaColor=[0.5, 0.55, 0.45, 1], physicsClientId=c)
+        self.grounds = (ground, pad)
+        self._field = ground
+        self.set_floor(0)
+        return ground
+
+    def set_floor(self, index: int) -> tuple[float, float]:
+        """Shift the per-reset field to floor ``index`` (after :meth:`restore`); its offset (m).
+
+        Floor ``index`` in ``[0, n_floors)`` puts the field's centre at a whole
+        number of cells from the start; about 20 us.
+        """
+        if not self.n_floors:
+            raise RuntimeError("set_floor needs terrain='rough' with terrain_seed=None")
+        (kx0, nx), (ky0, _) = self._shifts
+        index = int(index) % self.n_floors
+        dx = (kx0 + index % nx) * TERRAIN_CELL
+        dy = (ky0 + index // nx) * TERRAIN_CELL
+        p.resetBasePositionAndOrientation(
+            self._field, [dx, dy, self._field_z], [0, 0, 0, 1], physicsClientId=self.cid
+        )
+        self.floor = index
+        return dx, dy
 
     def _index_joints(self) -> None:
         c = self.cid
@@ -169,7 +257,8 @@ class NaoSim:
     def set_friction(self, friction: float) -> None:
         """Effective foot-ground lateral friction (ground 1.0 times each link's)."""
         c = self.cid
-        p.changeDynamics(self.ground, -1, lateralFriction=1.0, physicsClientId=c)
+        for ground in self.grounds:
+            p.changeDynamics(ground, -1, lateralFriction=1.0, physicsClientId=c)
         for link in range(-1, p.getNumJoints(self.robot, physicsClientId=c)):
             p.changeDynamics(self.robot, link, lateralFriction=float(friction), physicsClientId=c)
 
@@ -205,8 +294,13 @@ class NaoSim:
     # -- per trial --------------------------------------------------------------------
 
     def restore(self) -> None:
-        """Back to the settled start state (12 us; motors are re-commanded by the caller)."""
+        """Back to the settled start state (12 us; motors are re-commanded by the caller).
+
+        It also puts a per-reset field back to floor 0: call :meth:`set_floor` after.
+        """
         p.restoreState(self.start_state, physicsClientId=self.cid)
+        if self.n_floors:
+            self.floor = 0
 
     def set_joint_angles(self, q: np.ndarray, qd: np.ndarray | None = None) -> None:
         """Set all 22 joint angles (rad) and rates (rad/s) at once."""
@@ -237,14 +331,15 @@ class NaoSim:
         fl = fr = 0.0
         other = False
         lf, rf = self.foot_ids
-        for cp in p.getContactPoints(self.robot, self.ground, physicsClientId=self.cid):
-            link = cp[3]
-            if link == lf:
-                fl += cp[9]
-            elif link == rf:
-                fr += cp[9]
-            else:
-                other = True
+        for ground in self.grounds:
+            for cp in p.getContactPoints(self.robot, ground, physicsClientId=self.cid):
+                link = cp[3]
+                if link == lf:
+                    fl += cp[9]
+                elif link == rf:
+                    fr += cp[9]
+                else:
+                    other = True
         return fl, fr, other
 
     def base(self) -> tuple[tuple, tuple, tuple, tuple]:

@@ -1,0 +1,188 @@
+"""One walking trial, stepped one 20 ms control cycle at a time; shared by both envs.
+
+:class:`Trial` owns the loop of a trial on an already reset :class:`NaoSim`:
+per :meth:`Trial.cycle` it reads the sensors, runs the controller (optionally
+with a policy's residuals), sends the commands, applies a due push, advances
+the physics and updates the running totals of the reward terms, the fall and
+blow-up detection. ``NaoWalk-v0`` runs all cycles in one ``step()``;
+``NaoWalkResidual-v0`` runs one per ``step()``.
+
+Fall rules (checked after every cycle): a physics blow-up (non-finite torso
+position or roll rate, or speeds of 50 m/s or rad/s) ends the trial with the
+last finite position; otherwise the roll-rate integral is updated and the
+robot has fallen when the torso centre is lower than ``fall_height`` above
+the ground, tilted beyond ``fall_tilt``, or a body other than the feet touched
+the ground (contacts as read at the start of the cycle).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from nao_walk_env.controller import CPGController
+from nao_walk_env.fitness import reward_terms
+from nao_walk_env.robot import GRAVITY, NaoSim, torso_axes
+
+#: m/s or rad/s: no walking robot gets near; beyond it the physics blew up.
+BLOWUP_SPEED = 50.0
+#: The signed reward terms, in the order their sum is taken.
+TERM_NAMES = ("reward_forward", "reward_drift", "reward_gyro", "reward_fall")
+
+
+class Trial:
+    """The cycle loop of one trial, its running reward terms and its summary.
+
+    :param sim: the simulation (reset by the env before :meth:`reset`).
+    :param control_dt: control cycle (s).
+    :param n_cycles: cycles of a whole trial.
+    :param fall_height: torso centre height (m) below which the robot has fallen.
+    :param fall_tilt: torso tilt (rad) beyond which the robot has fallen.
+    :param c1: weight of the sideways drift; :param c2: weight of the roll-rate integral (m/rad).
+    :param fall_penalty: subtracted (m) when the trial ends in a fall.
+    """
+
+    def __init__(
+        self,
+        sim: NaoSim,
+        control_dt: float,
+        n_cycles: int,
+        fall_height: float,
+        fall_tilt: float,
+        c1: float,
+        c2: float,
+        fall_penalty: float,
+    ) -> None:
+        self.sim = sim
+        self.dt = float(control_dt)
+        self.n_cycles = int(n_cycles)
+        self.fall_height = float(fall_height)
+        self.cos_fall_tilt = math.cos(float(fall_tilt))
+        self.c1, self.c2, self.fall_penalty = float(c1), float(c2), float(fall_penalty)
+        self.ctrl: CPGController | None = None
+        self.done = True
+
+    def reset(
+        self, ctrl: CPGController, pushes: list[tuple[int, tuple[float, float, float]]]
+    ) -> None:
+        """Start a trial from the sim's current (reset) state.
+
+        :param ctrl: a fresh controller of the gait.
+        :param pushes: ``(cycle index, force in N)`` sorted by cycle.
+        """
+        self.ctrl = ctrl
+        self.pushes = list(pushes)
+        pos0, orn, lin, ang = self.sim.base()
+        self.x0, self.y0 = pos0[0], pos0[1]
+        self.pos = self.last_finite_pos = pos0
+        self.base = (pos0, orn, lin, ang)
+        self.lin_prev = self.lin_now = lin
+        self.accel_world = [0.0, 0.0, GRAVITY]  # at rest in the restored settled state
+        self.gyro_int = 0.0
+        self.fell = self.blowup = False
+        self.fall_time: float | None = None
+        self.cycles = 0
+        self.done = False
+        self._sensors: tuple | None = None
+        self._issued = dict.fromkeys(TERM_NAMES, 0.0)
+
+    def sensors(self) -> tuple[np.ndarray, np.ndarray, float, float, bool]:
+        """``(q, qd, left force, right force, other contact)`` now, read once per cycle."""
+        if self._sensors is None:
+            q, qd = self.sim.joint_states()
+            fl, fr, other = self.sim.contacts()
+            self._sensors = (q, qd, fl, fr, other)
+        return self._sensors
+
+    def cycle(self, residual: np.ndarray | None = None) -> dict[str, float]:
+        """One control cycle; returns the increments of the signed reward terms.
+
+        :param residual: the controller's residual inputs in physical units
+            (:data:`nao_walk_env.controller.RESIDUAL_NAMES`), or None.
+        :return: ``{"reward_forward", "reward_drift", "reward_gyro",
+            "reward_fall"}`` increments of this cycle. Each term's increments are
+            the term's total now minus the increments issued before, so their
+            running sums track :meth:`terms` to rounding, without drift.
+        """
+        if self.done:
+            raise RuntimeError("the trial is over: reset it first")
+        sim, dt = self.sim, self.dt
+        k = self.cycles
+        q, qd, fl, fr, other = self.sensors()
+        u = self.ctrl.step(q, qd, (fl > 0.0, fr > 0.0), residual)
+        sim.command(u)
+        if self.pushes and self.pushes[0][0] == k:
+            sim.push(self.pushes.pop(0)[1])  # acts during the first substep only
+        sim.advance()
+        self._sensors = None
+        self.cycles = cycles = k + 1
+        pos, orn, lin, ang = self.base = sim.base()
+        self.lin_prev, self.lin_now = self.lin_now, lin
+        ax, az = torso_axes(orn)
+        roll_rate = ang[0] * ax[0] + ang[1] * ax[1] + ang[2] * ax[2]
+        if not (
+            math.isfinite(pos[2])
+            and math.isfinite(roll_rate)
+            and abs(lin[0]) + abs(lin[1]) + abs(lin[2]) < BLOWUP_SPEED
+            and abs(roll_rate) < BLOWUP_SPEED
+        ):
+            self.fell = self.blowup = self.done = True
+            self.fall_time = cycles * dt
+            pos = self.last_finite_pos
+        else:
+            self.last_finite_pos = pos
+            self.gyro_int += abs(roll_rate) * dt
+            if pos[2] - sim.ground_z < self.fall_height or az[2] < self.cos_fall_tilt or other:
+                self.fell = self.done = True
+                self.fall_time = cycles * dt
+        self.pos = pos
+        if cycles >= self.n_cycles:
+            self.done = True
+        # accelerometer: the torso's acceleration over the last cycle plus gravity
+        acc = [(b - a) / dt for a, b in zip(self.lin_prev, self.lin_now, strict=True)]
+        acc[2] += GRAVITY
+        self.accel_world = acc
+        totals = self.terms()
+        issued = self._issued
+        inc = {}
+        for name in TERM_NAMES:
+            d = totals[name] - issued[name]
+            issued[name] += d
+            inc[name] = d
+        return inc
+
+    def terms(self) -> dict[str, float]:
+        """The signed reward terms of the trial so far (NaoWalk-v0's reward at the end)."""
+        return reward_terms(
+            float(self.pos[0] - self.x0),
+            float(self.pos[1] - self.y0),
+            float(self.gyro_int),
+            self.c1,
+            self.c2,
+            self.fell,
+            self.fall_penalty,
+        )
+
+    def stats(self) -> dict[str, Any]:
+        """Summary of the trial so far: NaoWalk-v0's info entries besides the reward terms."""
+        ctrl = self.ctrl
+        sim_time = self.cycles * self.dt
+        forward = float(self.pos[0] - self.x0)
+        return {
+            "forward_distance_m": forward,
+            "sideways_drift_m": float(self.pos[1] - self.y0),
+            "gyro_roll_integral_rad": float(self.gyro_int),
+            "fell": self.fell,
+            "fall_time_s": self.fall_time,
+            "physics_blowup": self.blowup,
+            "sim_time_s": float(sim_time),
+            "touchdowns_left": int(ctrl.touchdowns[0]),
+            "touchdowns_right": int(ctrl.touchdowns[1]),
+            "touchdown_order": "".join(ctrl.touchdown_order),
+            "other_contacts_left": int(ctrl.other_contacts[0]),
+            "other_contacts_right": int(ctrl.other_contacts[1]),
+            "mean_forward_speed_mps": forward / sim_time if sim_time > 0 else 0.0,
+            "final_stride_m": float(ctrl.stride.alpha),
+        }
