@@ -1,9 +1,10 @@
 """Evaluation backends: run batches of trials serially, in a process pool or on Ray.
 
-A *job* is one trial: its global index, the normalized action and the reset
-seed. The reset seed is derived from the run seed and the trial's global index
-(:func:`trial_seed`), never from a worker, so the same seed gives the same
-trials whatever the backend and the number of workers (given an env whose
+A *job* is one episode: a unique index, the action and the reset seed. The
+reset seed is chosen by the task (:mod:`nao_walk_runs.task`) from the run
+seed, the trial index and the episode's place among the candidate's seeds,
+never by a worker, so the same seed gives the same episodes whatever the
+backend and the number of workers (given an env whose
 ``reset(seed)`` + ``step(action)`` is deterministic, as NaoWalk-v0 is).
 
 - ``serial``: one env in this process.
@@ -36,28 +37,24 @@ from typing import Any
 
 import numpy as np
 
-from optimizers.base import TrialResult
-
 log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Episode:
+    """What one episode (one trial of the env) returned: its reward and info (JSON types)."""
+
+    reward: float
+    info: dict[str, Any]
+
 
 #: The env id every worker makes (spawned children do not inherit registrations).
 ENV_ID = "nao_walk_env:NaoWalk-v0"
 #: Backend names accepted by :func:`make_backend`.
 BACKENDS = ("serial", "process", "ray")
 
-OnResult = Callable[["Job", TrialResult], None]
+OnResult = Callable[["Job", Episode], None]
 OnEvent = Callable[[dict[str, Any]], None]
-
-
-def trial_seed(run_seed: int, index: int) -> int:
-    """Reset seed of trial ``index`` of a run, from the run seed only.
-
-    :param run_seed: the run's seed.
-    :param index: the trial's global index (0-based).
-    :return: a seed in ``[0, 2**31)``.
-    """
-    ss = np.random.SeedSequence(int(run_seed), spawn_key=(1, int(index)))
-    return int(ss.generate_state(1, dtype=np.uint32)[0] >> 1)
 
 
 @dataclass(frozen=True)
@@ -146,7 +143,7 @@ class Backend:
     def warmup(self) -> None:
         """Start the workers and make their envs."""
 
-    def run(self, jobs: Sequence[Job], on_result: OnResult | None = None) -> list[TrialResult]:
+    def run(self, jobs: Sequence[Job], on_result: OnResult | None = None) -> list[Episode]:
         """Run ``jobs``; call ``on_result`` as each completes; return results in job order.
 
         :param jobs: the trials.
@@ -172,14 +169,14 @@ class SerialBackend(Backend):
     def warmup(self) -> None:
         getattr(self.runner, "warmup", lambda: None)()
 
-    def run(self, jobs: Sequence[Job], on_result: OnResult | None = None) -> list[TrialResult]:
+    def run(self, jobs: Sequence[Job], on_result: OnResult | None = None) -> list[Episode]:
         out = []
         for job in jobs:
             try:
                 res = self.runner(job)
             except Exception as exc:
                 raise TrialError(f"trial {job.index} failed: {exc}") from exc
-            r = TrialResult(float(res["reward"]), dict(res["info"]))
+            r = Episode(float(res["reward"]), dict(res["info"]))
             if on_result is not None:
                 on_result(job, r)
             out.append(r)
@@ -279,9 +276,9 @@ class ProcessBackend(Backend):
         if attempts[job.index] > self.max_retries:
             raise WorkerLost(f"trial {job.index}: worker died {attempts[job.index]} times")
 
-    def run(self, jobs: Sequence[Job], on_result: OnResult | None = None) -> list[TrialResult]:
+    def run(self, jobs: Sequence[Job], on_result: OnResult | None = None) -> list[Episode]:
         queue = deque(jobs)
-        results: dict[int, TrialResult] = {}
+        results: dict[int, Episode] = {}
         busy: dict[int, Job] = {}
         attempts: dict[int, int] = {}
         while queue or busy:
@@ -323,7 +320,7 @@ class ProcessBackend(Backend):
                 kind, index, payload = msg
                 if kind == "error":
                     raise TrialError(f"trial {index} failed in a worker:\n{payload}")
-                r = TrialResult(float(payload["reward"]), dict(payload["info"]))
+                r = Episode(float(payload["reward"]), dict(payload["info"]))
                 results[index] = r
                 if on_result is not None:
                     on_result(job, r)
@@ -410,12 +407,12 @@ class RayBackend(Backend):
     def warmup(self) -> None:
         self._ray.get([self._actor(i).warmup.remote() for i in range(self.workers)])
 
-    def run(self, jobs: Sequence[Job], on_result: OnResult | None = None) -> list[TrialResult]:
+    def run(self, jobs: Sequence[Job], on_result: OnResult | None = None) -> list[Episode]:
         ray = self._ray
         from ray.exceptions import RayActorError, RayTaskError
 
         queue = deque(jobs)
-        results: dict[int, TrialResult] = {}
+        results: dict[int, Episode] = {}
         busy: dict[Any, tuple[int, Job]] = {}
         attempts: dict[int, int] = {}
         free = list(range(self.workers))
@@ -447,7 +444,7 @@ class RayBackend(Backend):
                 free.append(slot)
                 continue
             free.append(slot)
-            r = TrialResult(float(payload["reward"]), dict(payload["info"]))
+            r = Episode(float(payload["reward"]), dict(payload["info"]))
             results[job.index] = r
             if on_result is not None:
                 on_result(job, r)

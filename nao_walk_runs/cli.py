@@ -20,7 +20,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from .runfolder import share_mode
+from .atomic import RunError, share_mode
 
 #: Default budget of ``nao-walk optimize``: about five minutes on two cores.
 DEFAULT_BUDGET = 600
@@ -54,18 +54,31 @@ def _json_arg(text: str | None, what: str) -> dict[str, Any]:
     return value
 
 
+def _env_kwargs(text: str | None) -> dict[str, Any]:
+    """``--env-kwargs``: a preset name (``robust``, ``rough``...), a JSON object, or ``@file``."""
+    from .task import PRESETS, resolve_env_kwargs
+
+    if text is None:
+        return {}
+    if text.strip() in PRESETS:
+        return resolve_env_kwargs(text.strip())
+    try:
+        return resolve_env_kwargs(_json_arg(text, "--env-kwargs"))
+    except RunError as exc:
+        raise CliError(str(exc)) from exc
+
+
 def _load_best(path: str) -> dict[str, Any]:
     """Read a ``best.json`` (or any JSON with a 17-long ``normalized`` list).
 
-    The name ``default`` stands for the shipped ``nao_walk_env.DEFAULT_ACTION``.
+    A name of ``nao_walk_env.GAITS`` (e.g. ``default``) stands for that shipped gait.
     """
+    import nao_walk_env
     from nao_walk_env.params import N_PARAMS
 
-    if path == "default":
-        import nao_walk_env
-
-        action = nao_walk_env.DEFAULT_ACTION.tolist()
-        return {"normalized": action, "env_kwargs": {}, "reset_seed": 0}
+    gaits = getattr(nao_walk_env, "GAITS", {"default": nao_walk_env.DEFAULT_ACTION})
+    if path in gaits:
+        return {"normalized": [float(v) for v in gaits[path]], "env_kwargs": {}}
     p = Path(path)
     if not p.is_file():
         raise CliError(f"{path}: no such file")
@@ -100,15 +113,14 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     from optimizers.base import OptionsError
     from optimizers.registry import RegistryError
 
-    from .driver import RunError, build_config, run_optimization
+    from .driver import prepare_config, run_optimization
+    from .runfolder import read_config
 
     if args.resume:
         if args.out:
             raise CliError("give either --out (new run) or --resume DIR, not both")
-        from .driver import RunWriter
-
         try:
-            cfg = RunWriter(Path(args.resume)).read_config()
+            cfg = read_config(Path(args.resume))
         except RunError as exc:
             raise CliError(str(exc)) from exc
         out = Path(args.resume)
@@ -121,15 +133,19 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         if args.backend is not None and args.backend not in ("serial", "process", "ray"):
             raise CliError(f"unknown backend {args.backend!r}; known: serial, process, ray")
     else:
-        env_kwargs = _json_arg(args.env_kwargs, "--env-kwargs")
+        env_kwargs = _env_kwargs(args.env_kwargs)
         options = _json_arg(args.options, "--options")
         try:
-            config = build_config(
+            config = prepare_config(
                 args.optimizer,
                 options,
                 args.budget,
                 args.seed,
                 env_kwargs,
+                seeds_per_candidate=args.seeds_per_candidate,
+                holdout=args.holdout,
+                holdout_every=args.holdout_every,
+                holdout_seed=args.holdout_seed,
                 backend=args.backend or "process",
                 workers=args.workers or 2,
                 ray_address=args.ray_address,
@@ -159,15 +175,15 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         return 130
     best = res["best"]
     print(f"run folder: {out}")
-    print(f"trials: {res['trials']} of {cfg['budget']}, wall time {res['wall_time_s']:.1f} s")
-    if best is not None:
-        info = best["info"]
-        print(
-            f"best: trial {best['trial']}, fitness {best['fitness']:.4f}, "
-            f"distance {info.get('forward_distance_m', float('nan')):.3f} m, "
-            f"speed {info.get('mean_forward_speed_mps', float('nan')):.3f} m/s, "
-            f"fell {info.get('fell')}"
-        )
+    print(
+        f"episodes: {res['episodes']} of {cfg['budget']} ({res['trials']} candidates x "
+        f"{cfg.get('seeds_per_candidate', 1)} seeds), wall time {res['wall_time_s']:.1f} s"
+    )
+    if best is not None and best.get("holdout"):
+        from .reports import holdout_line
+
+        h = best["holdout"]
+        print(f"held-out ({h['episodes']} seeds no search used): {holdout_line(h)}")
     return 0
 
 
@@ -227,9 +243,13 @@ def cmd_replay(args: argparse.Namespace) -> int:
     if not (args.gif or args.mp4 or args.gui):
         raise CliError("give --gif PATH, --mp4 PATH or --gui")
     env_kwargs = dict(best.get("env_kwargs") or {})
-    env_kwargs.update(_json_arg(args.env_kwargs, "--env-kwargs"))
+    env_kwargs.update(_env_kwargs(args.env_kwargs))
     _check_env(env_kwargs)
-    seed = args.seed if args.seed is not None else int(best.get("reset_seed", 0))
+    seed = args.seed
+    if seed is None:
+        from .task import holdout_seed
+
+        seed = holdout_seed(0, 0)  # the first held-out seed
     action = np.asarray(best["normalized"], dtype=np.float32)
     if args.mp4:
         try:
@@ -280,16 +300,6 @@ def cmd_replay(args: argparse.Namespace) -> int:
 # -- evaluate -----------------------------------------------------------------------
 
 
-def eval_seed(seed: int, episode: int) -> int:
-    """Reset seed of evaluation episode ``episode`` (distinct from training seeds).
-
-    :param seed: the evaluation seed.
-    :param episode: episode index.
-    """
-    ss = np.random.SeedSequence(int(seed), spawn_key=(2, int(episode)))
-    return int(ss.generate_state(1, dtype=np.uint32)[0] >> 1)
-
-
 def evaluate(
     action: np.ndarray,
     env_kwargs: dict[str, Any],
@@ -298,7 +308,11 @@ def evaluate(
     backend: str = "process",
     workers: int = 2,
 ) -> dict[str, Any]:
-    """Run a gait over ``episodes`` reset seeds and summarize.
+    """Run a gait over ``episodes`` held-out reset seeds and summarize.
+
+    The seeds are :func:`nao_walk_runs.task.holdout_seed` ``(seed, j)``: odd,
+    so never a training seed, and the same as a run's held-out evaluation
+    with ``holdout_seed`` = ``seed``.
 
     :param action: normalized parameters (17,).
     :param env_kwargs: env keyword arguments (terrain, pushes, reset noise...).
@@ -308,45 +322,12 @@ def evaluate(
     :param workers: workers of the backend.
     :return: success rate (no fall), distance and speed mean and std, per-episode rows.
     """
-    from .backends import EnvRunner, Job, make_backend
+    from .evaluation import evaluate_action, holdout_seeds
 
-    a = np.asarray(action, dtype=np.float32)
-    jobs = [Job(i, a, eval_seed(seed, i)) for i in range(episodes)]
-    with make_backend(backend, EnvRunner(env_kwargs), workers) as be:
-        results = be.run(jobs)
-    dist = np.array([r.info["forward_distance_m"] for r in results])
-    speed = np.array([r.info["mean_forward_speed_mps"] for r in results])
-    drift = np.array([abs(r.info["sideways_drift_m"]) for r in results])
-    fell = np.array([bool(r.info["fell"]) for r in results])
-    return {
-        "episodes": episodes,
-        "seed": seed,
-        "env_kwargs": env_kwargs,
-        "success_rate": float(np.mean(~fell)),
-        "falls": int(fell.sum()),
-        "distance_mean_m": float(dist.mean()),
-        "distance_std_m": float(dist.std()),
-        "speed_mean_mps": float(speed.mean()),
-        "speed_std_mps": float(speed.std()),
-        "abs_drift_mean_m": float(drift.mean()),
-        "per_episode": [
-            {
-                "reset_seed": j.reset_seed,
-                "reward": r.reward,
-                **{
-                    k: r.info.get(k)
-                    for k in (
-                        "forward_distance_m",
-                        "mean_forward_speed_mps",
-                        "sideways_drift_m",
-                        "fell",
-                        "fall_time_s",
-                    )
-                },
-            }
-            for j, r in zip(jobs, results, strict=True)
-        ],
-    }
+    res = evaluate_action(
+        action, env_kwargs, holdout_seeds(seed, episodes), backend_name=backend, workers=workers
+    )
+    return {"seed": seed, "env_kwargs": env_kwargs, **res}
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
@@ -357,7 +338,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if args.backend not in ("serial", "process", "ray"):
         raise CliError(f"unknown backend {args.backend!r}; known: serial, process, ray")
     env_kwargs = dict(best.get("env_kwargs") or {})
-    env_kwargs.update(_json_arg(args.env_kwargs, "--env-kwargs"))
+    env_kwargs.update(_env_kwargs(args.env_kwargs))
     _check_env(env_kwargs)
     if args.backend == "ray":
         from .backends import import_ray
@@ -380,11 +361,105 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     print(f"speed:    {res['speed_mean_mps']:.3f} +- {res['speed_std_mps']:.3f} m/s")
     print(f"|drift|:  {res['abs_drift_mean_m']:.3f} m")
     if args.json:
-        from .driver import atomic_write_json
+        from .atomic import atomic_write_json
 
         atomic_write_json(Path(args.json), res)
         print(f"wrote {args.json}")
     return 0
+
+
+# -- compare ------------------------------------------------------------------------
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    """``nao-walk compare``: optimizers x variants x seeds, with a report."""
+    from .compare import prepare_comparison, read_comparison, run_comparison
+
+    override = None
+    if args.resume:
+        if args.out:
+            raise CliError("give either --out (new comparison) or --resume DIR, not both")
+        try:
+            read_comparison(Path(args.resume))
+        except RunError as exc:
+            raise CliError(str(exc)) from exc
+        out, config = Path(args.resume), None
+        override = {
+            "backend": args.backend,
+            "workers": args.workers,
+            "ray_address": args.ray_address,
+        }
+    else:
+        if not args.optimizers:
+            raise CliError("--optimizers is required for a new comparison")
+        out = Path(args.out or f"runs/compare-{time.strftime('%Y%m%d-%H%M%S')}")
+        if out.exists() and (not out.is_dir() or any(out.iterdir())):
+            raise CliError(f"{out} exists and is not empty (use --resume {out} to continue it)")
+        variants = _json_arg(args.variants, "--variants") if args.variants else None
+        try:
+            config = prepare_comparison(
+                args.optimizers,
+                seeds=args.seeds,
+                budget=args.budget,
+                variants=variants,
+                env_kwargs=_env_kwargs(args.env_kwargs),
+                options=_json_arg(args.options, "--options"),
+                seeds_per_candidate=args.seeds_per_candidate,
+                holdout=args.holdout,
+                holdout_every=args.holdout_every,
+                holdout_seed=args.holdout_seed,
+                backend=args.backend or "process",
+                workers=args.workers or 2,
+                ray_address=args.ray_address,
+                seed_base=args.seed_base,
+            )
+        except (RunError, ImportError) as exc:
+            raise CliError(str(exc)) from exc
+    try:
+        res = run_comparison(
+            out,
+            config,
+            resume=bool(args.resume),
+            progress=not args.no_progress,
+            backend_override=override,
+        )
+    except (RunError, ImportError) as exc:
+        raise CliError(str(exc)) from exc
+    except KeyboardInterrupt:
+        print(f"\ninterrupted; continue with: nao-walk compare --resume {out}", file=sys.stderr)
+        return 130
+    u = res["utilization"]
+    print(f"comparison folder: {out} (report: {out / 'report.md'})")
+    if u["utilization_busy"] is not None:
+        print(
+            f"this session: {u['runs_this_session']} runs, wall {u['wall_s']:.1f} s, worker "
+            f"utilization {u['utilization_busy']:.1%} (CPU {u['utilization_cpu']:.1%}) "
+            f"on {u['workers']} workers"
+        )
+    return 0
+
+
+def _holdout_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--seeds-per-candidate",
+        type=int,
+        default=1,
+        help="K: score each candidate by its mean over K reset seeds; the budget counts "
+        "episodes (1)",
+    )
+    p.add_argument(
+        "--holdout",
+        type=int,
+        default=20,
+        help="held-out episodes per evaluation of the recommendation (20; 0: none)",
+    )
+    p.add_argument(
+        "--holdout-every",
+        type=int,
+        default=None,
+        help="also evaluate every M training episodes (default: at the end only)",
+    )
+    p.add_argument("--holdout-seed", type=int, default=0, help="seed of the held-out seeds (0)")
 
 
 # -- parser -------------------------------------------------------------------------
@@ -401,35 +476,78 @@ def build_parser() -> argparse.ArgumentParser:
     )
     o.add_argument("--options", help="optimizer options as a JSON object (or @file)")
     o.add_argument(
-        "--budget", type=int, default=DEFAULT_BUDGET, help=f"number of trials ({DEFAULT_BUDGET})"
+        "--budget",
+        type=int,
+        default=DEFAULT_BUDGET,
+        help=f"training episodes ({DEFAULT_BUDGET})",
     )
     o.add_argument("--workers", type=int, default=None, help="workers (default 2)")
     o.add_argument("--backend", default=None, help="serial | process (default) | ray")
     o.add_argument("--ray-address", default=None, help="join this Ray cluster (ray backend)")
     o.add_argument("--seed", type=int, default=0, help="run seed (0)")
-    o.add_argument("--env-kwargs", help="env keyword arguments as a JSON object (or @file)")
+    o.add_argument(
+        "--env-kwargs",
+        help="env keyword arguments: a JSON object, @file, or a preset (flat, robust, rough)",
+    )
+    _holdout_args(o)
     o.add_argument("--out", help="new run folder (default runs/NAME-seedS-TIME)")
     o.add_argument("--resume", metavar="DIR", help="continue the run in DIR")
     o.add_argument("--no-progress", action="store_true", help="no progress bar")
     o.set_defaults(func=cmd_optimize)
+
+    c = sub.add_parser("compare", help="optimizers x variants x seeds, with a report")
+    c.add_argument(
+        "--optimizers",
+        help="entries: name or name@variant, comma-separated "
+        "(optimizer plugins and SB3 algorithms sac, ppo, td3, ars)",
+    )
+    c.add_argument(
+        "--variants",
+        help='named env-kwargs overrides as a JSON object (or @file); default {"full": {}}',
+    )
+    c.add_argument("--seeds", type=int, default=5, help="runs per entry (5)")
+    c.add_argument("--seed-base", type=int, default=0, help="first run seed (0)")
+    c.add_argument(
+        "--budget",
+        type=int,
+        default=DEFAULT_BUDGET,
+        help=f"training episodes per run ({DEFAULT_BUDGET})",
+    )
+    c.add_argument("--options", help="per-optimizer options: JSON object keyed by name")
+    c.add_argument("--env-kwargs", help="base env kwargs: JSON object, @file, or a preset")
+    _holdout_args(c)
+    c.add_argument("--workers", type=int, default=None, help="runs at once (default 2)")
+    c.add_argument("--backend", default=None, help="process (default) | ray | serial")
+    c.add_argument("--ray-address", default=None, help="join this Ray cluster (ray backend)")
+    c.add_argument("--out", help="new comparison folder")
+    c.add_argument("--resume", metavar="DIR", help="continue the comparison in DIR")
+    c.add_argument("--no-progress", action="store_true", help="no progress bar")
+    c.set_defaults(func=cmd_compare)
 
     ls = sub.add_parser("optimizers", help="list the optimizer plugins and their options")
     ls.add_argument("--json", action="store_true", help="machine-readable listing")
     ls.set_defaults(func=cmd_optimizers)
 
     r = sub.add_parser("replay", help="render a trial of best.json to a video or the GUI")
-    r.add_argument("best", help="best.json of a run, or 'default' for DEFAULT_ACTION")
+    r.add_argument("best", help="best.json of a run, or a gait name (nao_walk_env.GAITS)")
     r.add_argument("--gif", help="write an animated GIF here")
     r.add_argument("--mp4", help="write an MP4 here (needs imageio-ffmpeg)")
     r.add_argument("--gui", action="store_true", help="open the PyBullet GUI")
-    r.add_argument("--seed", type=int, default=None, help="reset seed (default: the trial's)")
+    r.add_argument(
+        "--seed", type=int, default=None, help="reset seed (default: the first held-out seed)"
+    )
     r.add_argument("--env-kwargs", help="override env keyword arguments (JSON object)")
     r.set_defaults(func=cmd_replay)
 
     e = sub.add_parser("evaluate", help="success rate, distance and speed over reset seeds")
-    e.add_argument("best", help="best.json of a run, or 'default' for DEFAULT_ACTION")
+    e.add_argument("best", help="best.json of a run, or a gait name (nao_walk_env.GAITS)")
     e.add_argument("--episodes", type=int, default=20, help="number of reset seeds")
-    e.add_argument("--seed", type=int, default=0, help="evaluation seed")
+    e.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="evaluation seed (0: the held-out seeds of runs with holdout seed 0)",
+    )
     e.add_argument("--env-kwargs", help="override env keyword arguments (JSON object)")
     e.add_argument("--backend", default="process", help="serial | process | ray")
     e.add_argument("--workers", type=int, default=2, help="workers")

@@ -1,31 +1,19 @@
-"""Run folders: config, trial log, checkpoint, best, curve, summary, and resume.
+"""The run loop: an ask/tell optimizer against the walking task, into a run folder.
 
-A run folder holds:
+Each asked candidate is one *trial*, scored on ``K = seeds_per_candidate``
+episodes (reset seeds :func:`~nao_walk_runs.task.train_seed` ``(run seed,
+trial, k)``); its value is the mean reward and its metrics the mean eq. (8)
+figures (:class:`~nao_walk_runs.task.WalkTask`). The budget counts episodes,
+so the optimizer gets ``budget // K`` candidates and runs at different K
+cost the same. Every ``holdout_every`` episodes and at the end, the
+optimizer's recommendation (:meth:`optimizers.Optimizer.recommend`) is
+evaluated on ``holdout`` held-out seeds: those figures are the run's result.
 
-- ``config.json``: everything needed to repeat the run (optimizer name and
-  all its options, budget, seed, env id and keyword arguments, backend and
-  workers, package versions).
-- ``trials.jsonl``: one line per trial, in trial order: generation, candidate
-  index, reset seed, normalized and physical parameters, reward, fitness and
-  the env's whole info. Lines are appended (flushed and fsynced) when the
-  trial's generation is told, because fitness may depend on the whole
-  generation (eq. (8) of the paper).
-- ``trials.partial.jsonl``: the journal of the current generation; each trial
-  is appended and flushed the moment it completes, so a kill at any point
-  loses no finished trial. It is emptied once the generation is committed.
-- ``checkpoint.json``: the optimizer's JSON state summary, written atomically
-  (temporary file + ``os.replace``) after every generation. Resume restores
-  the optimizer by replaying ``trials.jsonl`` through a fresh optimizer of the
-  same seed and options (bit-for-bit checks of the candidates and fitness) and
-  compares the replayed state with this checkpoint.
-- ``best.json``, ``curve.png``, ``summary.md``, and ``events.jsonl`` (worker
-  replacements, resumes).
-
-:class:`~nao_walk_runs.runfolder.RunWriter` (module :mod:`nao_walk_runs.runfolder`) does
-the file work and does not care who drives the loop:
-an ask/tell driver (:func:`run_optimization`) uses ``journal`` + ``commit``; a
-driver that knows each trial's fitness at once (e.g. an SB3 callback) calls
-``log_trial``.
+Resume replays ``trials.jsonl`` through a fresh optimizer, reuses every
+journaled episode and every logged held-out evaluation, and continues: a run
+killed at any point loses no finished episode, and ends identical to an
+uninterrupted one, on any backend and worker count. See
+:mod:`nao_walk_runs.runfolder` for the files.
 """
 
 from __future__ import annotations
@@ -41,59 +29,77 @@ from typing import Any
 
 import numpy as np
 
-from nao_walk_env.params import PARAM_NAMES
-from optimizers.base import Optimizer, ReplayMismatch, TrialResult, check_candidates, replay
+from optimizers.base import Optimizer, ReplayMismatch, check_candidates, replay
 from optimizers.registry import Registry, default_registry
 
-from .backends import ENV_ID, EnvRunner, Job, import_ray, make_backend, trial_seed
-from .runfolder import (  # noqa: F401  (re-exported: the run-folder API lives here too)
-    BEST,
+from .backends import BACKENDS, EnvRunner, Job, import_ray, make_backend
+from .evaluation import evaluate_action, holdout_seeds
+from .runfolder import (
     CHECKPOINT,
-    CONFIG,
-    CURVE,
-    EVENTS,
-    FORMAT,
     PARTIAL,
-    SUMMARY,
-    TRIALS,
     RunError,
-    RunWriter,
-    atomic_write_json,
-    atomic_write_text,
-    make_record,
-    package_versions,
-    read_jsonl,
+    RunFolder,
+    best_record,
+    build_config,
+    holdout_due,
+    trial_record,
 )
+from .task import ENV_ID, WalkTask, train_seed
 
 
-def build_config(
+def min_candidates(opt: Optimizer) -> int:
+    """Candidates an optimizer needs for one full generation (ES: mu + lam; CMA: popsize)."""
+    o = opt.options
+    if hasattr(o, "mu") and hasattr(o, "lam"):
+        return int(o.mu) + int(o.lam)
+    pop = getattr(o, "popsize", 0) or 0
+    if pop <= 0 and hasattr(o, "popsize"):
+        pop = 4 + int(3 * math.log(opt.dim))  # pycma's default
+    return max(1, int(pop))
+
+
+def make_optimizer(cfg: Mapping[str, Any], registry: Registry | None = None) -> Optimizer:
+    """The optimizer of a run config (fresh, deterministic from the config)."""
+    reg = registry or default_registry()
+    k = int(cfg.get("seeds_per_candidate", 1))
+    return reg.create(
+        cfg["optimizer"],
+        dim=int(cfg["dim"]),
+        seed=int(cfg["seed"]),
+        budget=int(cfg["budget"]) // k,
+        options=cfg["options"],
+        bounds=tuple(cfg["bounds"]),
+        x0=np.asarray(cfg["x0"], dtype=np.float64),
+    )
+
+
+def prepare_config(
     optimizer: str,
     options: Mapping[str, Any] | None,
     budget: int,
     seed: int,
     env_kwargs: Mapping[str, Any] | None,
+    *,
+    seeds_per_candidate: int = 1,
+    holdout: int = 20,
+    holdout_every: int | None = None,
+    holdout_seed: int = 0,
     backend: str = "process",
     workers: int = 2,
     ray_address: str | None = None,
+    env_id: str = ENV_ID,
     registry: Registry | None = None,
 ) -> dict[str, Any]:
-    """Validate the inputs of a run and return its ``config.json`` content.
+    """Validate the inputs of a run and return its ``config.json`` content (nothing written).
 
-    Nothing is written. The optimizer is built once (checking names, option
-    types and values) and the full option set, defaults included, is stored.
+    The optimizer is built once (checking names, option types and values, the
+    budget against one generation), and the full option set, task defaults
+    (:meth:`WalkTask.default_options`) and option defaults included, is stored.
 
-    :param optimizer: registered optimizer name.
-    :param options: option values (JSON mapping).
-    :param budget: number of trials.
-    :param seed: run seed.
-    :param env_kwargs: keyword arguments of the env.
-    :param backend: ``serial``, ``process`` or ``ray``.
-    :param workers: number of workers.
-    :param ray_address: Ray cluster address or None.
-    :param registry: defaults to :func:`default_registry`.
+    :raises RunError: bad backend, workers, budget or held-out settings.
+    :raises optimizers.OptionsError: bad options.
+    :raises optimizers.RegistryError: unknown optimizer.
     """
-    from .backends import BACKENDS
-
     reg = registry or default_registry()
     if backend not in BACKENDS:
         raise RunError(f"unknown backend {backend!r}; known: {', '.join(BACKENDS)}")
@@ -105,31 +111,66 @@ def build_config(
         raise RunError("env kwargs must be a JSON object")
     if options is not None and not isinstance(options, Mapping):
         raise RunError("optimizer options must be a JSON object")
-    opt = reg.create(optimizer, seed=seed, budget=budget, options=dict(options or {}))
+    check_holdout(holdout, holdout_every)
+    task = WalkTask(dict(env_kwargs or {}), env_id, seeds_per_candidate)
+    if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
+        raise RunError(f"budget must be a positive integer, got {budget!r}")
+    k = task.seeds_per_candidate
+    if budget < k:
+        raise RunError(f"budget {budget} episodes is less than {k} seeds per candidate")
+    cls = reg.get(optimizer)
+    opts = dict(options or {})
+    fields = {f.name for f in dataclasses.fields(cls.Options)} if hasattr(cls, "Options") else set()
+    for name, value in task.default_options(optimizer).items():
+        if name in fields:
+            opts.setdefault(name, value)
+    opt = reg.create(
+        optimizer,
+        dim=task.dim,
+        seed=seed,
+        budget=budget // k,
+        options=opts,
+        bounds=task.bounds,
+        x0=task.x0,
+    )
+    need = min_candidates(opt)
+    if budget // k < need:
+        raise RunError(
+            f"budget {budget} episodes at {k} seed(s) per candidate gives {budget // k} "
+            f"candidates, fewer than one generation of {optimizer} ({need}); raise --budget"
+        )
     full = dataclasses.asdict(opt.options) if dataclasses.is_dataclass(opt.options) else {}
-    return {
-        "format": FORMAT,
-        "optimizer": optimizer,
-        "options": full,
-        "budget": int(budget),
-        "seed": int(seed),
-        "env_id": ENV_ID,
-        "env_kwargs": dict(env_kwargs or {}),
-        "backend": backend,
-        "workers": int(workers),
-        "ray_address": ray_address,
-        "param_names": list(PARAM_NAMES),
-        "versions": package_versions(),
-        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-        "argv": list(sys.argv),
-    }
+    return build_config(
+        optimizer,
+        full,
+        budget,
+        seed,
+        task.config(),
+        holdout=holdout,
+        holdout_every=holdout_every,
+        holdout_seed=holdout_seed,
+        backend=backend,
+        workers=workers,
+        ray_address=ray_address,
+    )
+
+
+def check_holdout(holdout: int, holdout_every: int | None) -> None:
+    """Validate held-out settings.
+
+    :raises RunError: negative count, or a non-positive period.
+    """
+    if isinstance(holdout, bool) or not isinstance(holdout, int) or holdout < 0:
+        raise RunError(f"holdout must be an integer >= 0, got {holdout!r}")
+    if holdout_every is not None and (
+        isinstance(holdout_every, bool) or not isinstance(holdout_every, int) or holdout_every < 1
+    ):
+        raise RunError(f"holdout every must be a positive integer, got {holdout_every!r}")
 
 
 def check_env_kwargs(env_kwargs: Mapping[str, Any], env_id: str = ENV_ID) -> None:
     """Build and close the env once, so bad keyword arguments fail before any file exists.
 
-    :param env_kwargs: keyword arguments of the env.
-    :param env_id: the env id.
     :raises RunError: the env rejects them.
     """
     import gymnasium as gym
@@ -141,30 +182,26 @@ def check_env_kwargs(env_kwargs: Mapping[str, Any], env_id: str = ENV_ID) -> Non
     env.close()
 
 
-def best_record(
-    config: Mapping[str, Any], opt: Optimizer, records: Mapping[int, Mapping[str, Any]]
-) -> dict[str, Any] | None:
-    """``best.json`` content: the optimizer's best with its trial record.
+class _Run:
+    """State of one run session (the loop's bookkeeping)."""
 
-    :param config: the run config.
-    :param opt: the optimizer.
-    :param records: trial records by index.
-    """
-    if opt.best_trial is None:
-        return None
-    x, fit, _ = opt.best()
-    rec = dict(records[opt.best_trial])
-    return {
-        "optimizer": config["optimizer"],
-        "seed": config["seed"],
-        "env_id": config["env_id"],
-        "env_kwargs": config["env_kwargs"],
-        "fitness": float(fit),
-        **{k: rec[k] for k in ("trial", "generation", "reset_seed", "reward")},
-        "normalized": [float(v) for v in x],
-        "physical": rec["physical"],
-        "info": rec["info"],
-    }
+    def __init__(self, folder: RunFolder, cfg: dict[str, Any], opt: Optimizer) -> None:
+        self.folder, self.cfg, self.opt = folder, cfg, opt
+        self.task = WalkTask.from_config(cfg)
+        self.k = self.task.seeds_per_candidate
+        self.seed = int(cfg["seed"])
+        self.records: dict[int, dict[str, Any]] = {}
+        self.pool: dict[tuple[int, int], dict[str, Any]] = {}
+        self.holdout: list[dict[str, Any]] = []
+        self.best_trial: dict[str, Any] | None = None
+
+    @property
+    def episodes(self) -> int:
+        return len(self.records) * self.k
+
+    def note_best(self, rec: dict[str, Any]) -> None:
+        if self.best_trial is None or rec["fitness"] > self.best_trial["fitness"]:
+            self.best_trial = rec
 
 
 def run_optimization(
@@ -178,50 +215,73 @@ def run_optimization(
     """Run (or resume) an optimization into ``out_dir``.
 
     :param out_dir: the run folder.
-    :param config: from :func:`build_config` (new runs only).
+    :param config: from :func:`prepare_config` (new runs only).
     :param resume: continue the run in ``out_dir`` (config read from it).
     :param progress: show a tqdm progress bar on stderr.
     :param backend_override: ``backend``/``workers``/``ray_address`` to use instead
         of the config's on resume (results do not depend on them).
     :param registry: defaults to :func:`default_registry`.
-    :return: summary figures (``best`` record, trial count, wall time).
+    :return: ``best`` (``best.json``), ``trials``, ``episodes``, ``wall_time_s``, ``extra``.
+    :raises RunError: the folder cannot be created, resumed, or is held by another process.
     """
-    reg = registry or default_registry()
     if resume:
-        writer = RunWriter(Path(out_dir))
-        cfg = writer.read_config()
+        folder = RunFolder.open(Path(out_dir))
+        cfg = folder.read_config()
     else:
         if config is None:
             raise ValueError("config is required for a new run")
         cfg = dict(config)
-        writer = RunWriter.create(Path(out_dir), cfg)
+        folder = RunFolder.create(Path(out_dir), cfg)
+    try:
+        return _run(folder, cfg, resume, progress, backend_override, registry)
+    finally:
+        folder.close()
+
+
+def _run(
+    folder: RunFolder,
+    cfg: dict[str, Any],
+    resume: bool,
+    progress: bool,
+    backend_override: Mapping[str, Any] | None,
+    registry: Registry | None,
+) -> dict[str, Any]:
     run = dict(cfg)
     run.update({k: v for k, v in (backend_override or {}).items() if v is not None})
-    seed = int(cfg["seed"])
-    opt = reg.create(cfg["optimizer"], seed=seed, budget=int(cfg["budget"]), options=cfg["options"])
-    records: dict[int, dict[str, Any]] = {}
-    pool: dict[int, dict[str, Any]] = {}
+    try:
+        opt = make_optimizer(cfg, registry)
+    except Exception as exc:
+        raise RunError(f"cannot rebuild the optimizer of {folder.dir}: {exc}") from exc
+    st = _Run(folder, cfg, opt)
     pending: np.ndarray | None = None
+    wall_before = float(folder.read_status().get("wall_time_s", 0.0)) if resume else 0.0
     if resume:
-        pending = _restore(writer, opt, records, pool)
+        pending = _restore(st)
     t0 = time.time()
-    pbar = _progress(progress, int(cfg["budget"]), len(records) + len(pool))
-    best_dist = max(
-        (
-            float(r["info"].get("forward_distance_m", -math.inf))
-            for r in [*records.values(), *pool.values()]
-        ),
-        default=-math.inf,
-    )
+    pbar = _progress(progress, int(cfg["budget"]), st.episodes + len(st.pool))
     runner = EnvRunner(cfg["env_kwargs"], cfg["env_id"])
     backend = make_backend(
         run["backend"],
         runner,
         int(run["workers"]),
-        on_event=writer.event,
+        on_event=folder.event,
         ray_address=run.get("ray_address"),
     )
+
+    def status(complete: bool) -> None:
+        folder.write_status(
+            {
+                "complete": complete,
+                "trials": len(st.records),
+                "episodes": st.episodes,
+                "budget": int(cfg["budget"]),
+                "holdout_evaluations": len(st.holdout),
+                "wall_time_s": round(wall_before + time.time() - t0, 3),
+            }
+        )
+
     try:
+        _holdouts(st, backend, final=False, pbar=pbar)
         while True:
             if pending is None:
                 if opt.done():
@@ -229,116 +289,176 @@ def run_optimization(
                 cands = opt.ask()
             else:
                 cands, pending = pending, None
-            start = opt.n_asked - len(cands)
-            gen = opt.generation
-            origins = getattr(opt, "last_origins", None)
-            origins = origins if origins is not None and len(origins) == len(cands) else None
-            results: dict[int, TrialResult] = {}
-            jobs = []
-            for k, x in enumerate(cands):
-                i = start + k
-                if i in pool:
-                    check_candidates(x[None], [pool[i]], i)
-                    results[k] = TrialResult(float(pool[i]["reward"]), dict(pool[i]["info"]))
-                else:
-                    jobs.append(Job(i, x, trial_seed(seed, i)))
-
-            def on_result(
-                job: Job,
-                r: TrialResult,
-                start: int = start,
-                gen: int = gen,
-                origins: list[str] | None = origins,
-            ) -> None:
-                nonlocal best_dist
-                k = job.index - start
-                writer.journal(
-                    make_record(
-                        job.index,
-                        gen,
-                        k,
-                        job.reset_seed,
-                        job.action,
-                        r,
-                        None,
-                        origins[k] if origins else None,
-                    )
-                )
-                best_dist = max(best_dist, float(r.info.get("forward_distance_m", -math.inf)))
-                if pbar is not None:
-                    pbar.update(1)
-                    pbar.set_postfix_str(_postfix(opt, best_dist), refresh=False)
-
-            for job, r in zip(jobs, backend.run(jobs, on_result), strict=True):
-                results[job.index - start] = r
-            ordered = [results[k] for k in range(len(cands))]
-            fit = opt.tell(cands, ordered)
-            gen_records = [
-                make_record(
-                    start + k,
-                    gen,
-                    k,
-                    trial_seed(seed, start + k),
-                    cands[k],
-                    ordered[k],
-                    fit[k],
-                    origins[k] if origins else None,
-                )
-                for k in range(len(cands))
-            ]
-            writer.commit(gen_records)
-            pool.clear()
-            for r in gen_records:
-                records[r["trial"]] = r
-            writer.write_checkpoint(_checkpoint(opt))
-            b = best_record(cfg, opt, records)
-            if b is not None:
-                writer.write_best(b)
-            if pbar is not None:
-                pbar.set_postfix_str(_postfix(opt, best_dist))
+            _generation(st, backend, cands, pbar)
+            _holdouts(st, backend, final=False, pbar=pbar)
+            _write_best(st)
+            status(False)
+        _holdouts(st, backend, final=True, pbar=pbar)
+        _write_best(st)
     finally:
         backend.close()
         if pbar is not None:
             pbar.close()
-    ordered_records = [records[i] for i in sorted(records)]
-    b = best_record(cfg, opt, records)
     elapsed = time.time() - t0
+    ordered = [st.records[i] for i in sorted(st.records)]
     extra = {
-        "trials": len(ordered_records),
-        "budget": cfg["budget"],
-        "ended before budget": len(ordered_records) < int(cfg["budget"]),
+        "trials": len(ordered),
+        "episodes": st.episodes,
+        "budget (episodes)": cfg["budget"],
+        "seeds per candidate": st.k,
+        "ended before budget": st.episodes + st.k <= int(cfg["budget"]),
         "wall time of this session (s)": round(elapsed, 1),
-        "sum of trial wall times (s)": round(
-            sum(float(r["info"].get("wall_time_s", 0.0)) for r in ordered_records), 1
-        ),
+        "wall time in total (s)": round(wall_before + elapsed, 1),
         "backend": run["backend"]
         if run["backend"] == "serial"
         else f"{run['backend']} x {run['workers']}",
         **opt.report(),
     }
-    writer.write_reports(cfg, ordered_records, b, extra)
-    if opt.done():
-        (writer.dir / PARTIAL).unlink(missing_ok=True)  # empty once the run is complete
-    return {"best": b, "trials": len(ordered_records), "wall_time_s": elapsed, "extra": extra}
+    best = _write_best(st)
+    folder.write_reports(cfg, ordered, st.holdout, best, extra)
+    (folder.dir / PARTIAL).unlink(missing_ok=True)  # empty once the run is complete
+    status(True)
+    return {
+        "best": best,
+        "trials": len(ordered),
+        "episodes": st.episodes,
+        "wall_time_s": elapsed,
+        "extra": extra,
+    }
+
+
+def _generation(st: _Run, backend: Any, cands: np.ndarray, pbar: Any) -> None:
+    """Evaluate one asked batch (reusing journaled episodes), tell, commit."""
+    opt, k, task = st.opt, st.k, st.task
+    start = opt.n_asked - len(cands)
+    gen = opt.generation
+    origins = getattr(opt, "last_origins", None)
+    origins = origins if origins is not None and len(origins) == len(cands) else None
+    episodes: dict[tuple[int, int], dict[str, Any]] = {}
+    jobs = []
+    for c, x in enumerate(cands):
+        i = start + c
+        for j in range(k):
+            if (i, j) in st.pool:
+                episodes[(i, j)] = st.pool[(i, j)]
+            else:
+                jobs.append(Job(i * k + j, task.action(x), train_seed(st.seed, i, j)))
+
+    def on_result(job: Job, r: Any) -> None:
+        i, j = divmod(job.index, k)
+        e = {
+            "trial": i,
+            "k": j,
+            "reset_seed": job.reset_seed,
+            "normalized": [float(v) for v in cands[i - start]],
+            "reward": float(r.reward),
+            "info": dict(r.info),
+        }
+        st.folder.journal(e)
+        episodes[(i, j)] = e
+        if pbar is not None:
+            pbar.update(1)
+
+    backend.run(jobs, on_result)
+    results, gen_eps = [], []
+    for c in range(len(cands)):
+        eps = [episodes[(start + c, j)] for j in range(k)]
+        gen_eps.append(eps)
+        results.append(task.result([(e["reward"], e["info"]) for e in eps]))
+    fit = opt.tell(cands, results)
+    recs = [
+        trial_record(
+            start + c,
+            gen,
+            c,
+            cands[c],
+            task.physical(cands[c]),
+            [{kk: e[kk] for kk in ("k", "reset_seed", "reward", "info")} for e in gen_eps[c]],
+            results[c].value,
+            results[c].metrics,
+            fit[c],
+            origins[c] if origins else None,
+        )
+        for c in range(len(cands))
+    ]
+    st.folder.commit(recs)
+    st.pool.clear()
+    for r in recs:
+        st.records[r["trial"]] = r
+        st.note_best(r)
+    st.folder.write_checkpoint(_checkpoint(opt))
+    if pbar is not None:
+        pbar.set_postfix_str(_postfix(st), refresh=True)
+
+
+def _holdouts(st: _Run, backend: Any, final: bool, pbar: Any) -> None:
+    """Run the held-out evaluations that are due and not yet logged."""
+    cfg = st.cfg
+    n = int(cfg.get("holdout", 0) or 0)
+    if n <= 0 or not st.records:
+        return
+    done = {h["due"] for h in st.holdout}
+    due = [d for d in holdout_due(cfg, st.episodes) if d not in done]
+    if final and "final" not in done:
+        due.append("final")
+    if not due:
+        return
+    x = st.opt.recommend()
+    last = st.holdout[-1] if st.holdout else None
+    if (
+        last is not None
+        and last["at_episodes"] == st.episodes
+        and np.array_equal(np.asarray(last["normalized"]), x)
+    ):
+        res = {k: v for k, v in last.items() if k not in ("due", "covers", "final")}
+    else:
+        res = evaluate_action(
+            x, cfg["env_kwargs"], holdout_seeds(int(cfg["holdout_seed"]), n), backend
+        )
+        res = {
+            "at_episodes": st.episodes,
+            "at_trials": len(st.records),
+            "generation": st.opt.generation,
+            "normalized": [float(v) for v in x],
+            "physical": st.task.physical(x),
+            "holdout_seed": int(cfg["holdout_seed"]),
+            **res,
+        }
+    rec = {"due": due[-1], "covers": due, "final": due[-1] == "final", **res}
+    st.folder.log_holdout(rec)
+    st.holdout.append(rec)
+    if pbar is not None:
+        pbar.set_postfix_str(_postfix(st), refresh=True)
+
+
+def _write_best(st: _Run) -> dict[str, Any] | None:
+    if not st.records:
+        return None
+    if st.holdout:
+        h = st.holdout[-1]
+        x, phys = h["normalized"], h["physical"]
+        hold = {k: v for k, v in h.items() if k not in ("normalized", "physical")}
+    else:
+        x = st.opt.recommend()
+        phys, hold = st.task.physical(x), None
+    b = best_record(st.cfg, x, phys, hold, st.best_trial)
+    st.folder.write_best(b)
+    return b
 
 
 def _checkpoint(opt: Optimizer) -> dict[str, Any]:
-    return {"format": FORMAT, "trials_committed": opt.n_told, "state": opt.state_dict()}
+    return {"format": 2, "trials_committed": opt.n_told, "state": opt.state_dict()}
 
 
-def _restore(
-    writer: RunWriter,
-    opt: Optimizer,
-    records: dict[int, dict[str, Any]],
-    pool: dict[int, dict[str, Any]],
-) -> np.ndarray | None:
-    """Replay the committed log into ``opt``; fill ``records`` and ``pool``.
+def _restore(st: _Run) -> np.ndarray | None:
+    """Replay the committed log into the optimizer; fill records, pool and holdout.
 
     :return: the pending (asked, not told) candidates, or None.
     """
-    committed, torn = writer.load_trials()
-    partial = writer.load_partial()
-    ck = writer.read_checkpoint()
+    folder, opt = st.folder, st.opt
+    committed, torn = folder.load_trials()
+    partial = folder.load_partial()
+    ck = folder.read_checkpoint()
 
     def compare(o: Optimizer) -> None:
         # The checkpoint is written after a generation's tell, before the next ask.
@@ -350,27 +470,43 @@ def _restore(
                 )
 
     try:
-        used, pending = replay(opt, committed, on_told=compare)
+        used, pending = replay(opt, committed, on_told=compare, x_key="normalized")
     except (ReplayMismatch, KeyError, TypeError, ValueError) as exc:
-        raise RunError(f"cannot resume {writer.dir}: {exc}") from exc
+        raise RunError(f"cannot resume {folder.dir}: {exc}") from exc
     for r in used:
-        records[int(r["trial"])] = r
-    # Records past the replayed prefix (a kill during commit) go back to the pool.
-    for r in [*committed, *partial]:
-        i = int(r["trial"])
-        if i not in records:
-            pool[i] = r
+        st.records[int(r["trial"])] = r
+        st.note_best(r)
+    # Episodes past the replayed prefix (a kill during commit) go back to the pool.
+    for r in committed:
+        if int(r["trial"]) not in st.records:
+            for e in r.get("episodes", []):
+                st.pool[(int(r["trial"]), int(e["k"]))] = {
+                    "trial": int(r["trial"]),
+                    "normalized": r["normalized"],
+                    **e,
+                }
+    for e in partial:
+        st.pool[(int(e["trial"]), int(e["k"]))] = e
+    if pending is not None:
+        # journaled episodes must belong to the candidates asked again
+        start = opt.n_asked - len(pending)
+        for (i, _), e in st.pool.items():
+            c = i - start
+            if 0 <= c < len(pending):
+                check_candidates(pending[c][None], [e], i, x_key="normalized")
     if torn or len(used) != len(committed):
-        writer.rewrite_trials(used)
+        folder.rewrite("trials.jsonl", used)
     # Rewrite the journal too: a torn last line must not glue onto the next append.
-    atomic_write_text(
-        writer.dir / PARTIAL, "".join(json.dumps(pool[i]) + "\n" for i in sorted(pool))
-    )
-    writer.event(
+    folder.rewrite(PARTIAL, [st.pool[key] for key in sorted(st.pool)])
+    # Held-out evaluations logged for the replayed prefix are kept; later ones dropped.
+    hold = [h for h in folder.load_holdout() if int(h["at_trials"]) <= len(st.records)]
+    st.holdout = hold
+    folder.rewrite("holdout.jsonl", hold)
+    folder.event(
         {
             "kind": "resumed",
             "trials_committed": len(used),
-            "journaled": len(pool),
+            "journaled_episodes": len(st.pool),
             "message": f"resumed after {len(used)} committed trials",
         }
     )
@@ -385,14 +521,20 @@ def _progress(enabled: bool, total: int, initial: int) -> Any:
     return tqdm(
         total=total,
         initial=initial,
-        unit="trial",
+        unit="episode",
         dynamic_ncols=True,
         file=sys.stderr,
         smoothing=0.1,
     )
 
 
-def _postfix(opt: Optimizer, best_dist: float) -> str:
-    best = "-" if opt.best_trial is None else f"{opt.best()[1]:.3f}"
-    dist = "-" if not math.isfinite(best_dist) else f"{best_dist:.2f} m"
-    return f"best fitness {best}, farthest {dist}"
+def _postfix(st: _Run) -> str:
+    if st.holdout:
+        h = st.holdout[-1]
+        return (
+            f"held-out {h['episodes'] - h['falls']}/{h['episodes']} no fall, "
+            f"{h['distance_mean_m']:.2f} m"
+        )
+    if st.best_trial is not None:
+        return f"best trial fitness {st.best_trial['fitness']:.3f} (training)"
+    return ""

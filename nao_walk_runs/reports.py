@@ -1,4 +1,9 @@
-"""``curve.png`` (matplotlib, Agg) and ``summary.md`` of a run folder."""
+"""``curve.png`` (matplotlib, Agg) and ``summary.md`` of a run folder.
+
+The headline of a run is its held-out evaluation: the recommendation's
+success rate and speed on reset seeds no search used. Training fitness is
+shown beside it, and the best single trial only for reference.
+"""
 
 from __future__ import annotations
 
@@ -14,36 +19,10 @@ import numpy as np
 from .atomic import share_mode
 
 
-def curve_png(path: Path, records: list[dict[str, Any]], title: str = "") -> None:
-    """Plot best-so-far and per-generation median fitness against trials.
-
-    :param path: the PNG to write (atomically).
-    :param records: trial records with ``trial``, ``generation`` and ``fitness``.
-    :param title: plot title.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
+def save_figure(fig: Any, path: Path) -> None:
+    """Save a matplotlib figure atomically as PNG and close it."""
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 4), dpi=100)
-    if records:
-        fit = np.array([float(r["fitness"]) for r in records])
-        trials = np.arange(1, len(fit) + 1)
-        ax.plot(trials, np.maximum.accumulate(fit), label="best fitness so far", lw=2)
-        gens: dict[int, list[int]] = {}
-        for k, r in enumerate(records):
-            gens.setdefault(int(r["generation"]), []).append(k)
-        gx = [max(ks) + 1 for ks in gens.values()]
-        gy = [float(np.median(fit[ks])) for ks in gens.values()]
-        ax.plot(gx, gy, "o-", ms=3, lw=1, label="generation median fitness")
-        ax.scatter(trials, fit, s=3, alpha=0.25, color="gray", label="trials")
-    ax.set_xlabel("trials")
-    ax.set_ylabel("fitness")
-    ax.set_title(f"{title}: fitness against trials" if title else "fitness against trials")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="lower right", fontsize=8)
-    fig.tight_layout()
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
     os.close(fd)
@@ -57,6 +36,72 @@ def curve_png(path: Path, records: list[dict[str, Any]], title: str = "") -> Non
             os.unlink(tmp)
 
 
+def curve_png(
+    path: Path,
+    records: list[dict[str, Any]],
+    holdout: list[dict[str, Any]],
+    title: str = "",
+) -> None:
+    """Training fitness (left) and held-out success rate and speed (right) against episodes.
+
+    :param path: the PNG to write (atomically).
+    :param records: trial records with ``generation``, ``fitness`` and ``episodes``.
+    :param holdout: held-out evaluations with ``at_episodes``.
+    :param title: plot title.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4), dpi=100)
+    if records:
+        fit = np.array([float(r["fitness"]) for r in records])
+        k = np.array([len(r.get("episodes", [1])) for r in records])
+        eps = np.cumsum(k)
+        ax.plot(eps, np.maximum.accumulate(fit), label="best fitness so far", lw=2)
+        gens: dict[int, list[int]] = {}
+        for i, r in enumerate(records):
+            gens.setdefault(int(r["generation"]), []).append(i)
+        gx = [eps[max(ks)] for ks in gens.values()]
+        gy = [float(np.median(fit[ks])) for ks in gens.values()]
+        ax.plot(gx, gy, "o-", ms=3, lw=1, label="generation median fitness")
+        ax.scatter(eps, fit, s=3, alpha=0.25, color="gray", label="trials")
+    ax.set_xlabel("training episodes")
+    ax.set_ylabel("fitness (training seeds)")
+    ax.set_title("training")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    if holdout:
+        hx = [h["at_episodes"] for h in holdout]
+        bx.plot(hx, [h["success_rate"] for h in holdout], "o-", color="C2", label="success rate")
+        bx.set_ylim(-0.05, 1.05)
+        cx = bx.twinx()
+        cx.errorbar(
+            hx,
+            [h["speed_mean_mps"] for h in holdout],
+            yerr=[h["speed_std_mps"] for h in holdout],
+            fmt="s--",
+            color="C3",
+            capsize=3,
+            label="speed (mean +- sd)",
+        )
+        cx.set_ylabel("held-out speed (m/s)")
+        lines = bx.get_legend_handles_labels()
+        more = cx.get_legend_handles_labels()
+        bx.legend(lines[0] + more[0], lines[1] + more[1], loc="lower right", fontsize=8)
+        n = holdout[-1]["episodes"]
+        bx.set_title(f"recommendation on {n} held-out seeds")
+    else:
+        bx.set_title("no held-out evaluation yet")
+    bx.set_xlabel("training episodes")
+    bx.set_ylabel("held-out success rate (no fall)")
+    bx.grid(alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
 def _fmt(v: Any) -> str:
     if isinstance(v, float):
         return f"{v:.4g}"
@@ -65,9 +110,20 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
+def holdout_line(h: Mapping[str, Any]) -> str:
+    """One-line held-out result: successes, distance and speed with their spread."""
+    return (
+        f"{h['episodes'] - h['falls']}/{h['episodes']} without a fall, "
+        f"distance {h['distance_mean_m']:.2f} +- {h['distance_std_m']:.2f} m, "
+        f"speed {h['speed_mean_mps']:.3f} +- {h['speed_std_mps']:.3f} m/s, "
+        f"mean |drift| {h['abs_drift_mean_m']:.2f} m"
+    )
+
+
 def summary_md(
     config: Mapping[str, Any],
     records: list[dict[str, Any]],
+    holdout: list[dict[str, Any]],
     best: Mapping[str, Any] | None,
     extra: Mapping[str, Any],
 ) -> str:
@@ -75,54 +131,68 @@ def summary_md(
 
     :param config: the run config.
     :param records: all trial records.
+    :param holdout: held-out evaluations.
     :param best: ``best.json`` content or None.
     :param extra: more key/value rows.
     """
     lines = [f"# Run summary: {config.get('optimizer')}", ""]
+    if holdout:
+        h = holdout[-1]
+        lines += [
+            f"**Result (held-out, {h['episodes']} reset seeds no search used, "
+            f"after {h['at_episodes']} training episodes):** {holdout_line(h)}.",
+            "",
+        ]
+    else:
+        lines += ["**No held-out evaluation** (holdout 0): this run has no result to report.", ""]
     lines += ["| setting | value |", "|---|---|"]
-    for k in ("optimizer", "budget", "seed", "env_kwargs", "options"):
+    for k in ("optimizer", "budget", "seeds_per_candidate", "seed", "env_kwargs", "options"):
+        lines.append(f"| {k} | {_fmt(config.get(k))} |")
+    for k in ("holdout", "holdout_every", "holdout_seed"):
         lines.append(f"| {k} | {_fmt(config.get(k))} |")
     for k, v in extra.items():
         lines.append(f"| {k} | {_fmt(v)} |")
-    falls = sum(bool(r["info"].get("fell")) for r in records)
-    lines.append(f"| trials that fell | {falls} of {len(records)} |")
+    eps = [e for r in records for e in r.get("episodes", [])]
+    falls = sum(bool(e["info"].get("fell")) for e in eps)
+    lines.append(f"| training episodes that fell | {falls} of {len(eps)} |")
     lines.append("")
-    if best is None:
-        lines.append("No trial was completed.")
-        return "\n".join(lines) + "\n"
-    info = best["info"]
-    lines += ["## Best trial", "", "| figure | value |", "|---|---|"]
-    rows = [
-        ("trial", best["trial"]),
-        ("fitness", best["fitness"]),
-        ("reward", best["reward"]),
-        ("forward distance (m)", info.get("forward_distance_m")),
-        ("mean forward speed (m/s)", info.get("mean_forward_speed_mps")),
-        ("sideways drift (m)", info.get("sideways_drift_m")),
-        ("roll gyro integral (rad)", info.get("gyro_roll_integral_rad")),
-        ("fell", info.get("fell")),
-        ("fall time (s)", info.get("fall_time_s")),
-        ("simulated time (s)", info.get("sim_time_s")),
-        (
-            "touchdowns left / right",
-            f"{info.get('touchdowns_left')} / {info.get('touchdowns_right')}",
-        ),
-        ("final stride (m)", info.get("final_stride_m")),
-    ]
-    lines += [f"| {k} | {_fmt(v)} |" for k, v in rows]
+    if holdout:
+        lines += [
+            "## Held-out evaluations of the recommendation",
+            "",
+            "| training episodes | success | distance (m) | speed (m/s) | mean abs. drift (m) |",
+            "|---|---|---|---|---|",
+        ]
+        for h in holdout:
+            lines.append(
+                f"| {h['at_episodes']} | {h['episodes'] - h['falls']}/{h['episodes']} | "
+                f"{h['distance_mean_m']:.3f} +- {h['distance_std_m']:.3f} | "
+                f"{h['speed_mean_mps']:.3f} +- {h['speed_std_mps']:.3f} | "
+                f"{h['abs_drift_mean_m']:.3f} |"
+            )
+        lines.append("")
+    if best is not None:
+        lines += [
+            "## Recommended parameters",
+            "",
+            "| parameter | physical | normalized |",
+            "|---|---|---|",
+        ]
+        for (name, phys), norm in zip(best["physical"].items(), best["normalized"], strict=True):
+            lines.append(f"| {name} | {phys:.6g} | {norm:+.4f} |")
+        lines.append("")
+        bt = best.get("best_trial")
+        if bt is not None:
+            lines += [
+                "## Best single training trial (for reference only: a lucky draw, not a result)",
+                "",
+                f"Trial {bt['trial']}, fitness {_fmt(bt['fitness'])}, metrics "
+                f"{_fmt(bt.get('metrics'))}, on reset seeds {bt['reset_seeds']}.",
+                "",
+            ]
     lines += [
-        "",
-        "## Best parameters",
-        "",
-        "| parameter | physical | normalized |",
-        "|---|---|---|",
-    ]
-    for (name, phys), norm in zip(best["physical"].items(), best["normalized"], strict=True):
-        lines.append(f"| {name} | {phys:.6g} | {norm:+.4f} |")
-    lines += [
-        "",
-        "Replay: `nao-walk replay best.json --gif best.gif`; robustness: "
-        "`nao-walk evaluate best.json --episodes 20`.",
+        "Replay: `nao-walk replay best.json --gif best.gif`; more seeds: "
+        "`nao-walk evaluate best.json --episodes 20 --seed 1`.",
         "",
     ]
     return "\n".join(lines)
