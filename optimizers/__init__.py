@@ -1,20 +1,44 @@
-"""Optimizer plugins (ask/tell), evaluation backends, run folders and the ``nao-walk`` CLI.
+"""Env-agnostic ask/tell optimizers (numpy, and pycma for ``cma``).
 
-Layering: this package imports :mod:`nao_walk_env`; the env never imports it.
+``paper-es`` (the paper's (40+40)-ES with eq. (8)), ``cma`` (pycma) and
+``random`` are built in; plugins register through the ``nao_walk_env.optimizers``
+entry-point group. Importing this package imports neither gymnasium, pybullet
+nor :mod:`nao_walk_env`.
 """
 
-from .base import Optimizer, OptionsError, ReplayMismatch, TrialResult, option, replay
+from .api import MinimizeResult, make, minimize
+from .base import (
+    FLOOR,
+    BaseOptions,
+    Optimizer,
+    OptionsError,
+    ReplayMismatch,
+    TrialResult,
+    check_candidates,
+    describe_options,
+    option,
+    options_from_dict,
+    replay,
+)
 from .registry import GROUP, Registry, RegistryError, default_registry
 
 __all__ = [
+    "FLOOR",
     "GROUP",
+    "BaseOptions",
+    "MinimizeResult",
     "Optimizer",
     "OptionsError",
     "Registry",
     "RegistryError",
     "ReplayMismatch",
     "TrialResult",
+    "check_candidates",
     "default_registry",
+    "describe_options",
+    "make",
+    "minimize",
     "option",
+    "options_from_dict",
     "replay",
 ]

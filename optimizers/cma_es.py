@@ -1,96 +1,122 @@
 """``cma``: CMA-ES through pycma (``cma.CMAEvolutionStrategy``), no hand-written CMA.
 
-- Bounds ``[-1, 1]`` (pycma's ``BoundTransform``), so every asked candidate is
-  inside the normalized box.
-- Seeded privately: ``randn=np.random.RandomState(seed).randn`` and
+- pycma works in the unit box ``[-1, 1]^dim`` (pycma's ``BoundTransform``
+  with bounds ``[-1, 1]``); the base class maps it affinely to the user's
+  ``[lower, upper]``, so ``sigma0`` is in units of the box's half-width.
+- Start: the constructor's ``x0`` (mapped to the unit box), the box centre
+  when None.
+- ``popsize`` 0 (default) means pycma's own default for the dimension,
+  ``4 + floor(3 ln dim)`` (12 for 17 dimensions, 4 for 1).
+- Seeded privately: start ``k`` (0 the first, ``k`` the ``k``-th restart) uses
+  ``randn=np.random.RandomState(restart_seed(seed, k)).randn`` with
+  :func:`restart_seed` drawn from ``np.random.SeedSequence(seed, spawn_key=(0, k))``,
+  so no two (seed, start) pairs share a stream (``seed + 1000 k`` did), and
   ``seed=nan``, so pycma never seeds or draws from the global ``np.random``;
   ``verb_log=0`` and ``verbose=-9`` keep it from writing ``outcmaes/`` or
   printing. Its own state is a pickle, so runs resume by replaying the trial
   log (ask/tell is deterministic).
-- pycma minimizes; it is told ``-fitness`` (fitness = the env's reward).
+- pycma minimizes; it is told ``-fitness`` (fitness = ``value``). Invalid
+  (non-finite) trials are told as worse than the batch's worst valid one.
 - Stopping: pycma stops on its own criteria, for example after a single
-  iteration when every candidate has the same fitness (all fall alike:
-  ``tolfun``/``tolflatfitness``). While budget remains and fewer than
-  ``restarts`` restarts were made, a fresh CMA-ES is started from the best
-  candidate so far (from ``x0`` when none is better than the start), with
-  ``sigma0`` and the next RandomState seed (``seed + 1000 * restart``); after
-  that the optimizer ends cleanly (``done()`` is true, budget unspent).
+  iteration when every candidate has the same fitness (``tolfun``/
+  ``tolflatfitness``). While budget remains and fewer than ``restarts``
+  restarts were made, a fresh CMA-ES is started from the best candidate so
+  far (from the start point when none is better), with ``sigma0`` and the
+  next seed; after that the optimizer ends cleanly (``done()`` is true,
+  budget unspent).
 - The last batch is cut to the remaining budget; such a partial batch updates
   ``best()`` but is not told to pycma (it requires a full population).
+- ``recommend()``: the distribution mean (``es.result.xfavorite``, the mean
+  mapped through the bound transform), clipped into the box.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from .base import BaseOptions, Optimizer, OptionsError, TrialResult, option
+from .base import FLOOR, BaseOptions, Optimizer, OptionsError, TrialResult, option
+
+
+def restart_seed(seed: int, k: int) -> int:
+    """The RandomState seed of start ``k`` (0: the first start) for ``seed``.
+
+    :param seed: the optimizer's seed (``>= 0``).
+    :param k: start index.
+    """
+    ss = np.random.SeedSequence(int(seed), spawn_key=(0, int(k)))
+    return int(ss.generate_state(1, dtype=np.uint32)[0])
+
+
+def default_popsize(dim: int) -> int:
+    """pycma's default population size, ``4 + floor(3 ln dim)``."""
+    return 4 + int(3 * math.log(dim))
 
 
 @dataclass(frozen=True)
 class CMAESOptions(BaseOptions):
     """Options of ``cma``."""
 
-    popsize: int = option(12, "population size (pycma's default for 17 dimensions is 12)")
-    sigma0: float = option(0.3, "initial step size in normalized units ([-1, 1] range)")
-    x0: str = option("default", "start: 'default' (nao_walk_env.DEFAULT_ACTION) or 'center' (0)")
+    popsize: int = option(0, "population size; 0: pycma's default 4 + floor(3 ln dim) (12 at 17)")
+    sigma0: float = option(0.3, "initial step size in units of the box half-width")
     restarts: int = option(9, "restarts allowed when pycma stops early (then the run ends)")
 
 
 class CMAES(Optimizer):
-    """CMA-ES (pycma) on the normalized 17-parameter box, with restarts on early stop."""
+    """CMA-ES (pycma) in the box, with restarts on early stop."""
 
     Options = CMAESOptions
-    summary = "CMA-ES through pycma, bounds [-1, 1], restarts when pycma stops"
+    summary = "CMA-ES through pycma in the box, restarts when pycma stops"
 
-    def __init__(self, seed: int = 0, budget: int = 1000, options: Any = None) -> None:
-        super().__init__(seed=seed, budget=budget, options=options)
+    def __init__(
+        self,
+        dim: int,
+        seed: int = 0,
+        budget: int = 1000,
+        options: Any = None,
+        bounds: Any = (-1.0, 1.0),
+        x0: Any = None,
+    ) -> None:
+        super().__init__(dim=dim, seed=seed, budget=budget, options=options, bounds=bounds, x0=x0)
+        self.popsize = self.options.popsize or default_popsize(self.dim)
         self.restart_count = 0
         self.stop_reasons: list[dict[str, Any]] = []
-        self._x0 = self._start_point()
-        self._es = self._new_es(self._x0)
+        self._start = np.zeros(self.dim) if self.x0_unit is None else self.x0_unit.copy()
+        self._es = self._new_es(self._start)
         self._asked: list[np.ndarray] | None = None
         self._finished = False
 
     def validate(self) -> None:
         o = self.options
-        if o.popsize < 2:
-            raise OptionsError("popsize must be >= 2")
+        if o.popsize != 0 and o.popsize < 2:
+            raise OptionsError("popsize must be 0 (pycma's default) or >= 2")
         if not o.sigma0 > 0:
             raise OptionsError("sigma0 must be > 0")
-        if o.x0 not in ("default", "center"):
-            raise OptionsError("x0 must be 'default' or 'center'")
         if o.restarts < 0:
             raise OptionsError("restarts must be >= 0")
 
-    def _start_point(self) -> np.ndarray:
-        if self.options.x0 == "center":
-            return np.zeros(self.dim)
-        import nao_walk_env  # noqa: PLC0415  (the env package, lazily)
-
-        return np.asarray(nao_walk_env.DEFAULT_ACTION, dtype=np.float64).copy()
-
     def _new_es(self, x0: np.ndarray) -> Any:
-        import cma  # noqa: PLC0415
+        import cma  # noqa: PLC0415  (lazily: importing optimizers needs numpy only)
 
-        o = self.options
-        rs_seed = (self.seed + 1000 * self.restart_count) % (2**32)
         opts = {
             "bounds": [-1.0, 1.0],
-            "popsize": o.popsize,
-            "randn": np.random.RandomState(rs_seed).randn,
+            "popsize": self.popsize,
+            "randn": np.random.RandomState(restart_seed(self.seed, self.restart_count)).randn,
             "seed": np.nan,
             "verb_log": 0,
             "verbose": -9,
             "verb_disp": 0,
         }
-        return cma.CMAEvolutionStrategy(np.clip(x0, -1.0, 1.0).tolist(), o.sigma0, opts)
+        return cma.CMAEvolutionStrategy(np.clip(x0, -1.0, 1.0).tolist(), self.options.sigma0, opts)
 
     def _ask(self, max_n: int) -> np.ndarray:
         self._asked = [np.asarray(x, dtype=np.float64) for x in self._es.ask()]
-        return np.array(self._asked[:max_n])
+        out = np.array(self._asked[:max_n])
+        self.last_origins = ["cma"] * len(out)
+        return out
 
     def _tell(
         self, candidates: np.ndarray, results: list[TrialResult], fitness: np.ndarray
@@ -99,7 +125,12 @@ class CMAES(Optimizer):
         if len(candidates) < len(self._asked):
             self._asked = None  # partial last batch: best() only
             return
-        self._es.tell(self._asked, (-fitness).tolist())
+        valid = self._valid
+        loss = -fitness
+        if not np.all(valid):
+            worst = float(np.max(loss[valid])) if np.any(valid) else -FLOOR
+            loss = np.where(valid, loss, max(-FLOOR, worst + 1.0))
+        self._es.tell(self._asked, loss.tolist())
         self._asked = None
         stop = self._es.stop()
         if stop and self.n_asked < self.budget:
@@ -108,23 +139,25 @@ class CMAES(Optimizer):
                 self._finished = True
                 return
             self.restart_count += 1
-            # Best so far includes this batch: base updates it after _tell, so look here too.
-            start = self._x0
-            best_f = self._best_fitness
-            i = int(np.argmax(fitness))
-            if fitness[i] > best_f:
-                start, best_f = candidates[i], fitness[i]
-            elif self._best_x is not None:
-                start = self._best_x.astype(np.float64)
-            self._es = self._new_es(start)
+            # Best so far includes this batch: the base updates it after _tell, so look here too.
+            start = self._start if self._best_u is None else self._best_u
+            key = (self._best_valid, self._best_fitness)
+            for i in range(len(fitness)):
+                if (bool(valid[i]), float(fitness[i])) > key:
+                    start, key = candidates[i], (bool(valid[i]), float(fitness[i]))
+            self._es = self._new_es(np.array(start, dtype=np.float64))
 
     def _stopped(self) -> bool:
         return self._finished
+
+    def _recommend_unit(self) -> np.ndarray | None:
+        return np.asarray(self._es.result.xfavorite, dtype=np.float64)
 
     def state_dict(self) -> dict[str, Any]:
         s = super().state_dict()
         s.update(
             {
+                "popsize": self.popsize,
                 "restart_count": self.restart_count,
                 "finished": self._finished,
                 "cma_countiter": int(self._es.countiter),
@@ -136,6 +169,7 @@ class CMAES(Optimizer):
 
     def report(self) -> dict[str, Any]:
         return {
+            "population size": self.popsize,
             "restarts": self.restart_count,
             "pycma stops": "; ".join(
                 f"gen {r['generation']}: {', '.join(r['stop'])}" for r in self.stop_reasons

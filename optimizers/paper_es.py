@@ -1,41 +1,70 @@
 """``paper-es``: the (mu+lambda)-ES of Uchitane & Hatanaka (method.md section 4).
 
-What the paper states, and how it is implemented here:
+What the paper states, and how it is implemented here (env-agnostic: every
+number comes from the trials' :class:`~optimizers.base.TrialResult`):
 
 - (40+40)-ES: ``mu = 40`` parents, ``lam = 40`` offspring per generation, the
-  best ``mu`` of the ``mu + lam`` survive (plus-selection).
-- Initial population: uniform random individuals on ``[-1, 1]^17`` are drawn
-  (``init_batch`` at a time) until ``mu`` of them advance at least
-  ``init_distance`` metres; those are the first parents. The draws are real
-  trials, counted in the budget and reported (``init_draws``). Batches run in
+  best ``mu`` of the ``mu + lam`` survive (plus-selection; parents first on ties).
+- Initial population: uniform random individuals in the box are drawn
+  (``init_batch`` at a time) until ``mu`` of them reach ``init_threshold``
+  (their distance, see below, ``>= init_threshold``); those are the first
+  parents. ``init_threshold`` None (default) accepts every valid draw, so for
+  a generic problem the first ``mu`` draws are the parents; an env run sets
+  it to the distance (m) a random gait must walk. The draws are real trials,
+  counted in the budget and reported (``init_draws``). Batches run in
   parallel, so the last one may bring more acceptable individuals than
-  needed: then the best ``mu`` of all accepted ones (by fitness) are kept.
-- Mutation: zero-mean normal noise, standard deviation ``sigma`` in normalized
-  units (the paper gives no step size), added to one parent drawn uniformly;
-  the child is clipped to the bounds ``[-1, 1]``. Default 0.2: at the default
-  600-trial budget it found 0.47 and 0.42 m/s gaits (seeds 0, 1) where 0.1
-  found 0.41 and 0.33 m/s (README, "Optimizers at the default budget").
+  needed: then the best ``mu`` of all accepted ones (by fitness) are kept. If
+  the budget runs out first, ``best()`` is the best draw.
+- Mutation: zero-mean normal noise, standard deviation ``sigma`` in units of
+  the box's half-width (the paper gives no step size), added to one parent
+  drawn uniformly; the child is clipped to the box. Default 0.2: at the
+  default 600-trial env budget it found 0.47 and 0.42 m/s gaits (seeds 0, 1)
+  where 0.1 found 0.41 and 0.33 m/s (README, "Optimizers at the default budget").
 - Crossover with probability ``crossover_rate`` (5%): the child is the
-  centroid of ``crossover_parents`` distinct parents drawn uniformly.
-  **Reading:** the number of parents is not given; default 2 (intermediate
-  recombination). The centroid is then mutated like any child
-  (``mutate_after_crossover``), so crossover children also explore.
-- Fitness, eq. (8), computed here from each trial's info, not by the env::
+  centroid of parents. **Reading:** the paper does not give the number of
+  parents; its word (重心, centre of mass) reads most naturally as the
+  centroid of the whole parent set, ``crossover_parents = 0`` (the default);
+  ``k >= 2`` averages ``k`` distinct parents drawn uniformly. The paper does
+  not say that the centroid child is mutated: ``mutate_after_crossover``
+  False (default) leaves it as is. Defaults chosen by measurement
+  (``benchmarks/bench_crossover.py``, BENCHMARKS.md "paper-es crossover
+  variants"; shifted sphere, Rastrigin and Rosenbrock, 17-D, 30 seeds): at
+  600 evaluations (the env runs' default budget) the paper's reading (centroid
+  of all parents, not mutated) is the best or tied best on all three
+  (sphere median 0.53 against 1.07 for the former default of 2 parents,
+  mutated, p < 1e-9; Rosenbrock 534 against 805, p < 1e-3; Rastrigin tied);
+  at 2000 evaluations it still beats the former default on sphere and
+  Rastrigin (ties on Rosenbrock), while 2 parents unmutated is better on
+  sphere and Rosenbrock there. The paper's reading beats ``crossover_rate``
+  0 in 5 of the 6 cases (tied in the sixth). So the paper's reading is kept;
+  an all-parent centroid child is one point per generation (several such
+  children of one generation coincide).
+- Fitness, eq. (8), from each trial's metrics::
 
-      f_i = d_i                                   if d_ave < s
-            d_i - c1 |d_iy| - c2 sum_t |g_iy| dt   otherwise
+      f_i = d_i                 if d_ave < s
+            d_i - penalty_i     otherwise
 
-  with ``d_i`` = ``forward_distance_m``, ``d_iy`` = ``sideways_drift_m``,
-  ``sum_t |g_iy| dt`` = ``gyro_roll_integral_rad``. **Reading:** ``d_ave`` is
-  the mean distance of the generation just evaluated (the ``lam`` offspring;
-  for the first parents, the ``mu`` accepted individuals). At selection the
-  parents are re-scored under the same branch as the offspring, so parents and
-  offspring are always compared by one rule. During the initial draws fitness
-  is distance alone. With ``latch_switch`` the penalized branch, once reached,
-  is kept even if the mean falls back below ``s``.
-- ``best()`` is the elite (best parent under the current branch) once the
-  first parents exist, and the farthest initial draw before that. Under a
-  fixed branch plus-selection never loses it.
+  with ``d_i`` = ``metrics["distance"]`` (``value`` when absent) and
+  ``penalty_i`` = ``metrics["penalty"]`` (0 when absent), the problem's
+  already weighted ``c1 |d_iy| + c2 sum_t |g_iy| dt`` (so the weights have one
+  source: whoever supplies the penalty). For a problem without a penalty the
+  two branches agree and ``s`` is irrelevant. **Reading:** ``d_ave`` is "the
+  average over all individuals of that generation": with plus-selection the
+  generation is the ``mu`` current parents and the ``lam`` offspring just
+  evaluated, so ``d_ave`` is the mean distance over both (valid trials only);
+  for the first parents, the mean over the accepted initial individuals. At
+  selection the parents are re-scored under the same branch as the
+  offspring, so parents and offspring are always compared by one rule.
+  During the initial draws fitness is distance alone. With ``latch_switch``
+  the penalized branch, once reached, is kept even if the mean falls back
+  below ``s``.
+- Non-finite trials (value or a metric NaN/inf) are invalid: fitness
+  ``FLOOR``, never a parent ahead of a valid trial, never accepted into the
+  initial population, and left out of ``d_ave`` (they cannot switch the
+  branch). Scoring only uses the base class's cleaned numbers.
+- ``best()`` and ``recommend()`` are the elite (best parent under the current
+  branch) once the first parents exist, the best initial draw before that.
+  Under a fixed branch plus-selection never loses it.
 """
 
 from __future__ import annotations
@@ -45,9 +74,7 @@ from typing import Any
 
 import numpy as np
 
-from nao_walk_env.fitness import penalized_fitness
-
-from .base import BaseOptions, Optimizer, OptionsError, TrialResult, option
+from .base import FLOOR, BaseOptions, Optimizer, OptionsError, TrialResult, option
 
 
 @dataclass(frozen=True)
@@ -56,33 +83,29 @@ class PaperESOptions(BaseOptions):
 
     mu: int = option(40, "parents (and survivors) per generation; the paper's 40")
     lam: int = option(40, "offspring per generation; the paper's 40")
-    sigma: float = option(0.2, "mutation standard deviation in normalized units ([-1, 1] range)")
+    sigma: float = option(0.2, "mutation standard deviation in units of the box half-width")
     crossover_rate: float = option(0.05, "probability that a child comes from a centroid; paper 5%")
-    crossover_parents: int = option(2, "parents averaged into a crossover child (not in the paper)")
-    mutate_after_crossover: bool = option(True, "add mutation noise to crossover children too")
-    init_distance: float = option(
-        0.3, "forward distance (m) an initial random individual must reach to become a parent"
+    crossover_parents: int = option(
+        0, "parents averaged into a crossover child: 0 all mu (the centroid), k >= 2 k of them"
+    )
+    mutate_after_crossover: bool = option(
+        False, "add mutation noise to crossover children too (the paper does not say so)"
+    )
+    init_threshold: float | None = option(
+        None, "distance an initial random draw must reach to become a parent; null: any draw"
     )
     init_batch: int = option(40, "random individuals drawn per batch of the initial population")
-    s: float = option(1.0, "eq. (8): mean generation distance (m) from which penalties apply")
-    c1: float = option(1.0, "eq. (8): penalty per metre of |sideways drift| (env default)")
-    c2: float = option(0.1, "eq. (8): penalty per radian of integrated |roll gyro| (env default)")
+    s: float = option(
+        1.0, "eq. (8): mean generation distance from which penalties apply (moot without one)"
+    )
     latch_switch: bool = option(False, "keep the penalized branch once the mean has crossed s")
 
 
-def _metrics(results: list[TrialResult]) -> np.ndarray:
-    """Rows of (d, |d_y|, gyro integral) from the trials' info."""
-    return np.array(
-        [
-            [
-                float(r.info["forward_distance_m"]),
-                abs(float(r.info["sideways_drift_m"])),
-                float(r.info["gyro_roll_integral_rad"]),
-            ]
-            for r in results
-        ],
-        dtype=np.float64,
-    ).reshape(-1, 3)
+def _distance_penalty(results: list[TrialResult]) -> tuple[np.ndarray, np.ndarray]:
+    """Per trial: eq. (8)'s d_i (metric ``distance``, else ``value``) and weighted penalty."""
+    d = np.array([r.metrics.get("distance", r.value) for r in results], dtype=np.float64)
+    p = np.array([r.metrics.get("penalty", 0.0) for r in results], dtype=np.float64)
+    return d, p
 
 
 class PaperES(Optimizer):
@@ -92,26 +115,30 @@ class PaperES(Optimizer):
     Options = PaperESOptions
     summary = "the paper's (40+40)-ES with eq. (8) fitness (Uchitane & Hatanaka)"
 
-    def __init__(self, seed: int = 0, budget: int = 1000, options: Any = None) -> None:
-        super().__init__(seed=seed, budget=budget, options=options)
-        o = self.options
+    def __init__(
+        self,
+        dim: int,
+        seed: int = 0,
+        budget: int = 1000,
+        options: Any = None,
+        bounds: Any = (-1.0, 1.0),
+        x0: Any = None,
+    ) -> None:
+        super().__init__(dim=dim, seed=seed, budget=budget, options=options, bounds=bounds, x0=x0)
         self.init_draws = 0
         self.penalized = False  # branch of eq. (8) of the last generation
         self.switch_generation: int | None = None
+        self.d_ave: float | None = None  # eq. (8)'s mean of the last generation
         self.n_crossover = 0
         self.n_children = 0
-        self.last_origins: list[str] = []
-        self._init_x: list[np.ndarray] = []
-        self._init_m: list[np.ndarray] = []
-        self._init_trial: list[int] = []
-        self._init_result: list[TrialResult] = []
+        self._init: list[tuple[np.ndarray, float, float, int, TrialResult]] = []
         self.parents = np.empty((0, self.dim))
-        self.parent_metrics = np.empty((0, 3))
+        self.parent_distance = np.empty(0)
+        self.parent_penalty = np.empty(0)
         self.parent_fitness = np.empty(0)
         self.parent_trials: list[int] = []
         self.parent_results: list[TrialResult] = []
         self._batch_penalized = False
-        del o
 
     def validate(self) -> None:
         o = self.options
@@ -119,10 +146,12 @@ class PaperES(Optimizer):
             raise OptionsError("mu, lam and init_batch must be >= 1")
         if not 0.0 <= o.crossover_rate <= 1.0:
             raise OptionsError("crossover_rate must be in [0, 1]")
-        if not 1 <= o.crossover_parents <= o.mu:
-            raise OptionsError("crossover_parents must be between 1 and mu")
-        if o.sigma < 0:
+        if o.crossover_parents != 0 and not 2 <= o.crossover_parents <= o.mu:
+            raise OptionsError("crossover_parents must be 0 (all mu) or between 2 and mu")
+        if not o.sigma >= 0:
             raise OptionsError("sigma must be >= 0")
+        if o.init_threshold is not None and not np.isfinite(o.init_threshold):
+            raise OptionsError("init_threshold must be finite or null")
 
     @property
     def initializing(self) -> bool:
@@ -130,13 +159,13 @@ class PaperES(Optimizer):
         return len(self.parents) < self.options.mu
 
     # -- eq. (8) ---------------------------------------------------------------
-    def _score(self, m: np.ndarray, penalized: bool) -> np.ndarray:
-        o = self.options
-        if not penalized:
-            return m[:, 0].copy()
-        return penalized_fitness(m[:, 0], m[:, 1], m[:, 2], o.c1, o.c2)
+    @staticmethod
+    def _score(d: np.ndarray, p: np.ndarray, valid: np.ndarray, penalized: bool) -> np.ndarray:
+        f = d - p if penalized else d.copy()
+        return np.where(valid & np.isfinite(f), f, FLOOR)
 
     def _branch(self, d_ave: float) -> bool:
+        self.d_ave = d_ave
         pen = bool(d_ave >= self.options.s)
         if self.options.latch_switch and self.penalized:
             pen = True
@@ -144,12 +173,15 @@ class PaperES(Optimizer):
 
     def fitness(self, results: list[TrialResult]) -> np.ndarray:
         """Eq. (8) over one generation (distance alone during the initial draws)."""
-        m = _metrics(list(results))
+        d, p = _distance_penalty(list(results))
+        valid = self._valid
         if self.initializing:
             self._batch_penalized = False
-            return self._score(m, False)
-        self._batch_penalized = self._branch(float(np.mean(m[:, 0])))
-        return self._score(m, self._batch_penalized)
+            return self._score(d, p, valid, False)
+        # d_ave: the generation is the mu parents and the lam offspring (valid ones).
+        pool = np.concatenate([self.parent_distance, d[valid]])
+        self._batch_penalized = self._branch(float(np.mean(pool)))
+        return self._score(d, p, valid, self._batch_penalized)
 
     # -- ask / tell --------------------------------------------------------------
     def _ask(self, max_n: int) -> np.ndarray:
@@ -161,10 +193,16 @@ class PaperES(Optimizer):
         n = min(o.lam, max_n)
         children = np.empty((n, self.dim))
         origins = []
+        centroid = self.parents.mean(axis=0)
         for k in range(n):
             if self.rng.random() < o.crossover_rate:
-                idx = self.rng.choice(len(self.parents), size=o.crossover_parents, replace=False)
-                child = self.parents[idx].mean(axis=0)
+                if o.crossover_parents == 0:
+                    child = centroid.copy()
+                else:
+                    idx = self.rng.choice(
+                        len(self.parents), size=o.crossover_parents, replace=False
+                    )
+                    child = self.parents[idx].mean(axis=0)
                 if o.mutate_after_crossover:
                     child = child + self.rng.normal(0.0, o.sigma, self.dim)
                 origins.append("crossover")
@@ -183,27 +221,36 @@ class PaperES(Optimizer):
         self, candidates: np.ndarray, results: list[TrialResult], fitness: np.ndarray
     ) -> None:
         o = self.options
-        m = _metrics(results)
+        d, p = _distance_penalty(results)
+        valid = self._valid
         first = self.n_told
         if self.initializing:
             self.init_draws += len(candidates)
             for k in range(len(candidates)):
-                if m[k, 0] >= o.init_distance:
-                    self._init_x.append(candidates[k])
-                    self._init_m.append(m[k])
-                    self._init_trial.append(first + k)
-                    self._init_result.append(results[k])
-            if len(self._init_x) >= o.mu:
-                self.parents = np.array(self._init_x)
-                self.parent_metrics = np.array(self._init_m)
-                self.parent_trials = list(self._init_trial)
-                self.parent_results = list(self._init_result)
-                pen = self._branch(float(np.mean(self.parent_metrics[:, 0])))
+                if valid[k] and (o.init_threshold is None or d[k] >= o.init_threshold):
+                    self._init.append((candidates[k], d[k], p[k], first + k, results[k]))
+            if len(self._init) >= o.mu:
+                x, dd, pp, tt, rr = zip(*self._init, strict=True)
+                pen = self._branch(float(np.mean(dd)))
                 self._set_branch(pen)
-                self._select(np.empty((0, self.dim)), np.empty((0, 3)), [], [])
+                self._select(
+                    np.array(x),
+                    np.array(dd),
+                    np.array(pp),
+                    np.ones(len(x), bool),
+                    list(tt),
+                    list(rr),
+                )
             return
         self._set_branch(self._batch_penalized)
-        self._select(candidates, m, list(range(first, first + len(candidates))), results)
+        self._select(
+            np.concatenate([self.parents, candidates]),
+            np.concatenate([self.parent_distance, d]),
+            np.concatenate([self.parent_penalty, p]),
+            np.concatenate([np.ones(len(self.parents), bool), valid]),
+            self.parent_trials + list(range(first, first + len(candidates))),
+            self.parent_results + list(results),
+        )
 
     def _set_branch(self, penalized: bool) -> None:
         if penalized and not self.penalized and self.switch_generation is None:
@@ -211,31 +258,47 @@ class PaperES(Optimizer):
         self.penalized = penalized
 
     def _select(
-        self, x: np.ndarray, m: np.ndarray, trials: list[int], results: list[TrialResult]
+        self,
+        x: np.ndarray,
+        d: np.ndarray,
+        p: np.ndarray,
+        valid: np.ndarray,
+        trials: list[int],
+        results: list[TrialResult],
     ) -> None:
-        """Plus-selection: the best mu of parents + offspring, parents first on ties."""
-        all_x = np.concatenate([self.parents, x])
-        all_m = np.concatenate([self.parent_metrics, m])
-        all_t = self.parent_trials + trials
-        all_r = self.parent_results + list(results)
-        f = self._score(all_m, self.penalized)
-        order = np.argsort(-f, kind="stable")[: self.options.mu]
-        self.parents = all_x[order]
-        self.parent_metrics = all_m[order]
+        """Plus-selection: the best mu (valid first), earlier entries (parents) first on ties."""
+        f = self._score(d, p, valid, self.penalized)
+        order = np.lexsort((-f, ~valid))[: self.options.mu]  # stable: parents first on ties
+        self.parents = x[order]
+        self.parent_distance = d[order]
+        self.parent_penalty = p[order]
         self.parent_fitness = f[order]
-        self.parent_trials = [all_t[i] for i in order]
-        self.parent_results = [all_r[i] for i in order]
+        self.parent_trials = [trials[i] for i in order]
+        self.parent_results = [results[i] for i in order]
 
     def _update_best(
-        self, cand: np.ndarray, results: list[TrialResult], fit: np.ndarray, first: int
+        self,
+        unit: np.ndarray,
+        cand: np.ndarray,
+        results: list[TrialResult],
+        fit: np.ndarray,
+        valid: np.ndarray,
+        first: int,
     ) -> None:
         if self.initializing:
-            super()._update_best(cand, results, fit, first)
+            super()._update_best(unit, cand, results, fit, valid, first)
             return
-        self._best_x = self.parents[0].astype(np.float32)
-        self._best_fitness = float(self.parent_fitness[0])
-        self._best_result = self.parent_results[0]
-        self._best_trial = self.parent_trials[0]
+        self._set_best(
+            self.parents[0],
+            self.from_unit(self.parents[0]),
+            float(self.parent_fitness[0]),
+            True,
+            self.parent_results[0],
+            self.parent_trials[0],
+        )
+
+    def _recommend_unit(self) -> np.ndarray | None:
+        return None if self.initializing else self.parents[0].copy()
 
     # -- reporting ---------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
@@ -246,6 +309,7 @@ class PaperES(Optimizer):
                 "initializing": self.initializing,
                 "penalized": self.penalized,
                 "switch_generation": self.switch_generation,
+                "d_ave": self.d_ave,
                 "parent_trials": list(self.parent_trials),
                 "parent_fitness": [float(v) for v in self.parent_fitness],
                 "n_crossover": self.n_crossover,
@@ -259,6 +323,7 @@ class PaperES(Optimizer):
             "initial random draws": self.init_draws,
             "initial population complete": not self.initializing,
             "eq. (8) penalized branch": self.penalized,
+            "eq. (8) last d_ave": self.d_ave,
             "switched at generation": self.switch_generation,
             "crossover children": f"{self.n_crossover} of {self.n_children}",
         }

@@ -1,10 +1,11 @@
-"""``random``: uniform random search on ``[-1, 1]^17``, the floor every optimizer must beat.
+"""``random``: uniform random search in the box, the floor every optimizer must beat.
 
-Candidates are drawn independently and uniformly from the optimizer's private
-generator, ``batch_size`` at a time (the batch only sets how many trials run in
+Candidates are drawn independently and uniformly (in the unit box, mapped
+affinely to ``[lower, upper]``) from the optimizer's private generator,
+``batch_size`` at a time (the batch only sets how many trials run in
 parallel; results do not depend on it other than through the draw order,
-which is fixed by the seed). Fitness is the env's reward; ``best()`` is the
-best trial so far.
+which is fixed by the seed). Fitness is ``value``; ``best()`` (and
+``recommend()``) is the best trial so far. ``x0`` is ignored.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ class RandomSearch(Optimizer):
     """Uniform random search (the baseline)."""
 
     Options = RandomSearchOptions
-    summary = "uniform random search on the normalized box (the floor)"
+    summary = "uniform random search in the box (the floor)"
 
     def validate(self) -> None:
         if self.options.batch_size < 1:
@@ -36,6 +37,7 @@ class RandomSearch(Optimizer):
 
     def _ask(self, max_n: int) -> np.ndarray:
         n = min(self.options.batch_size, max_n)
+        self.last_origins = ["random"] * n
         return self.rng.uniform(-1.0, 1.0, size=(n, self.dim))
 
     def _tell(

@@ -35,7 +35,11 @@ class RegistryError(LookupError):
 
 
 class Registry:
-    """Maps optimizer names to factories (``factory(seed=, budget=, options=)``)."""
+    """Maps optimizer names to factories.
+
+    A factory is called ``factory(dim=, seed=, budget=, options=, bounds=, x0=)``
+    (an :class:`~optimizers.base.Optimizer` subclass is one).
+    """
 
     def __init__(self) -> None:
         self._targets: dict[str, str | Callable[..., Any]] = {}
@@ -85,15 +89,29 @@ class Registry:
             self._loaded[name] = target
         return self._loaded[name]
 
-    def create(self, name: str, seed: int, budget: int, options: Any = None) -> Any:
+    def create(
+        self,
+        name: str,
+        dim: int,
+        seed: int,
+        budget: int,
+        options: Any = None,
+        bounds: Any = (-1.0, 1.0),
+        x0: Any = None,
+    ) -> Any:
         """Instantiate optimizer ``name``.
 
         :param name: registered name.
-        :param seed: run seed.
+        :param dim: dimension of the search space.
+        :param seed: seed.
         :param budget: trial budget.
         :param options: options mapping or instance.
+        :param bounds: ``(low, high)``, scalars or arrays of shape ``(dim,)``.
+        :param x0: None or a start point inside the bounds.
         """
-        return self.get(name)(seed=seed, budget=budget, options=options)
+        return self.get(name)(
+            dim=dim, seed=seed, budget=budget, options=options, bounds=bounds, x0=x0
+        )
 
 
 def _key(factory: str | Callable[..., Any]) -> str:

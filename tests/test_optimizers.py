@@ -3,25 +3,29 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
-from optimizers import OptionsError, ReplayMismatch, TrialResult, replay
-from optimizers.base import describe_options
-from optimizers.cma_es import CMAES
+import optimizers
+from optimizers import FLOOR, OptionsError, ReplayMismatch, TrialResult, replay
+from optimizers.base import describe_options, options_from_dict
+from optimizers.cma_es import CMAES, default_popsize, restart_seed
 from optimizers.paper_es import PaperES
 from optimizers.random_search import RandomSearch
 from optimizers.registry import BUILTINS, Registry, RegistryError, default_registry
 
-TARGET = np.linspace(-0.5, 0.5, 17)
+DIM = 17
+TARGET = np.linspace(-0.5, 0.5, DIM)
 
 
-def fake_result(x: np.ndarray, drift: float = 0.0, gyro: float = 0.0) -> TrialResult:
-    """A trial result whose distance is a smooth function of x (peak 3 m at TARGET)."""
-    d = 3.0 - float(np.sum((np.asarray(x, dtype=np.float64) - TARGET) ** 2))
-    info = {"forward_distance_m": d, "sideways_drift_m": drift, "gyro_roll_integral_rad": gyro}
-    return TrialResult(reward=d - abs(drift) - 0.1 * gyro, info=info)
+def fake_result(x: np.ndarray, penalty: float = 0.0) -> TrialResult:
+    """A trial whose distance is a smooth function of x (peak 3 at TARGET)."""
+    x = np.asarray(x, dtype=np.float64)
+    d = 3.0 - float(np.sum((x - TARGET[: len(x)]) ** 2))
+    return TrialResult(value=d - penalty, metrics={"distance": d, "penalty": penalty})
 
 
 def drive(opt, result_fn=fake_result, max_batches: int = 10_000):
@@ -37,9 +41,10 @@ def drive(opt, result_fn=fake_result, max_batches: int = 10_000):
             records.append(
                 {
                     "trial": len(records),
-                    "normalized": [float(v) for v in x[k]],
-                    "reward": res[k].reward,
-                    "info": res[k].info,
+                    "x": [float(v) for v in x[k]],
+                    "value": res[k].value,
+                    "metrics": dict(res[k].metrics),
+                    "info": dict(res[k].info),
                     "fitness": fit[k],
                 }
             )
@@ -47,20 +52,22 @@ def drive(opt, result_fn=fake_result, max_batches: int = 10_000):
 
 
 ALL = [
-    (PaperES, {"mu": 5, "lam": 5, "init_distance": -100.0, "init_batch": 5}),
-    (CMAES, {"popsize": 6, "x0": "center"}),
+    (PaperES, {"mu": 5, "lam": 5, "init_batch": 5}),
+    (CMAES, {"popsize": 6}),
     (RandomSearch, {"batch_size": 7}),
 ]
+IDS = ["paper-es", "cma", "random"]
 
 
-@pytest.mark.parametrize(("cls", "opts"), ALL, ids=lambda v: getattr(v, "__name__", ""))
+@pytest.mark.parametrize(("cls", "opts"), ALL, ids=IDS)
 def test_contract_shapes_bounds_budget(cls, opts):
-    opt = cls(seed=3, budget=23, options=opts)
+    opt = cls(dim=DIM, seed=3, budget=23, options=opts)
     n = 0
     while not opt.done():
         x = opt.ask()
-        assert x.dtype == np.float32 and x.ndim == 2 and x.shape[1] == 17
+        assert x.dtype == np.float64 and x.ndim == 2 and x.shape[1] == DIM
         assert np.all(np.abs(x) <= 1.0)
+        assert opt.last_origins is None or len(opt.last_origins) == len(x)
         with pytest.raises(RuntimeError):
             opt.ask()
         fit = opt.tell(x, [fake_result(v) for v in x])
@@ -68,92 +75,194 @@ def test_contract_shapes_bounds_budget(cls, opts):
         n += len(x)
     assert n == 23
     bx, bf, br = opt.best()
-    assert bx.shape == (17,) and math.isfinite(bf) and br is not None
+    assert bx.shape == (DIM,) and bx.dtype == np.float64 and math.isfinite(bf) and br is not None
+    r = opt.recommend()
+    assert r.shape == (DIM,) and r.dtype == np.float64 and np.all(np.abs(r) <= 1.0)
 
 
-@pytest.mark.parametrize(("cls", "opts"), ALL, ids=lambda v: getattr(v, "__name__", ""))
+@pytest.mark.parametrize(("cls", "opts"), ALL, ids=IDS)
 def test_same_seed_same_candidates_and_global_random_untouched(cls, opts):
     np.random.seed(123)
     before = np.random.get_state()[1].copy()
-    a = drive(cls(seed=5, budget=40, options=opts))
+    a = drive(cls(dim=DIM, seed=5, budget=40, options=opts))
     after = np.random.get_state()[1]
     assert np.array_equal(before, after), "optimizer touched the global np.random"
     np.random.seed(999)  # perturbing the global generator must not matter
-    b = drive(cls(seed=5, budget=40, options=opts))
-    assert [r["normalized"] for r in a] == [r["normalized"] for r in b]
-    c = drive(cls(seed=6, budget=40, options=opts))
-    assert [r["normalized"] for r in a] != [r["normalized"] for r in c]
+    b = drive(cls(dim=DIM, seed=5, budget=40, options=opts))
+    assert [r["x"] for r in a] == [r["x"] for r in b]
+    c = drive(cls(dim=DIM, seed=6, budget=40, options=opts))
+    assert [r["x"] for r in a] != [r["x"] for r in c]
 
 
-@pytest.mark.parametrize(("cls", "opts"), ALL, ids=lambda v: getattr(v, "__name__", ""))
-def test_replay_restores_state_bit_for_bit(cls, opts):
-    records = drive(cls(seed=1, budget=30, options=opts))
-    fresh = cls(seed=1, budget=30, options=opts)
+BOUNDS = (np.linspace(-3.0, 0.0, DIM), np.linspace(1.0, 10.0, DIM))
+
+
+@pytest.mark.parametrize("bounds", [(-1.0, 1.0), BOUNDS], ids=["unit", "asym"])
+@pytest.mark.parametrize(("cls", "opts"), ALL, ids=IDS)
+def test_replay_restores_state_bit_for_bit(cls, opts, bounds):
+    mk = lambda: cls(dim=DIM, seed=1, budget=30, options=opts, bounds=bounds)  # noqa: E731
+    records = drive(mk())
+    fresh = mk()
     used, pending = replay(fresh, records[:17])
     assert len(used) <= 17 and pending is not None  # stops at the first incomplete batch
     # continue from the pending batch and compare with the uninterrupted run
     cont = drive_from(fresh, pending, len(used))
-    assert [r["normalized"] for r in records[len(used) :]] == [r["normalized"] for r in cont]
-    assert fresh.state_dict() == replay_all(cls, opts, records).state_dict()
+    assert [r["x"] for r in records[len(used) :]] == [r["x"] for r in cont]
+    full = mk()
+    used, pending = replay(full, records)
+    assert pending is None and len(used) == len(records)
+    assert fresh.state_dict() == full.state_dict()
 
 
 def drive_from(opt, pending, start):
     out = []
     x = pending
     while True:
-        res = [fake_result(v) for v in x]
-        opt.tell(x, res)
-        out += [{"trial": start + len(out), "normalized": [float(v) for v in xi]} for xi in x]
+        opt.tell(x, [fake_result(v) for v in x])
+        out += [{"trial": start + len(out), "x": [float(v) for v in xi]} for xi in x]
         if opt.done():
             return out
         x = opt.ask()
 
 
-def replay_all(cls, opts, records):
-    o = cls(seed=1, budget=30, options=opts)
-    used, pending = replay(o, records)
-    assert pending is None and len(used) == len(records)
-    return o
-
-
-def test_replay_mismatch_fails_clearly():
-    records = drive(RandomSearch(seed=1, budget=10))
-    records[3]["normalized"][5] = float(
-        np.nextafter(np.float32(records[3]["normalized"][5]), np.float32(2))
-    )
+def test_replay_x_key_and_mismatch_fails_clearly():
+    records = drive(RandomSearch(dim=DIM, seed=1, budget=10))
+    moved = [dict(r, normalized=r["x"]) for r in records]
+    for r in moved:
+        del r["x"]
+    used, pending = replay(RandomSearch(dim=DIM, seed=1, budget=10), moved, x_key="normalized")
+    assert len(used) == 10 and pending is None
+    records[3]["x"][5] = float(np.nextafter(records[3]["x"][5], 2.0))  # one ulp (float64)
     with pytest.raises(ReplayMismatch, match="trial 3"):
-        replay(RandomSearch(seed=1, budget=10), records)
-    records = drive(RandomSearch(seed=1, budget=10))
+        replay(RandomSearch(dim=DIM, seed=1, budget=10), records)
+    records = drive(RandomSearch(dim=DIM, seed=1, budget=10))
     records[2]["fitness"] += 1.0
     with pytest.raises(ReplayMismatch, match="fitness"):
-        replay(RandomSearch(seed=1, budget=10), records)
+        replay(RandomSearch(dim=DIM, seed=1, budget=10), records)
 
 
-def test_tell_checks_candidates_and_counts():
-    opt = RandomSearch(seed=0, budget=10, options={"batch_size": 4})
+def test_tell_checks_candidates_and_counts_and_accepts_floats():
+    opt = RandomSearch(dim=DIM, seed=0, budget=10, options={"batch_size": 4})
     x = opt.ask()
     with pytest.raises(ValueError, match="differ"):
-        opt.tell(x + 0.01, [fake_result(v) for v in x])
+        opt.tell(x + 1e-12, [fake_result(v) for v in x])
+    with pytest.raises(ValueError, match="differ"):
+        opt.tell(x.astype(np.float32), [fake_result(v) for v in x])
     with pytest.raises(ValueError, match="results"):
         opt.tell(x, [fake_result(v) for v in x[:2]])
-    opt.tell(x, [fake_result(v) for v in x])
+    with pytest.raises(TypeError):
+        opt.tell(x, ["a"] * 4)
+    fit = opt.tell(x, [1.0, 2, np.float32(3.5), -1.0])
+    assert fit == [1.0, 2.0, 3.5, -1.0]
+    assert opt.best()[1] == 3.5 and opt.best_trial == 2
+    assert opt.best()[2] == TrialResult(3.5)
+    assert np.array_equal(opt.best()[0], x[2]) and np.array_equal(opt.recommend(), x[2])
+
+
+def test_trial_result_json_round_trip():
+    r = TrialResult(1.5, {"distance": 2}, {"fell": True})
+    assert r.to_json() == {"value": 1.5, "metrics": {"distance": 2.0}, "info": {"fell": True}}
+    assert TrialResult.from_json(r.to_json()) == r
+    assert TrialResult.from_json({"value": 3}) == TrialResult(3.0)
+    assert TrialResult(0.0, {"d": math.nan}).finite is False
+
+
+def test_bad_arguments_raise_options_error():
+    with pytest.raises(OptionsError, match="dim"):
+        RandomSearch(dim=0)
+    with pytest.raises(OptionsError, match="dim"):
+        RandomSearch(dim=2.0)
+    with pytest.raises(OptionsError, match="shape"):
+        RandomSearch(dim=3, bounds=(np.zeros(2), 1.0))
+    with pytest.raises(OptionsError, match="low < high"):
+        RandomSearch(dim=3, bounds=(1.0, 1.0))
+    with pytest.raises(OptionsError, match="low < high"):
+        RandomSearch(dim=2, bounds=([0.0, 2.0], [1.0, 1.0]))
+    with pytest.raises(OptionsError, match="finite"):
+        RandomSearch(dim=2, bounds=(-np.inf, 1.0))
+    with pytest.raises(OptionsError, match="pair"):
+        RandomSearch(dim=2, bounds=(0.0, 1.0, 2.0))
+    with pytest.raises(OptionsError, match="inside"):
+        CMAES(dim=2, x0=[0.0, 1.5])
+    with pytest.raises(OptionsError, match="shape"):
+        CMAES(dim=2, x0=[0.0])
+    with pytest.raises(OptionsError, match="budget"):
+        RandomSearch(dim=2, budget=0)
+    with pytest.raises(OptionsError, match="seed"):
+        RandomSearch(dim=2, seed=-1)
 
 
 def test_options_validation_and_listing():
     with pytest.raises(OptionsError, match="unknown option"):
-        PaperES(options={"nope": 1})
+        PaperES(DIM, options={"nope": 1})
+    with pytest.raises(OptionsError, match="unknown option"):
+        PaperES(DIM, options={"c1": 1.0})  # the problem supplies the weighted penalty
+    with pytest.raises(OptionsError, match="unknown option"):
+        CMAES(DIM, options={"x0": "center"})  # the start is the constructor's x0
     with pytest.raises(OptionsError, match="integer"):
-        PaperES(options={"mu": 2.5})
+        PaperES(DIM, options={"mu": 2.5})
     with pytest.raises(OptionsError, match="crossover_rate"):
-        PaperES(options={"crossover_rate": 2.0})
-    with pytest.raises(OptionsError, match="x0"):
-        CMAES(options={"x0": "left"})
-    with pytest.raises(OptionsError, match="budget"):
-        RandomSearch(budget=0)
+        PaperES(DIM, options={"crossover_rate": 2.0})
+    with pytest.raises(OptionsError, match="crossover_parents"):
+        PaperES(DIM, options={"crossover_parents": 1})
+    with pytest.raises(OptionsError, match="crossover_parents"):
+        PaperES(DIM, options={"mu": 4, "crossover_parents": 5})
+    with pytest.raises(OptionsError, match="number or null"):
+        PaperES(DIM, options={"init_threshold": "0.3"})
+    with pytest.raises(OptionsError, match="number or null"):
+        PaperES(DIM, options={"init_threshold": True})
+    assert PaperES(DIM, options={"init_threshold": 1}).options.init_threshold == 1.0
+    assert options_from_dict(PaperES.Options, {"init_threshold": None}).init_threshold is None
+    with pytest.raises(OptionsError, match="popsize"):
+        CMAES(DIM, options={"popsize": 1})
     names = {o["name"]: o for o in describe_options(PaperES.Options)}
     assert names["mu"]["default"] == 40 and names["lam"]["default"] == 40
     assert names["crossover_rate"]["default"] == 0.05 and names["crossover_parents"]["doc"]
+    assert names["init_threshold"]["type"] == "float | None"
+    assert "c1" not in names and "c2" not in names and "init_distance" not in names
     assert all(o["doc"] for o in names.values())
+
+
+# -- bounds mapping -------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("cls", "opts"), ALL, ids=IDS)
+def test_points_inside_per_coordinate_bounds(cls, opts):
+    lo, hi = BOUNDS
+    opt = cls(dim=DIM, seed=0, budget=200, options=opts, bounds=BOUNDS)
+    assert opt.lower.dtype == np.float64 and np.array_equal(opt.lower, lo)
+    seen = []
+    while not opt.done():
+        x = opt.ask()
+        assert np.all(x >= lo) and np.all(x <= hi)
+        seen.append(x)
+        opt.tell(x, [-float(np.sum(v**2)) for v in x])
+    seen = np.concatenate(seen)
+    assert np.all(seen.max(axis=0) - seen.min(axis=0) > 0.05 * (hi - lo))  # the box is used
+    r = opt.recommend()
+    assert np.all(r >= lo) and np.all(r <= hi)
+
+
+def test_default_bounds_mapping_is_identity_exactly():
+    opt = RandomSearch(dim=DIM, seed=0, budget=16)
+    raw = np.random.default_rng(np.random.SeedSequence(0, spawn_key=(0,))).uniform(
+        -1.0, 1.0, size=(16, DIM)
+    )
+    assert np.array_equal(opt.ask().view(np.uint64), raw.view(np.uint64))
+    scaled = RandomSearch(dim=DIM, seed=0, budget=16, bounds=(0.0, 4.0)).ask()
+    np.testing.assert_allclose(scaled, 2.0 + 2.0 * raw, rtol=0, atol=1e-15)
+
+
+def test_cma_honours_x0_and_sigma_in_half_widths():
+    lo, hi = np.zeros(DIM), np.full(DIM, 10.0)
+    x0 = np.full(DIM, 7.0)
+    opt = CMAES(dim=DIM, seed=0, budget=1000, bounds=(lo, hi), x0=x0, options={"sigma0": 0.01})
+    assert np.array_equal(opt.x0, x0) and np.allclose(opt.x0_unit, 0.4)
+    np.testing.assert_allclose(opt.recommend(), x0, atol=1e-12)
+    x = opt.ask()
+    assert np.all(np.abs(x - 7.0) < 0.5)  # sigma0 0.01 of the half-width 5
+    opt2 = CMAES(dim=DIM, seed=0, budget=100)
+    assert np.all(np.abs(opt2.ask().mean(axis=0)) < 0.5)  # the box centre without x0
 
 
 # -- paper-es mechanics -----------------------------------------------------------------
@@ -162,41 +271,59 @@ def test_options_validation_and_listing():
 def test_paper_es_initial_population_all_pass_threshold_and_counts_draws():
     threshold = -4.0  # about a third of uniform draws reach it (mean distance is -4.3)
     opt = PaperES(
+        DIM,
         seed=2,
         budget=10_000,
-        options={"mu": 10, "lam": 10, "init_distance": threshold, "init_batch": 8},
+        options={"mu": 10, "lam": 10, "init_threshold": threshold, "init_batch": 8},
     )
     draws = 0
     while opt.initializing:
         x = opt.ask()
+        assert set(opt.last_origins) == {"init"}
         opt.tell(x, [fake_result(v) for v in x])
         draws += len(x)
     assert opt.init_draws == draws and opt.n_told == draws > 10
-    assert len(opt.parents) == 10 and len(opt._init_x) >= 10
-    d = np.array([fake_result(p).info["forward_distance_m"] for p in opt.parents])
+    assert len(opt.parents) == 10 and len(opt._init) >= 10
+    d = np.array([fake_result(p).metrics["distance"] for p in opt.parents])
     assert np.all(d >= threshold)
     assert opt.report()["initial random draws"] == draws
 
 
+def test_paper_es_init_threshold_none_takes_first_draws_and_value_as_distance():
+    opt = PaperES(3, seed=0, budget=100, options={"mu": 4, "lam": 4, "init_batch": 4})
+    x = opt.ask()
+    fit = opt.tell(x, [-1e6, -2e6, 5.0, 1.0])  # plain values: distance = value
+    assert not opt.initializing and opt.init_draws == 4
+    assert fit == [-1e6, -2e6, 5.0, 1.0]
+    assert opt.parent_trials == [2, 3, 0, 1]
+    assert np.array_equal(opt.recommend(), x[2]) and opt.best_trial == 2
+
+
+def test_paper_es_budget_spent_during_init_best_is_best_draw():
+    opt = PaperES(DIM, seed=0, budget=12, options={"init_threshold": 100.0, "init_batch": 5})
+    recs = drive(opt)
+    assert len(recs) == 12 and opt.initializing and opt.done()
+    fits = [r["fitness"] for r in recs]
+    assert opt.best()[1] == max(fits) and opt.best_trial == int(np.argmax(fits))
+    assert np.array_equal(opt.recommend(), np.array(recs[opt.best_trial]["x"]))
+
+
 def test_paper_es_elitism_never_loses_the_best():
-    opt = PaperES(
-        seed=4,
-        budget=600,
-        options={"mu": 8, "lam": 8, "init_distance": -1e9, "s": 1e9, "sigma": 0.3},
-    )
+    opt = PaperES(DIM, seed=4, budget=600, options={"mu": 8, "lam": 8, "s": 1e9, "sigma": 0.3})
     best_ever = -math.inf
     while not opt.done():
         x = opt.ask()
         fit = opt.tell(x, [fake_result(v) for v in x])
         best_ever = max(best_ever, max(fit))
         if not opt.initializing:
-            assert opt.parent_fitness[0] == pytest.approx(best_ever, abs=0)
+            assert opt.parent_fitness[0] == best_ever
             assert opt.best()[1] == best_ever
+            assert np.array_equal(opt.recommend(), opt.best()[0])
             assert np.all(np.diff(opt.parent_fitness) <= 0)
 
 
 def test_paper_es_crossover_rate_is_five_percent():
-    opt = PaperES(seed=7, budget=20_000, options={"mu": 10, "lam": 50, "init_distance": -1e9})
+    opt = PaperES(DIM, seed=7, budget=20_000, options={"mu": 10, "lam": 50})
     while not opt.done():
         x = opt.ask()
         opt.tell(x, [fake_result(v) for v in x])
@@ -207,108 +334,204 @@ def test_paper_es_crossover_rate_is_five_percent():
     assert abs(p - 0.05) < 4 * sd, (k, n)
 
 
-def test_paper_es_crossover_child_is_centroid():
-    opt = PaperES(
-        seed=1,
-        budget=100,
-        options={
-            "mu": 4,
-            "lam": 20,
-            "init_distance": -1e9,
-            "crossover_rate": 1.0,
-            "crossover_parents": 4,
-            "mutate_after_crossover": False,
-        },
-    )
+def _one_generation(options):
+    opt = PaperES(DIM, seed=1, budget=100, options={"mu": 4, "lam": 20, **options})
     x = opt.ask()
     opt.tell(x, [fake_result(v) for v in x])
-    children = opt.ask()
+    return opt, opt.ask()
+
+
+def test_paper_es_crossover_default_is_centroid_of_all_parents_unmutated():
+    opt, children = _one_generation({"crossover_rate": 1.0})
+    assert opt.options.crossover_parents == 0 and opt.options.mutate_after_crossover is False
     assert set(opt.last_origins) == {"crossover"}
-    np.testing.assert_allclose(children, np.tile(opt.parents.mean(axis=0), (20, 1)), atol=1e-7)
+    assert np.array_equal(children, np.tile(opt.parents.mean(axis=0), (20, 1)))
 
 
-def _drift_result(x):
-    # constant drift and gyro: the penalized branch lowers fitness by 0.5 + 0.1 * 2.0
-    return fake_result(x, drift=0.5, gyro=2.0)
+def test_paper_es_crossover_k_parents_and_mutation():
+    opt, children = _one_generation({"crossover_rate": 1.0, "crossover_parents": 2})
+    pairs = [(opt.parents[i] + opt.parents[j]) / 2 for i in range(4) for j in range(i + 1, 4)]
+    for c in children:
+        assert min(np.max(np.abs(c - m)) for m in pairs) < 1e-12
+    assert len({tuple(c) for c in children}) > 1
+    opt, children = _one_generation(
+        {"crossover_rate": 1.0, "crossover_parents": 0, "mutate_after_crossover": True}
+    )
+    dev = children - opt.parents.mean(axis=0)
+    assert 0.1 < np.std(dev) < 0.3  # sigma 0.2 around the centroid (clipping aside)
+    opt, children = _one_generation({"crossover_rate": 0.0})
+    assert set(opt.last_origins) == {"mutation"}
 
 
 def test_paper_es_fitness_switches_when_generation_mean_crosses_s():
     s = 2.5
-    opt = PaperES(
-        seed=3,
-        budget=2000,
-        options={
-            "mu": 6,
-            "lam": 6,
-            "init_distance": -1e9,
-            "s": s,
-            "c1": 1.0,
-            "c2": 0.1,
-            "sigma": 0.05,
-        },
-    )
+    opt = PaperES(DIM, seed=3, budget=2000, options={"mu": 6, "lam": 6, "s": s, "sigma": 0.05})
     saw_below = saw_above = False
+    pen = lambda x: fake_result(x, penalty=0.7)  # noqa: E731
     while not opt.done():
+        init = opt.initializing
+        parent_d = opt.parent_distance.copy()
         x = opt.ask()
-        res = [_drift_result(v) for v in x]
-        d = np.array([r.info["forward_distance_m"] for r in res])
+        res = [pen(v) for v in x]
+        d = np.array([r.metrics["distance"] for r in res])
         fit = np.array(opt.tell(x, res))
-        if d.mean() < s:
-            np.testing.assert_allclose(fit, d)  # distance alone
+        if init:
+            np.testing.assert_array_equal(fit, d)
+            continue
+        d_ave = np.mean(np.concatenate([parent_d, d]))  # parents and offspring
+        assert opt.d_ave == pytest.approx(d_ave, rel=1e-12)
+        if d_ave < s:
+            np.testing.assert_array_equal(fit, d)  # distance alone
             assert not opt.penalized
             saw_below = True
         else:
-            np.testing.assert_allclose(fit, d - 0.5 - 0.2)  # eq. (8) penalized branch
+            np.testing.assert_allclose(fit, d - 0.7, rtol=0, atol=1e-12)  # penalized branch
             assert opt.penalized
             saw_above = True
             # parents re-scored under the same branch
-            pd = np.array([fake_result(p).info["forward_distance_m"] for p in opt.parents])
-            np.testing.assert_allclose(opt.parent_fitness, pd - 0.7)
+            np.testing.assert_allclose(opt.parent_fitness, opt.parent_distance - 0.7, atol=1e-12)
     assert saw_below and saw_above
     assert opt.switch_generation is not None
 
 
+def test_paper_es_d_ave_counts_parents_and_offspring():
+    # parents walk 2.0; offspring 0.0; mean over both is 1.0 >= s = 1.0: penalized.
+    # (The offspring alone, 0.0 < s, would give distance alone.)
+    opt = PaperES(2, seed=0, budget=100, options={"mu": 2, "lam": 2, "init_batch": 2, "s": 1.0})
+    x = opt.ask()
+    opt.tell(x, [TrialResult(2.0, {"distance": 2.0, "penalty": 0.5})] * 2)
+    assert opt.d_ave == 2.0 and opt.penalized
+    x = opt.ask()
+    fit = opt.tell(x, [TrialResult(0.0, {"distance": 0.0, "penalty": 0.5})] * 2)
+    assert opt.d_ave == 1.0 and opt.penalized and fit == [-0.5, -0.5]
+
+
 def test_paper_es_latch_keeps_penalized_branch():
     opt = PaperES(
-        seed=0,
-        budget=100,
-        options={"mu": 2, "lam": 2, "init_distance": -1e9, "s": -10.0, "latch_switch": True},
+        DIM, seed=0, budget=100, options={"mu": 2, "lam": 2, "s": -10.0, "latch_switch": True}
     )
     x = opt.ask()
-    opt.tell(x, [_drift_result(v) for v in x])
+    opt.tell(x, [fake_result(v, penalty=0.7) for v in x])
     assert opt.penalized
     x = opt.ask()
-    far = [
-        TrialResult(
-            0.0,
-            {"forward_distance_m": -50.0, "sideways_drift_m": 1.0, "gyro_roll_integral_rad": 0.0},
-        )
-        for _ in x
+    far = [TrialResult(-51.0, {"distance": -500.0, "penalty": 1.0}) for _ in x]
+    fit = opt.tell(x, far)  # mean < s, but the branch is latched
+    assert opt.penalized and fit == [-501.0, -501.0]
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_paper_es_non_finite_never_parent_nor_in_d_ave(bad):
+    opt = PaperES(2, seed=0, budget=100, options={"mu": 2, "lam": 3, "init_batch": 4, "s": 1.0})
+    x = opt.ask()
+    init = [
+        TrialResult(bad, {"distance": 5.0}),  # bad value: invalid although distance is fine
+        TrialResult(0.5, {"distance": bad}),
+        TrialResult(0.4, {"distance": 0.4, "penalty": 0.1}),
+        TrialResult(0.6, {"distance": 0.6, "penalty": bad}),
     ]
-    fit = opt.tell(x, far)  # mean -50 < s, but the branch is latched
-    assert opt.penalized and fit == [-51.0, -51.0]
+    fit = opt.tell(x, init)
+    assert fit[0] == fit[1] == fit[3] == FLOOR and fit[2] == 0.4
+    assert opt.initializing  # only one valid draw accepted
+    x = opt.ask()
+    fit = opt.tell(x, [TrialResult(0.3, {"distance": 0.3})] + [TrialResult(-1e12)] * 3)
+    assert not opt.initializing and opt.parent_trials == [2, 4]
+    # d_ave over the accepted draws: the valid ones of both batches
+    assert opt.d_ave == pytest.approx((0.4 + 0.3 - 3e12) / 5) and not opt.penalized
+    assert opt.best_trial == 2 and opt.best()[1] == 0.4
+    # offspring: huge invalid distances must not flip the branch or enter the parents
+    x = opt.ask()
+    res = [
+        TrialResult(1e9, {"distance": bad}),
+        TrialResult(bad, {"distance": 1e9}),
+        TrialResult(-1e15, {"distance": -1e15}),  # valid but terrible: still ahead of invalid
+    ]
+    fit = opt.tell(x, res)
+    assert fit[:2] == [FLOOR, FLOOR] and fit[2] == -1e15
+    assert opt.d_ave == pytest.approx((0.4 + 0.3 - 1e15) / 3)
+    assert opt.parent_trials == [2, 4] and np.all(np.isfinite(opt.parent_fitness))
+    # all-invalid offspring keep the parents and d_ave over the parents alone
+    x = opt.ask()
+    opt.tell(x, [bad] * 3)
+    assert opt.parent_trials == [2, 4] and opt.d_ave == pytest.approx(0.35)
+
+
+@pytest.mark.parametrize(("cls", "opts"), ALL, ids=IDS)
+def test_non_finite_never_best_ahead_of_finite(cls, opts):
+    opt = cls(dim=3, seed=0, budget=40, options=opts)
+    x = opt.ask()
+    vals = [math.nan] * len(x)
+    vals[-1] = -1e20  # the only valid trial, far below FLOOR
+    fit = opt.tell(x, vals)
+    assert fit[:-1] == [FLOOR] * (len(x) - 1)
+    assert opt.best_trial == len(x) - 1 and opt.best()[1] == -1e20
+    while not opt.done():
+        x = opt.ask()
+        opt.tell(x, [math.inf] * len(x))
+    assert opt.best_trial == len(vals) - 1 and opt.best()[1] == -1e20
 
 
 # -- cma ----------------------------------------------------------------------------------
 
 
-def test_cma_improves_and_respects_bounds():
-    opt = CMAES(seed=0, budget=600, options={"popsize": 10, "x0": "center", "sigma0": 0.3})
+def test_cma_improves_and_default_popsize():
+    assert default_popsize(17) == 12 and default_popsize(1) == 4 and default_popsize(5) == 8
+    opt = CMAES(DIM, seed=0, budget=600, options={"sigma0": 0.3})
+    assert opt.popsize == 12 and len(opt.ask()) == 12
+    opt = CMAES(DIM, seed=0, budget=600, options={"popsize": 10, "sigma0": 0.3})
     drive(opt)
     assert opt.best()[1] > 2.9
+    # the mean: near the best, inside the box
+    assert np.max(np.abs(opt.recommend() - TARGET)) < 0.2
+
+
+def test_cma_asks_exactly_what_pycma_asks():
+    import cma
+
+    dim, seed, budget = 5, 3, 8 * 6
+    opt = optimizers.make("cma", dim=dim, seed=seed, budget=budget)
+    es = cma.CMAEvolutionStrategy(
+        np.zeros(dim).tolist(),
+        0.3,
+        {
+            "bounds": [-1.0, 1.0],
+            "popsize": 8,
+            "randn": np.random.RandomState(restart_seed(seed, 0)).randn,
+            "seed": np.nan,
+            "verbose": -9,
+            "verb_log": 0,
+            "verb_disp": 0,
+        },
+    )
+    f = lambda v: float(np.sum((v - 0.3) ** 2))  # noqa: E731
+    for _ in range(6):
+        x = opt.ask()
+        ref = np.array(es.ask(), dtype=np.float64)
+        assert x.dtype == np.float64 and np.array_equal(x, ref)
+        opt.tell(x, [-f(v) for v in x])
+        es.tell(list(ref), [f(v) for v in ref])
+    assert opt.done()
+    np.testing.assert_array_equal(opt.recommend(), np.clip(es.result.xfavorite, -1, 1))
+
+
+def test_cma_restart_seeds_distinct():
+    seeds = {restart_seed(s, k) for s in (0, 1, 1000, 1001) for k in range(10)}
+    assert len(seeds) == 40
+    assert restart_seed(0, 1) != restart_seed(1000, 0)
+    assert restart_seed(7, 2) == int(
+        np.random.SeedSequence(7, spawn_key=(0, 2)).generate_state(1, dtype=np.uint32)[0]
+    )
 
 
 def test_cma_flat_fitness_restarts_then_ends_cleanly():
-    flat = lambda x: TrialResult(0.0, {"forward_distance_m": 0.0})  # noqa: E731
-    opt = CMAES(seed=0, budget=1000, options={"popsize": 6, "x0": "center", "restarts": 2})
-    recs = drive(opt, flat)
+    opt = CMAES(DIM, seed=0, budget=1000, options={"popsize": 6, "restarts": 2})
+    recs = drive(opt, lambda x: TrialResult(0.0))
     assert opt.done() and opt.restart_count == 2
     assert len(recs) < 1000  # ended before the budget, without an exception
     assert opt.report()["ended before budget"] is True
 
 
 def test_cma_partial_last_batch():
-    opt = CMAES(seed=0, budget=14, options={"popsize": 6, "x0": "center"})
+    opt = CMAES(DIM, seed=0, budget=14, options={"popsize": 6})
     sizes = []
     while not opt.done():
         x = opt.ask()
@@ -317,13 +540,45 @@ def test_cma_partial_last_batch():
     assert sizes == [6, 6, 2]
 
 
-# -- registry -----------------------------------------------------------------------------
+# -- make / minimize / registry -----------------------------------------------------------
+
+
+def test_make_and_minimize():
+    opt = optimizers.make("random", 4, seed=1, budget=10, bounds=None)
+    assert isinstance(opt, RandomSearch) and np.array_equal(opt.lower, -np.ones(4))
+    opt = optimizers.make("paper-es", 4, options={"mu": 3}, bounds=(0.0, 2.0), x0=[1.0] * 4)
+    assert opt.options.mu == 3 and np.array_equal(opt.x0, np.ones(4))
+    with pytest.raises(RegistryError):
+        optimizers.make("nope", 3)
+    shift = np.array([0.5, -0.25, 1.5])
+    f = lambda x: float(np.sum((x - shift) ** 2)) + 1.0  # noqa: E731
+    res = optimizers.minimize(f, 3, optimizer="cma", budget=400, seed=0, bounds=(-2.0, 2.0))
+    assert isinstance(res, optimizers.MinimizeResult)
+    assert res.nfev == 400 and res.optimizer == "cma" and res.nit == 400 // 7 + 1
+    assert res.fun == f(res.x) and res.fun < 1.0 + 1e-6
+    res = optimizers.minimize(f, 3, optimizer="paper-es", budget=100, seed=0)
+    assert res.nfev == 100 and res.fun == f(res.x) and np.all(np.abs(res.x) <= 1)
+
+
+def test_import_does_not_pull_in_env_or_physics():
+    code = (
+        "import sys, numpy as np, optimizers\n"
+        "for name in ('paper-es', 'cma', 'random'):\n"
+        "    optimizers.minimize(lambda x: float(np.sum(x**2)), 3, optimizer=name, budget=50)\n"
+        "    optimizers.make(name, 3).ask()\n"
+        "bad = [m for m in ('gymnasium', 'pybullet', 'nao_walk_env') if m in sys.modules]\n"
+        "assert not bad, bad\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
 
 
 def test_registry_builtins_entry_points_and_errors():
     reg = default_registry()
     assert set(BUILTINS) <= set(reg.names())
     assert reg.get("paper-es") is PaperES and reg.get("cma") is CMAES
+    opt = reg.create("random", dim=2, seed=0, budget=5, bounds=(0.0, 1.0))
+    assert isinstance(opt, RandomSearch) and opt.dim == 2
     with pytest.raises(RegistryError, match="unknown optimizer 'nope'; known: .*paper-es"):
         reg.get("nope")
     r = Registry()

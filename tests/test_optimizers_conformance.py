@@ -1,38 +1,184 @@
-"""Every registered optimizer runs end to end on the real env (short trials, serial)."""
+"""Conformance of every registered optimizer on numpy functions (no env, no PyBullet).
+
+Parametrized over ``default_registry().names()`` with ``tests/plugins`` on the
+path, so the built-ins and the ``demo-hill`` entry-point plugin are covered
+(and any other installed plugin), over several dimensions: the ask/tell
+contract, bounds, determinism, improvement over ``random``, and seeded golden
+values of the built-ins.
+"""
 
 from __future__ import annotations
 
-import json
+import importlib
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import SHORT
 
-from nao_walk_runs.driver import build_config, run_optimization
-from optimizers.registry import default_registry
+from optimizers import TrialResult
+from optimizers.registry import BUILTINS, default_registry
 
-#: Tiny options so that each optimizer runs a few generations in a few trials.
-TINY = {
-    "paper-es": {"mu": 3, "lam": 3, "init_distance": -1.0, "init_batch": 4},
-    "cma": {"popsize": 4},
-    "random": {"batch_size": 4},
+PLUGINS = str(Path(__file__).resolve().parent / "plugins")
+DIMS = (1, 2, 17, 40)
+
+
+def _names() -> list[str]:
+    sys.path.insert(0, PLUGINS)
+    importlib.invalidate_caches()
+    try:
+        return default_registry().names()
+    finally:
+        sys.path.remove(PLUGINS)
+        importlib.invalidate_caches()
+
+
+NAMES = _names()
+
+
+@pytest.fixture
+def registry(monkeypatch):
+    """The default registry with ``tests/plugins`` on the path (entry points found)."""
+    monkeypatch.syspath_prepend(PLUGINS)
+    return default_registry()
+
+
+def asym_bounds(dim: int) -> tuple[np.ndarray, np.ndarray]:
+    lo = -2.0 - np.arange(dim) % 3
+    hi = 0.5 + 0.25 * (np.arange(dim) % 5)
+    return lo, hi
+
+
+def shift(dim: int, lo: float | np.ndarray = -1.0, hi: float | np.ndarray = 1.0) -> np.ndarray:
+    """An optimum away from the centre, inside the box."""
+    u = 0.6 * np.sin(1.0 + 2.0 * np.arange(dim))
+    return (np.asarray(lo) + np.asarray(hi)) / 2 + u * (np.asarray(hi) - np.asarray(lo)) / 2
+
+
+def run(opt, f) -> list[np.ndarray]:
+    asked = []
+    while not opt.done():
+        x = opt.ask()
+        asked.append(x)
+        opt.tell(x, [-f(v) for v in x])
+    return asked
+
+
+@pytest.mark.parametrize("dim", DIMS)
+@pytest.mark.parametrize("name", NAMES)
+def test_ask_tell_contract_and_bounds(registry, name, dim):
+    lo, hi = asym_bounds(dim)
+    budget = 37
+    opt = registry.create(name, dim=dim, seed=0, budget=budget, bounds=(lo, hi))
+    c = shift(dim, lo, hi)
+    total = 0
+    first = True
+    while not opt.done():
+        x = opt.ask()
+        assert isinstance(x, np.ndarray) and x.dtype == np.float64 and x.shape[1:] == (dim,)
+        assert 1 <= len(x) <= budget - total
+        assert np.all(x >= lo) and np.all(x <= hi)
+        with pytest.raises(RuntimeError):
+            opt.ask()
+        if first:
+            bad = x.copy()
+            bad[0, 0] = np.nextafter(bad[0, 0], np.inf)
+            with pytest.raises(ValueError):
+                opt.tell(bad, [0.0] * len(x))
+            with pytest.raises(ValueError):
+                opt.tell(x, [0.0] * (len(x) + 1))
+            first = False
+        fit = opt.tell(x, [TrialResult(-float(np.sum((v - c) ** 2))) for v in x])
+        assert len(fit) == len(x) and all(np.isfinite(fit))
+        total += len(x)
+        assert opt.n_asked == opt.n_told == total <= budget
+    assert opt.done() and total <= budget
+    with pytest.raises(RuntimeError):
+        opt.ask()
+    bx, bf, _ = opt.best()
+    assert bx.shape == (dim,) and bx.dtype == np.float64 and np.all(bx >= lo) and np.all(bx <= hi)
+    assert 0 <= opt.best_trial < total
+    r = opt.recommend()
+    assert r.shape == (dim,) and r.dtype == np.float64 and np.all(r >= lo) and np.all(r <= hi)
+    assert isinstance(opt.state_dict(), dict) and isinstance(opt.report(), dict)
+
+
+@pytest.mark.parametrize("dim", DIMS)
+@pytest.mark.parametrize("name", NAMES)
+def test_determinism(registry, name, dim):
+    c = shift(dim)
+    f = lambda v: float(np.sum((v - c) ** 2))  # noqa: E731
+
+    def go(seed):
+        opt = registry.create(name, dim=dim, seed=seed, budget=60)
+        asked = run(opt, f)
+        return np.concatenate(asked), opt.best()
+
+    a, best_a = go(4)
+    b, best_b = go(4)
+    other, _ = go(5)
+    assert np.array_equal(a, b)
+    assert np.array_equal(best_a[0], best_b[0]) and best_a[1] == best_b[1]
+    assert a.shape != other.shape or not np.array_equal(a, other)
+
+
+@pytest.mark.parametrize("dim", (17, 40))
+@pytest.mark.parametrize("name", [n for n in NAMES if n != "random"])
+def test_beats_random_on_shifted_sphere(registry, name, dim):
+    # Not in 1-2 dimensions: 400 uniform draws come within ~1e-4 there, finer than a
+    # fixed mutation step of 0.2 (paper-es, demo-hill) resolves in that budget.
+    c = shift(dim)
+    f = lambda v: float(np.sum((v - c) ** 2))  # noqa: E731
+
+    def median_best(n):
+        out = []
+        for seed in range(3):
+            opt = registry.create(n, dim=dim, seed=seed, budget=400)
+            run(opt, f)
+            out.append(-opt.best()[1])
+        return float(np.median(out))
+
+    assert median_best(name) < median_best("random")
+
+
+def golden_f(x: np.ndarray) -> float:
+    """Shifted Rosenbrock in 5-D (optimum 0 at ``shift(5)``, inside the unit box)."""
+    z = 2.0 * (x - shift(5)) + 1.0
+    return float(np.sum(100.0 * (z[1:] - z[:-1] ** 2) ** 2 + (1.0 - z[:-1]) ** 2))
+
+
+def golden_run(registry, name: str, case: str) -> float:
+    bounds = (-1.0, 1.0) if case == "unit" else ((-1.0, -2.0, 0.0, -1.0, -3.0), 1.5)
+    opt = registry.create(name, dim=5, seed=0, budget=300, bounds=bounds)
+    run(opt, golden_f)
+    return -opt.best()[1]
+
+
+#: Best f after 300 evaluations of golden_f, seed 0, default options. Any change
+#: of an optimizer's behaviour shows here. Regenerate (after an intended change) with
+#:   python -c "import tests.test_optimizers_conformance as t; t.print_golden()"
+GOLDEN = {
+    ("cma", "unit"): 4.939935259497673,
+    ("cma", "asym"): 746.8456975210981,
+    ("paper-es", "unit"): 33.04097267062308,
+    ("paper-es", "asym"): 1733.8643937858053,
+    ("random", "unit"): 82.27441407267105,
+    ("random", "asym"): 2102.9925593196267,
 }
 
 
-@pytest.mark.parametrize("name", default_registry().names())
-def test_optimizer_conformance(name, tmp_path):
+def print_golden() -> None:
     reg = default_registry()
-    budget = 14
-    cfg = build_config(name, TINY.get(name, {}), budget, 1, SHORT, backend="serial")
-    out = tmp_path / name
-    res = run_optimization(out, cfg, progress=False, registry=reg)
-    trials = [json.loads(x) for x in (out / "trials.jsonl").read_text().splitlines()]
-    assert 1 <= len(trials) <= budget and res["trials"] == len(trials)
-    assert [t["trial"] for t in trials] == list(range(len(trials)))
-    x = np.array([t["normalized"] for t in trials])
-    assert x.shape[1] == 17 and np.all(np.abs(x) <= 1.0)
-    assert all(np.isfinite(t["fitness"]) for t in trials)
-    best = json.loads((out / "best.json").read_text())
-    assert best["trial"] in {t["trial"] for t in trials}
-    assert best["normalized"] == trials[best["trial"]]["normalized"]
-    assert (out / "summary.md").exists() and (out / "curve.png").exists()
+    for name, case in GOLDEN:
+        print(f"    ({name!r}, {case!r}): {golden_run(reg, name, case)!r},")
+
+
+@pytest.mark.parametrize("case", ["unit", "asym"])
+@pytest.mark.parametrize("name", NAMES)
+def test_golden_values(registry, name, case):
+    if (name, case) not in GOLDEN:
+        # a plugin: determinism only
+        assert golden_run(registry, name, case) == golden_run(registry, name, case)
+        return
+    assert name in BUILTINS
+    assert golden_run(registry, name, case) == pytest.approx(GOLDEN[(name, case)], rel=1e-9)

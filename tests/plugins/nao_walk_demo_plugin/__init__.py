@@ -19,17 +19,24 @@ from optimizers.base import BaseOptions, Optimizer, option
 class HillClimbOptions(BaseOptions):
     """Options of ``demo-hill``."""
 
-    sigma: float = option(0.2, "mutation standard deviation (normalized units)")
+    sigma: float = option(0.2, "mutation standard deviation (units of the box half-width)")
 
 
 class HillClimb(Optimizer):
-    """(1+1) hill climbing from the center of the box (a demo plugin)."""
+    """(1+1) hill climbing from the box centre, or from ``x0`` (a demo plugin)."""
 
     Options = HillClimbOptions
     summary = "demo plugin: (1+1) hill climbing"
 
     def _ask(self, max_n: int) -> np.ndarray:
-        center = np.zeros(self.dim) if self._best_x is None else self._best_x.astype(np.float64)
+        # Unit-box coordinates; the base class maps them to the user's bounds.
+        if self._best_u is not None:
+            center = self._best_u
+        elif self.x0_unit is not None:
+            center = self.x0_unit
+        else:
+            center = np.zeros(self.dim)
+        self.last_origins = ["mutation"]
         return (center + self.rng.normal(0.0, self.options.sigma, self.dim))[None, :]
 
     def _tell(self, candidates, results, fitness) -> None:
