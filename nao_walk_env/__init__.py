@@ -1,15 +1,19 @@
 """nao-walk: the RoboCup 3D Nao in PyBullet, walking by the CPG of Uchitane & Hatanaka.
 
-``import nao_walk_env`` registers ``NaoWalk-v0`` (by string entry point, so
-PyBullet loads on ``gym.make``) and exports the 17-parameter vector's names,
-bounds and encoding, and the shipped default gait.
+``import nao_walk_env`` registers ``NaoWalk-v0`` (one step = one whole trial of
+a 17-parameter gait) and ``NaoWalkResidual-v0`` (one step = one 20 ms control
+cycle, the action residuals on the CPG), by string entry point so PyBullet
+loads on ``gym.make``, and exports the 17-parameter vector's names, bounds and
+encoding, the shipped gaits (:data:`GAITS`, :data:`DEFAULT_ACTION`) and the
+residual channels' names and scales.
 """
 
 from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
-from nao_walk_env.gaits import DEFAULT_ACTION, DEFAULT_GAIT
+from nao_walk_env.controller import RESIDUAL_NAMES, RESIDUAL_SCALES
+from nao_walk_env.gaits import DEFAULT_ACTION, DEFAULT_GAIT, GAITS
 from nao_walk_env.params import (
     N_PARAMS,
     PARAM_DOCS,
@@ -28,17 +32,29 @@ __version__ = "0.1.0"
 __all__ = [
     "DEFAULT_ACTION",
     "DEFAULT_GAIT",
+    "GAITS",
     "N_PARAMS",
     "PARAM_DOCS",
     "PARAM_HIGH",
     "PARAM_LOW",
     "PARAM_NAMES",
     "PARAM_UNITS",
+    "RESIDUAL_NAMES",
+    "RESIDUAL_SCALES",
     "as_dict",
     "decode",
     "encode",
     "from_dict",
 ]
 
+#: Control cycles of the default 10 s trial (20 ms each): one residual episode.
+RESIDUAL_EPISODE_STEPS = 500
+
 if "NaoWalk-v0" not in registry:
     register(id="NaoWalk-v0", entry_point="nao_walk_env.nao_walk_v0:NaoWalkEnv")
+if "NaoWalkResidual-v0" not in registry:
+    register(
+        id="NaoWalkResidual-v0",
+        entry_point="nao_walk_env.nao_walk_residual_v0:NaoWalkResidualEnv",
+        max_episode_steps=RESIDUAL_EPISODE_STEPS,
+    )

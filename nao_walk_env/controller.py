@@ -56,6 +56,12 @@ RESIDUAL_NAMES: tuple[str, ...] = (
     "d_ankle_roll_right",  # rad, added to rlj6's target
 )
 N_RESIDUALS = len(RESIDUAL_NAMES)
+#: Physical size of one action unit of each channel in ``NaoWalkResidual-v0`` at
+#: ``residual_scale=1`` (rad/s, m, m, rad, rad, m, m, m, m, rad, rad, rad, rad).
+RESIDUAL_SCALES = np.array(
+    [2.0, 0.03, 0.01, 0.05, 0.03, 0.02, 0.01, 0.02, 0.01, 0.1, 0.05, 0.1, 0.05], dtype=np.float64
+)
+RESIDUAL_SCALES.setflags(write=False)
 
 
 class CPGController:

@@ -225,8 +225,8 @@ class NaoSim:
             raise RuntimeError("set_floor needs terrain='rough' with terrain_seed=None")
         (kx0, nx), (ky0, _) = self._shifts
         index = int(index) % self.n_floors
-        dx = (kx0 + index % nx) * TERRAIN_CELL
-        dy = (ky0 + index // nx) * TERRAIN_CELL
+        dx = round((kx0 + index % nx) * TERRAIN_CELL, 9)
+        dy = round((ky0 + index // nx) * TERRAIN_CELL, 9)
         p.resetBasePositionAndOrientation(
             self._field, [dx, dy, self._field_z], [0, 0, 0, 1], physicsClientId=self.cid
         )

@@ -1,0 +1,292 @@
+"""``NaoWalkResidual-v0``: a policy modulates the paper's CPG every 20 ms control cycle.
+
+The trial of ``NaoWalk-v0`` cut into its control cycles: one ``step()`` is
+one 20 ms cycle of the closed-loop CPG controller of Uchitane & Hatanaka
+walking a base gait (17 parameters, fixed for the episode), and the action
+adds residuals to the generator's inputs and outputs of that cycle, as in
+"Policies Modulating Trajectory Generators" (Iscen et al. 2018), CPG-RL
+(Bellegarda & Ijspeert 2022) and Rahme et al. 2020. A zero action every cycle
+is the base gait's ``NaoWalk-v0`` trial, bit for bit.
+
+## Action space
+
+``Box(-1, 1, (13,), float32)``, channel ``i`` times ``residual_scale *
+RESIDUAL_SCALES[i]`` in physical units, applied inside the controller step of
+this cycle only (nothing accumulates; all zeros change no bit):
+
+| # | channel | scale | unit | acts on |
+|---|---|---|---|---|
+| 0 | ``d_omega`` | 2.0 | rad/s | the oscillators' ``omega`` (eq. 1) for this cycle's advance |
+| 1 | ``d_alpha`` | 0.03 | m | the stride ``alpha`` (eq. 7, ellipse major axis), kept >= 0 |
+| 2 | ``d_h`` | 0.01 | m | the foot lift ``h`` at mid-swing (eq. 6), kept >= 0 |
+| 3 | ``d_gamma`` | 0.05 | rad | the torso's forward lean ``gamma`` |
+| 4 | ``d_roll`` | 0.03 | rad | the sway amplitude ``roll`` |
+| 5, 7 | ``d_x_left``, ``d_x_right`` | 0.02 | m | each sole target, forward |
+| 6, 8 | ``d_z_left``, ``d_z_right`` | 0.01 | m | each sole target, up |
+| 9, 11 | ``d_ankle_pitch_left``, ``_right`` | 0.1 | rad | ankle pitch target (lj5) |
+| 10, 12 | ``d_ankle_roll_left``, ``_right`` | 0.05 | rad | ankle roll target (lj6) |
+
+Why these: the frequency and amplitude deltas (0-4) modulate the trajectory
+generator itself, as PMTG and CPG-RL do (speed up or delay a step, lengthen
+or shorten it, lift the foot higher, lean, sway more or less); the per-foot
+target offsets (5-8) and the ankle offsets (9-12) are what a policy needs to
+react to uneven ground and pushes, placing each foot and tilting each sole
+(Rahme et al. modulate foot positions). The hip height ``H`` is not a
+channel: both feet's ``d_z`` give it. The PD gains and couplings stay the
+base gait's. Scales are about a quarter of each quantity's range in the
+default gait, so ``residual_scale=1`` can change the gait a lot and 0.1 is a
+gentle correction. The stride channel does not change the stride rule's
+state (eq. 7 keeps counting touchdowns). Values outside ``[-1, 1]`` are
+clipped (``info["action_clipped"]``); NaN, infinite or wrong-shaped actions
+raise ``ValueError``.
+
+## Observation space
+
+``Box(float32, (60,))`` with finite bounds (values are clipped to them):
+
+| index | observation | unit | bounds |
+|---|---|---|---|
+| 0-11 | leg joint angles, ``llj1..llj6, rlj1..rlj6`` | rad | +-2 pi |
+| 12-23 | leg joint rates, same order | rad/s | +-50 |
+| 24-25 | torso roll, pitch | rad | +-pi |
+| 26-28 | gyro (torso frame) | rad/s | +-100 |
+| 29-31 | accelerometer (torso frame; last cycle's acceleration + gravity) | m/s^2 | +-200 |
+| 32-33 | left, right foot normal force | N | 0, 500 |
+| 34-35 | left, right foot contact (1.0 or 0.0) | 1 | 0, 1 |
+| 36-41 | ``sin, cos`` of the roll, left and right oscillator phases | 1 | +-1 |
+| 42 | the stride rule's current ``alpha`` (without ``d_alpha``) | m | 0, 0.2 |
+| 43-59 | the base gait's 17 parameters, normalized | 1 | +-1 |
+
+## Rewards
+
+Per cycle, the increment of ``NaoWalk-v0``'s reward terms, so the sum over an
+episode is the base trial's reward (to rounding, below 1e-12)::
+
+    reward_t = reward_forward + reward_drift + reward_gyro + reward_fall
+             = d_t - d_{t-1} - c1 (|d_y,t| - |d_y,t-1|) - c2 |roll rate| dt
+               [- fall_penalty at the cycle of a fall]
+
+each term signed in ``info`` every cycle (``reward_forward`` ...; they sum to
+the reward). Each increment is the term's total so far minus the increments
+already given, so the running sums never drift from the totals. At the end
+of the episode ``info`` also holds ``NaoWalk-v0``'s summary of the trial
+(``forward_distance_m``, ``sideways_drift_m``, ``gyro_roll_integral_rad``,
+``fell``, ``fall_time_s``, ``physics_blowup``, ``sim_time_s``, touchdown
+counts and order, ``mean_forward_speed_mps``, ``final_stride_m``), the
+trial's reward ``trial_reward`` and its terms ``trial_reward_forward`` ...
+(exactly ``NaoWalk-v0``'s reward and terms for the same trial), ``physics``
+and, with ``info_wall_time``, the episode's ``wall_time_s``.
+
+## Starting state
+
+As ``NaoWalk-v0``: standing still, settled for 1 s at construction and
+restored; every joint angle perturbed by ``uniform(-reset_noise,
+reset_noise)`` rad from the reset seed; the controller at the start of a
+trial (left leg at the start of support, right leg at the start of swing,
+stride 0).
+
+## Episode end
+
+``terminated`` at a fall (torso centre below ``fall_height``, tilted beyond
+``fall_tilt``, another body than the feet on the ground, or a physics
+blow-up: ``info["physics_blowup"]``); ``truncated`` at the end of the trial,
+after ``round(trial_seconds / control_dt)`` cycles. The registered
+``max_episode_steps`` is 500 (the default 10 s trial); the env truncates
+shorter trials itself; for trials longer than 10 s pass
+``max_episode_steps=-1`` (or the cycle count) to ``gym.make``.
+
+## Arguments
+
+| argument | default | unit | meaning |
+|---|---|---|---|
+| ``residual_scale`` | 1.0 | 1 | multiplies every channel's scale (0 makes the policy powerless) |
+| ``base_gait`` | "default" | | a name of :data:`nao_walk_env.GAITS` or a normalized 17-vector |
+| ``trial_seconds`` | 10.0 | s | simulated length of a trial (episode) |
+| ``control_dt`` | 0.02 | s | control cycle = env step (SimSpark: 20 ms) |
+| ``physics_substeps`` | 4 | 1 | physics steps per cycle (time step ``control_dt / substeps``) |
+| ``solver_iterations`` | 50 | 1 | PyBullet constraint solver iterations |
+| ``torque_limit`` | 10.0 | N m | maximal motor torque of every joint |
+| ``friction`` | 1.0 | 1 | effective foot-ground lateral friction |
+| ``stride_update`` | True | | eq. (7) on (the paper's first ablation) |
+| ``touch_feedback`` | True | | eq. (2) touch reset on (the second ablation) |
+| ``reset_noise`` | 0.01 | rad | joint angle noise at reset (uniform half-width) |
+| ``terrain`` | "flat" | | ``"flat"`` or ``"rough"`` (heightfield) |
+| ``terrain_amplitude`` | 0.02 | m | height range of the rough terrain (0.05 m cells) |
+| ``terrain_seed`` | None | | None: a new rough floor per reset; an int: one fixed floor |
+| ``push_impulse`` | 0.0 | N s | size of each push (horizontal, random direction) |
+| ``push_count`` | 0 | 1 | pushes per trial, at uniform random times after 1 s |
+| ``randomize_friction`` | None | 1 | ``(low, high)`` friction drawn per reset |
+| ``randomize_torque`` | None | N m | ``(low, high)`` torque limit drawn per reset |
+| ``randomize_mass`` | None | 1 | ``(low, high)`` scale of each body's mass per reset |
+| ``c1`` | 1.0 | 1 | weight of the sideways drift |
+| ``c2`` | 0.1 | m/rad | weight of the roll-rate integral |
+| ``fall_penalty`` | 0.0 | m | subtracted at the cycle of a fall (not in the paper) |
+| ``fall_height`` | 0.20 | m | torso centre height below which the robot has fallen |
+| ``fall_tilt`` | 0.8 | rad | torso tilt beyond which the robot has fallen |
+| ``info_wall_time`` | False | | report the episode's ``wall_time_s`` (not deterministic) |
+| ``render_mode`` | None | | ``"rgb_array"``, ``"rgb_array_list"`` (25 fps) or ``"human"`` |
+| ``render_width``, ``render_height`` | 320, 240 | px | frame size |
+
+The rough terrain and the per-reset floors are described in
+:mod:`nao_walk_env.nao_walk_v0` ("Rough terrain").
+
+## Version history
+
+- v0: first version.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+import pybullet as p
+from gymnasium import spaces
+
+from nao_walk_env.base_env import NaoWalkBase, validate_action
+from nao_walk_env.controller import N_RESIDUALS, RESIDUAL_NAMES, RESIDUAL_SCALES
+from nao_walk_env.gaits import resolve_gait
+from nao_walk_env.joints import LEGS
+from nao_walk_env.params import N_PARAMS, PARAM_HIGH, decode
+
+_N_LEG = 12
+_OBS_DIM = 2 * _N_LEG + 2 + 3 + 3 + 2 + 2 + 6 + 1 + N_PARAMS  # 60
+
+
+__all__ = ["RESIDUAL_NAMES", "RESIDUAL_SCALES", "NaoWalkResidualEnv"]
+
+
+class NaoWalkResidualEnv(NaoWalkBase):
+    """One control cycle per step, residuals on the CPG; see the module docstring.
+
+    :param residual_scale: multiplies :data:`RESIDUAL_SCALES` (>= 0).
+    :param base_gait: a name of :data:`nao_walk_env.GAITS` or a normalized 17-vector.
+    :param kwargs: the keywords of ``NaoWalk-v0`` (module docstring).
+    """
+
+    def __init__(
+        self, residual_scale: float = 1.0, base_gait: Any = "default", **kwargs: Any
+    ) -> None:
+        if not (
+            isinstance(residual_scale, (int, float))
+            and not isinstance(residual_scale, bool)
+            and math.isfinite(residual_scale)
+            and residual_scale >= 0
+        ):
+            raise ValueError(
+                f"residual_scale must be a non-negative number, got {residual_scale!r}"
+            )
+        self.residual_scale = float(residual_scale)
+        self.base_gait = resolve_gait(base_gait)
+        self._params = decode(self.base_gait)
+        self._scales = self.residual_scale * RESIDUAL_SCALES
+        super().__init__(**kwargs)
+
+    def _build_spaces(self) -> None:
+        self.action_space = spaces.Box(-1.0, 1.0, (N_RESIDUALS,), np.float32)
+        ang = 2.0 * math.pi
+        low = np.concatenate(
+            [
+                np.full(_N_LEG, -ang),
+                np.full(_N_LEG, -50.0),
+                [-math.pi] * 2,
+                [-100.0] * 3,
+                [-200.0] * 3,
+                [0.0] * 2,
+                [0.0] * 2,
+                [-1.0] * 6,
+                [0.0],
+                np.full(N_PARAMS, -1.0),
+            ]
+        )
+        high = np.concatenate(
+            [
+                np.full(_N_LEG, ang),
+                np.full(_N_LEG, 50.0),
+                [math.pi] * 2,
+                [100.0] * 3,
+                [200.0] * 3,
+                [500.0] * 2,
+                [1.0] * 2,
+                [1.0] * 6,
+                [float(PARAM_HIGH[-1])],
+                np.full(N_PARAMS, 1.0),
+            ]
+        )
+        assert low.shape == (_OBS_DIM,)
+        self._low, self._high = low, high
+        self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32))
+        self._obs = np.zeros(_OBS_DIM)
+        self._obs[43:] = self.base_gait
+        self._running = False
+
+    # -- Gymnasium API -----------------------------------------------------------------
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        physics = self._reset_sim(seed)
+        self._wall0 = time.perf_counter()
+        self._start_trial(self._params)
+        self._running = True
+        if self.render_mode == "rgb_array_list":
+            self._frames.append(self._frame())
+        return self._observation(), {"physics": physics}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if not self._running:
+            raise RuntimeError(
+                "NaoWalkResidual-v0: the episode is over (or never started): call reset()"
+            )
+        a = validate_action(action, RESIDUAL_NAMES, "channel(s)")
+        clipped = bool(np.any(np.abs(a) > 1.0))
+        if clipped:
+            a = np.clip(a, -1.0, 1.0)
+        trial = self.trial
+        inc = trial.cycle(a * self._scales)
+        reward = float(sum(inc.values()))
+        info: dict[str, Any] = {**inc, "action_clipped": clipped}
+        if self.render_mode is not None:
+            self._after_cycle()
+        terminated = trial.fell
+        truncated = trial.done and not trial.fell
+        if trial.done:
+            self._running = False
+            terms = trial.terms()
+            info.update(trial.stats())
+            info["trial_reward"] = float(sum(terms.values()))
+            for name, v in terms.items():
+                info["trial_" + name] = v
+            info["physics"] = dict(self._physics)
+            if self.info_wall_time:
+                info["wall_time_s"] = time.perf_counter() - self._wall0
+        return self._observation(), reward, terminated, truncated, info
+
+    # -- observation -------------------------------------------------------------------
+
+    def _observation(self) -> np.ndarray:
+        trial = self.trial
+        q, qd, fl, fr, _ = trial.sensors()
+        _, orn, _, ang = trial.base
+        o = self._obs
+        o[0:12] = q[LEGS]
+        o[12:24] = qd[LEGS]
+        roll, pitch, _ = p.getEulerFromQuaternion(orn)
+        o[24] = roll
+        o[25] = pitch
+        rot = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        o[26:29] = rot.T @ np.asarray(ang)
+        o[29:32] = rot.T @ np.asarray(trial.accel_world)
+        o[32] = fl
+        o[33] = fr
+        o[34] = 1.0 if fl > 0.0 else 0.0
+        o[35] = 1.0 if fr > 0.0 else 0.0
+        phi = trial.ctrl.cpg.phi
+        sin, cos = math.sin, math.cos
+        o[36:42] = (sin(phi[0]), cos(phi[0]), sin(phi[1]), cos(phi[1]), sin(phi[2]), cos(phi[2]))
+        o[42] = trial.ctrl.stride.alpha
+        out = np.nan_to_num(o, nan=0.0)
+        np.clip(out, self._low, self._high, out=out)
+        return out.astype(np.float32)
