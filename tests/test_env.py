@@ -12,8 +12,8 @@ import pybullet as p
 import pytest
 
 import nao_walk_env
-from nao_walk_env.controller import JOINT_NAMES, stance_pose
 from nao_walk_env.ik import ANKLE_TO_SOLE, leg_ik
+from nao_walk_env.joints import JOINT_NAMES, stance_pose
 
 SHORT = {"trial_seconds": 0.4}
 INFO_KEYS = {
@@ -29,7 +29,6 @@ INFO_KEYS = {
     "touchdown_order",
     "mean_forward_speed_mps",
     "final_stride_m",
-    "wall_time_s",
     "reward_forward",
     "reward_drift",
     "reward_gyro",
@@ -53,11 +52,20 @@ def test_make_by_both_ids():
         e.close()
 
 
-def test_gymnasium_check_env_without_warnings():
+def _our_warnings(caught) -> list[str]:
+    return [
+        str(w.message)
+        for w in caught
+        if any(s in w.filename for s in ("gymnasium", "stable_baselines3", "nao_walk"))
+    ]
+
+
+@pytest.mark.slow
+def test_gymnasium_check_env_at_default_kwargs_without_warnings():
     from gymnasium.utils.env_checker import check_env
     from gymnasium.utils.passive_env_checker import env_render_passive_checker
 
-    e = gym.make("NaoWalk-v0", trial_seconds=0.2, info_wall_time=False)
+    e = gym.make("NaoWalk-v0")  # default kwargs: full 10 s trials, no wall_time_s
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         # the render check would open the "human" GUI, which needs a display;
@@ -71,20 +79,31 @@ def test_gymnasium_check_env_without_warnings():
             env_render_passive_checker(r.unwrapped)
             r.close()
     e.close()
-    ours = [w for w in caught if "gymnasium" in w.filename or "nao_walk" in w.filename]
-    assert not ours, [str(w.message) for w in ours]
+    assert not _our_warnings(caught)
 
 
-def test_sb3_check_env():
+@pytest.mark.slow
+def test_sb3_check_env_at_default_kwargs():
     pytest.importorskip("stable_baselines3")
     from stable_baselines3.common.env_checker import check_env
 
-    e = gym.make("NaoWalk-v0", trial_seconds=0.2).unwrapped
+    e = gym.make("NaoWalk-v0").unwrapped
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(e, warn=True)
     e.close()
-    assert not [w for w in caught if "stable_baselines3" in w.filename]
+    assert not _our_warnings(caught)
+
+
+def test_wall_time_is_opt_in():
+    e = gym.make("NaoWalk-v0", trial_seconds=0.1)
+    e.reset(seed=0)
+    assert "wall_time_s" not in e.step(nao_walk_env.DEFAULT_ACTION)[4]
+    e.close()
+    e = gym.make("NaoWalk-v0", trial_seconds=0.1, info_wall_time=True)
+    e.reset(seed=0)
+    assert e.step(nao_walk_env.DEFAULT_ACTION)[4]["wall_time_s"] > 0
+    e.close()
 
 
 def test_one_step_episode_info_and_reward_terms(env):
@@ -336,3 +355,130 @@ def test_default_gait_walks():
         same = sum(a == b for a, b in itertools.pairwise(order))
         assert same <= 0.1 * len(order), order
     e.close()
+
+
+# -- regression: the trial loop's refactor (nao_walk_env.trial) changed no bit ---------------
+
+#: Measured with the pre-refactor loop (commit 3ce430b): (kwargs, action, seed) ->
+#: reward, forward, drift, gyro integral, touchdown order, fell, sim time.
+_MIXED = {
+    "trial_seconds": 2.0,
+    "push_impulse": 1.0,
+    "push_count": 2,
+    "randomize_friction": (0.5, 1.0),
+    "randomize_mass": (0.9, 1.1),
+    "fall_penalty": 1.5,
+    "c1": 0.5,
+    "c2": 0.2,
+}
+_BLOWUP = {
+    "trial_seconds": 5.0,
+    "control_dt": 0.2,
+    "physics_substeps": 1,
+    "solver_iterations": 1,
+    "torque_limit": 1e4,
+    "fall_penalty": 2.0,
+}
+GOLDEN = [
+    ({}, "rand0", 2, -0.3511985488150873, -0.24976219668953845, -0.07622409122592248,
+     0.25212260899626365, "RRL", True, 0.9),
+    ({"terrain": "rough", "terrain_seed": 0}, "default", 0, -0.06907028141747404,
+     0.18239100821926937, -0.16181331342259622, 0.8964797621414718, "LRLRLL", True, 2.02),
+    (_MIXED, "rand0", 1, -1.774475757418761, 0.014404126039558898, 0.2619472548387397,
+     0.7895312801947505, "RRLRRLLRL", True, 1.7),
+    (_MIXED, "default", 0, 0.24978847998696682, 0.45744251255062923, -0.005276893937673548,
+     1.0250779279741282, "RLRLRLRL", False, 2.0),
+    (_BLOWUP, "ones", 0, -2.616208051716729, 0.5161375654182712, 0.296442538199524,
+     8.359030789354764, "", True, 0.2),
+]  # fmt: skip
+GOLDEN_FULL = (4.328010298226252, 0.492149389677876, 4.717260076108413, 3.3641349009375343)
+
+
+def _golden_action(name: str) -> np.ndarray:
+    if name == "default":
+        return np.asarray(nao_walk_env.DEFAULT_ACTION, dtype=np.float32)
+    if name == "ones":
+        return np.ones(17, dtype=np.float32)
+    rng = np.random.default_rng(2024)
+    acts = [rng.uniform(-1, 1, 17).astype(np.float32) for _ in range(3)]
+    return acts[int(name[-1])]
+
+
+@pytest.mark.parametrize("case", GOLDEN, ids=lambda c: f"{c[1]}-{c[2]}-{sorted(c[0])[:2]}")
+def test_trial_matches_the_pre_refactor_numbers(case):
+    kwargs, action, seed, reward, fwd, drift, gyro, order, fell, sim_time = case
+    e = gym.make("NaoWalk-v0", **kwargs)
+    e.reset(seed=seed)
+    _, r, *_, info = e.step(_golden_action(action))
+    e.close()
+    assert r == reward
+    assert info["forward_distance_m"] == fwd
+    assert info["sideways_drift_m"] == drift
+    assert info["gyro_roll_integral_rad"] == gyro
+    assert info["touchdown_order"] == order
+    assert info["fell"] is fell
+    assert info["sim_time_s"] == sim_time
+
+
+@pytest.mark.slow
+def test_full_default_trial_matches_the_pre_refactor_numbers():
+    e = gym.make("NaoWalk-v0")
+    e.reset(seed=0)
+    _, r, *_, info = e.step(nao_walk_env.DEFAULT_ACTION)
+    e.close()
+    got = (info["forward_distance_m"], info["sideways_drift_m"], info["gyro_roll_integral_rad"], r)
+    assert got == GOLDEN_FULL
+    assert info["fell"] is False and info["sim_time_s"] == 10.0
+
+
+# -- rough floors per reset ------------------------------------------------------------------
+
+
+def _floor_heights(env) -> np.ndarray:
+    """Ground heights under a grid of points near the start (ray tests)."""
+    sim = env.unwrapped.sim
+    xs, ys = np.meshgrid(np.linspace(0.3, 1.5, 9), np.linspace(-0.4, 0.4, 5))
+    starts = [[x, y, 1.0] for x, y in zip(xs.ravel(), ys.ravel(), strict=True)]
+    ends = [[x, y, -1.0] for x, y in zip(xs.ravel(), ys.ravel(), strict=True)]
+    hits = p.rayTestBatch(starts, ends, physicsClientId=sim.cid)
+    return np.array([h[3][2] for h in hits])
+
+
+def test_rough_terrain_is_a_new_floor_per_reset_seed():
+    kw = {"terrain": "rough", "trial_seconds": 0.6}
+    e = gym.make("NaoWalk-v0", **kw)
+    _, i1 = e.reset(seed=1)
+    h1 = _floor_heights(e)
+    r1 = e.step(nao_walk_env.DEFAULT_ACTION)
+    _, i2 = e.reset(seed=2)
+    h2 = _floor_heights(e)
+    e.step(nao_walk_env.DEFAULT_ACTION)
+    _, i1b = e.reset(seed=1)
+    h1b = _floor_heights(e)
+    r1b = e.step(nao_walk_env.DEFAULT_ACTION)
+    e.close()
+    assert i1["physics"]["terrain_seed"] is None
+    assert i1["physics"]["terrain_floor"] != i2["physics"]["terrain_floor"]
+    assert not np.array_equal(h1, h2)
+    assert np.array_equal(h1, h1b) and i1 == i1b
+    assert h1.max() <= 0.02 + 1e-9 and h1.min() >= -1e-9
+    # same seed, same floor: a bit-identical trial, also in a fresh env
+    fresh = gym.make("NaoWalk-v0", **kw)
+    fresh.reset(seed=1)
+    r1c = fresh.step(nao_walk_env.DEFAULT_ACTION)
+    fresh.close()
+    for other in (r1b, r1c):
+        assert np.array_equal(r1[0], other[0]) and r1[1] == other[1] and r1[4] == other[4]
+
+
+def test_int_terrain_seed_keeps_one_floor():
+    e = gym.make("NaoWalk-v0", terrain="rough", terrain_seed=3, trial_seconds=0.1)
+    _, i1 = e.reset(seed=1)
+    h1 = _floor_heights(e)
+    _, i2 = e.reset(seed=2)
+    h2 = _floor_heights(e)
+    e.close()
+    assert np.array_equal(h1, h2)
+    assert i1["physics"]["terrain_seed"] == i2["physics"]["terrain_seed"] == 3
+    with pytest.raises(ValueError, match="terrain_seed"):
+        gym.make("NaoWalk-v0", terrain="rough", terrain_seed=1.5)
