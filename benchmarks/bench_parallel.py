@@ -24,7 +24,8 @@ import time
 import numpy as np
 
 import nao_walk_env
-from nao_walk_runs.backends import EnvRunner, Job, ProcessBackend, RayBackend, trial_seed
+from nao_walk_runs.backends import EnvRunner, Job, ProcessBackend, RayBackend
+from nao_walk_runs.task import train_seed
 
 
 def _timed(backend, jobs: list[Job]) -> tuple[float, list]:
@@ -46,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     env_kwargs = {"trial_seconds": args.trial_seconds}
     action = np.asarray(nao_walk_env.DEFAULT_ACTION, dtype=np.float32)
-    jobs = [Job(i, action, trial_seed(0, i)) for i in range(args.trials)]
+    jobs = [Job(i, action, train_seed(0, i)) for i in range(args.trials)]
     load = os.getloadavg()[0]
     print(
         f"load average before the run: {load:.2f} on {os.cpu_count()} cores "

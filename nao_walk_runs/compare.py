@@ -338,7 +338,12 @@ def _schedule(
     workers = int(override.get("workers") or cfg["workers"])
     address = override.get("ray_address") or cfg.get("ray_address")
     runs = list(cfg["runs"])
-    todo = [r for r in runs if not _complete(out / r["dir"])]
+    # seed-major order: an interrupted comparison has every entry on its first seeds
+    order = {e["name"]: i for i, e in enumerate(cfg["entries"])}
+    todo = sorted(
+        (r for r in runs if not _complete(out / r["dir"])),
+        key=lambda r: (r["seed"], order.get(r["entry"], 0)),
+    )
     _event(
         out,
         {
