@@ -1,4 +1,5 @@
-"""Shared fixtures: short-trial env kwargs, one Ray session per test run, CLI runner."""
+"""Shared fixtures and helpers: short-trial env kwargs, one Ray session per test run,
+the CLI runner, and readers of run-folder logs."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -14,6 +16,9 @@ import pytest
 SHORT = {"trial_seconds": 0.3}
 
 REPO = Path(__file__).resolve().parents[1]
+
+#: info entries that are not deterministic (only present when the env reports them).
+NONDETERMINISTIC = ("wall_time_s",)
 
 
 @pytest.fixture
@@ -33,34 +38,85 @@ def ray_session():
     ray.shutdown()
 
 
+def cli_env(extra: dict | None = None) -> dict:
+    """The environment of a CLI subprocess (this venv, the repo importable)."""
+    e = dict(os.environ)
+    e.update(extra or {})
+    return e
+
+
 def run_cli(
     *args: str, env: dict | None = None, timeout: float = 120, cwd: Path | None = None
 ) -> subprocess.CompletedProcess:
     """Run ``python -m nao_walk_runs.cli ARGS`` in a subprocess (text output)."""
-    e = dict(os.environ)
-    e.update(env or {})
     return subprocess.run(
         [sys.executable, "-m", "nao_walk_runs.cli", *args],
         capture_output=True,
         text=True,
         timeout=timeout,
-        env=e,
+        env=cli_env(env),
         cwd=cwd or REPO,
     )
 
 
-def read_trials(run_dir: Path, drop=("wall_time_s",)) -> list[dict]:
-    """trials.jsonl records without the non-deterministic info entries."""
-    out = []
-    for line in (Path(run_dir) / "trials.jsonl").read_text().splitlines():
-        r = json.loads(line)
-        r["info"] = {k: v for k, v in r["info"].items() if k not in drop}
-        out.append(r)
-    return out
+def start_cli(*args: str, cwd: Path | None = None) -> subprocess.Popen:
+    """Start ``python -m nao_walk_runs.cli ARGS`` (stderr piped, stdout discarded)."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "nao_walk_runs.cli", *args],
+        cwd=cwd or REPO,
+        env=cli_env(),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
+
+
+def error_lines(stderr: str) -> list[str]:
+    """The non-empty stderr lines, without pybullet's import banner."""
+    return [x for x in stderr.splitlines() if x.strip() and not x.startswith("pybullet build")]
+
+
+def strip_nondeterministic(obj: Any) -> Any:
+    """``obj`` without :data:`NONDETERMINISTIC` keys at any depth."""
+    if isinstance(obj, dict):
+        return {k: strip_nondeterministic(v) for k, v in obj.items() if k not in NONDETERMINISTIC}
+    if isinstance(obj, list):
+        return [strip_nondeterministic(v) for v in obj]
+    return obj
+
+
+def read_jsonl(path: Path) -> list[dict]:
+    """All records of a JSON-lines file ([] when absent), non-deterministic entries dropped."""
+    p = Path(path)
+    if not p.exists():
+        return []
+    return [strip_nondeterministic(json.loads(x)) for x in p.read_text().splitlines() if x]
+
+
+def read_trials(run_dir: Path) -> list[dict]:
+    """trials.jsonl records (episode infos without non-deterministic entries)."""
+    return read_jsonl(Path(run_dir) / "trials.jsonl")
+
+
+def read_holdout(run_dir: Path) -> list[dict]:
+    """holdout.jsonl records."""
+    return read_jsonl(Path(run_dir) / "holdout.jsonl")
 
 
 def read_best(run_dir: Path) -> dict:
-    """best.json without the non-deterministic info entries."""
-    b = json.loads((Path(run_dir) / "best.json").read_text())
-    b["info"].pop("wall_time_s", None)
-    return b
+    """best.json without non-deterministic entries."""
+    return strip_nondeterministic(json.loads((Path(run_dir) / "best.json").read_text()))
+
+
+def assert_same_log(a: Path, b: Path) -> None:
+    """Two JSON-lines logs hold the same records; byte for byte when fully deterministic."""
+    ta, tb = Path(a).read_text(), Path(b).read_text()
+    if not any(k in ta or k in tb for k in NONDETERMINISTIC):
+        assert ta == tb, f"{a} and {b} differ"
+    else:
+        assert read_jsonl(a) == read_jsonl(b), f"{a} and {b} differ"
+
+
+def snapshot(folder: Path) -> dict[str, bytes]:
+    """Every file under ``folder`` (relative path -> bytes)."""
+    folder = Path(folder)
+    return {str(p.relative_to(folder)): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
