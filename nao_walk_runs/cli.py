@@ -151,7 +151,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
                 ray_address=args.ray_address,
             )
         except (RegistryError, OptionsError, RunError, ImportError) as exc:
-            raise CliError(str(exc).strip("'\"")) from exc
+            raise CliError(str(exc)) from exc
         _check_env(env_kwargs)
         out = Path(
             args.out or f"runs/{args.optimizer}-seed{args.seed}-{time.strftime('%Y%m%d-%H%M%S')}"

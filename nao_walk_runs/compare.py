@@ -189,7 +189,7 @@ def prepare_comparison(
                         e["optimizer"], opts, budget, s, ekw, backend="serial", workers=1, **common
                     )
                 except (RegistryError, OptionsError) as exc:
-                    raise RunError(f"entry {e['name']}: {str(exc).strip(chr(39))}") from exc
+                    raise RunError(f"entry {e['name']}: {exc}") from exc
                 except RunError as exc:
                     raise RunError(f"entry {e['name']}: {exc}") from exc
                 kind = "optimize"
