@@ -29,6 +29,7 @@ starting it again from scratch reproduces the same trials.
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import os
 import sys
@@ -106,7 +107,9 @@ def prepare_sb3_config(
         raise ValueError(f"unknown algorithm {algo!r}; known: {', '.join(ALGOS)}")
     if algo_kwargs is not None and not isinstance(algo_kwargs, Mapping):
         raise ValueError("algorithm options must be a JSON object")
-    _model_class(algo)
+    from baselines.sb3_residual import check_options
+
+    check_options(_model_class(algo), algo_kwargs or {})
     check_holdout(holdout, holdout_every)
     task = WalkTask(dict(env_kwargs or {}), ENV_ID, seeds_per_candidate)
     if isinstance(budget, bool) or not isinstance(budget, int) or budget < seeds_per_candidate:
@@ -204,7 +207,7 @@ def run_sb3_config(out: Path, cfg: Mapping[str, Any], progress: bool = True) -> 
             return obs, float(res.value), terminated, truncated, info
 
     logged = TrialLogger(env)
-    settings = dict(cfg["options"])
+    settings = copy.deepcopy(dict(cfg["options"]))  # SB3 edits policy_kwargs in place
     model = model_cls("MlpPolicy", logged, seed=seed, device="cpu", verbose=0, **settings)
 
     def evaluate(final: bool) -> None:

@@ -412,6 +412,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
                 workers=args.workers or 2,
                 ray_address=args.ray_address,
                 seed_base=args.seed_base,
+                env_id=args.env_id,
             )
         except (RunError, ImportError) as exc:
             raise CliError(str(exc)) from exc
@@ -515,6 +516,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     c.add_argument("--options", help="per-optimizer options: JSON object keyed by name")
     c.add_argument("--env-kwargs", help="base env kwargs: JSON object, @file, or a preset")
+    c.add_argument(
+        "--env-id",
+        default="NaoWalk-v0",
+        help="NaoWalk-v0 (default) or NaoWalkResidual-v0 (per-cycle policies: sac, ppo, ars)",
+    )
     _holdout_args(c)
     c.add_argument("--workers", type=int, default=None, help="runs at once (default 2)")
     c.add_argument("--backend", default=None, help="process (default) | ray | serial")

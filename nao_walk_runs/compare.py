@@ -51,6 +51,13 @@ UTILIZATION = "utilization.json"
 FORMAT = 1
 #: SB3 algorithm names accepted as comparison entries (see baselines.sb3_baseline.ALGOS).
 SB3_NAMES = ("sac", "ppo", "td3", "ars")
+#: Per-cycle policies accepted on the residual env (see baselines.sb3_residual.ALGOS).
+RESIDUAL_NAMES = ("sac", "ppo", "ars")
+#: The envs a comparison can run on.
+ENV_IDS = {
+    "NaoWalk-v0": "nao_walk_env:NaoWalk-v0",
+    "NaoWalkResidual-v0": "nao_walk_env:NaoWalkResidual-v0",
+}
 
 
 def parse_entries(optimizers: str | Sequence[str], variants: Mapping[str, Any]) -> list[dict]:
@@ -110,6 +117,7 @@ def prepare_comparison(
     ray_address: str | None = None,
     seed_base: int = 0,
     check_env: bool = True,
+    env_id: str = "NaoWalk-v0",
 ) -> dict[str, Any]:
     """Validate a comparison and return its ``compare.json`` content (nothing written).
 
@@ -131,6 +139,8 @@ def prepare_comparison(
     :param ray_address: Ray cluster address.
     :param seed_base: first run seed.
     :param check_env: build the env once per variant to check its kwargs.
+    :param env_id: ``NaoWalk-v0`` (every optimizer and SB3 algorithm) or
+        ``NaoWalkResidual-v0`` (per-cycle policies: SB3 algorithms only).
     :raises RunError: any bad input.
     """
     from optimizers.base import OptionsError
@@ -156,10 +166,21 @@ def prepare_comparison(
     if unknown:
         raise RunError(f"--options names optimizer(s) not in the comparison: {', '.join(unknown)}")
     base_env = dict(env_kwargs or {})
+    env_id = env_id.split(":")[-1]
+    if env_id not in ENV_IDS:
+        raise RunError(f"unknown env {env_id!r}; known: {', '.join(ENV_IDS)}")
+    residual = env_id == "NaoWalkResidual-v0"
+    if residual:
+        bad = sorted({e["optimizer"] for e in entries} - set(RESIDUAL_NAMES))
+        if bad:
+            raise RunError(
+                f"{env_id} takes per-cycle policies only ({', '.join(RESIDUAL_NAMES)}); "
+                f"not {', '.join(bad)}"
+            )
     if check_env:
         for v, kw in variants.items():
             try:
-                check_env_kwargs({**base_env, **kw})
+                check_env_kwargs({**base_env, **kw}, ENV_IDS[env_id])
             except RunError as exc:
                 raise RunError(f"variant {v!r}: {exc}") from exc
     runs = []
@@ -175,7 +196,17 @@ def prepare_comparison(
                 "holdout_every": holdout_every,
                 "holdout_seed": holdout_seed,
             }
-            if e["optimizer"] in SB3_NAMES:
+            if residual:
+                from baselines.sb3_residual import prepare_residual_config
+
+                try:
+                    cfg = prepare_residual_config(
+                        e["optimizer"], budget, s, ekw, dict(opts), **common
+                    )
+                except (ValueError, ImportError) as exc:
+                    raise RunError(f"entry {e['name']}: {exc}") from exc
+                kind = "sb3-residual"
+            elif e["optimizer"] in SB3_NAMES:
                 from baselines.sb3_baseline import prepare_sb3_config
 
                 try:
@@ -208,6 +239,7 @@ def prepare_comparison(
         "format": FORMAT,
         "entries": entries,
         "variants": variants,
+        "env_id": ENV_IDS[env_id],
         "env_kwargs": base_env,
         "options": options,
         "seeds": seeds,
@@ -237,16 +269,21 @@ def run_one(out_dir: str, run: Mapping[str, Any]) -> dict[str, Any]:
     d = Path(out_dir) / run["dir"]
     if read_status(d).get("complete") if (d / "config.json").exists() else False:
         return {"dir": run["dir"], "skipped": True, "wall_s": 0.0, "cpu_s": 0.0}
-    if run["kind"] == "sb3":
-        from baselines.sb3_baseline import run_sb3_config
-
+    if run["kind"] in ("sb3", "sb3-residual"):
         if d.exists() and any(p.name != ".lock" for p in d.iterdir()):
             # SB3 runs restart from scratch (no pickled checkpoints): lock, then clear
             with FolderLock(d):
                 for p in d.iterdir():
                     if p.name != ".lock":
                         shutil.rmtree(p) if p.is_dir() else p.unlink()
-        run_sb3_config(d, run["config"], progress=False)
+        if run["kind"] == "sb3":
+            from baselines.sb3_baseline import run_sb3_config
+
+            run_sb3_config(d, run["config"], progress=False)
+        else:
+            from baselines.sb3_residual import run_residual_config
+
+            run_residual_config(d, run["config"], progress=False)
     else:
         from .driver import run_optimization
 
