@@ -7,9 +7,10 @@ import json
 from pathlib import Path
 
 import pytest
-from conftest import REPO, SHORT, run_cli
+from conftest import REPO, SHORT, error_lines, run_cli
 
 from nao_walk_runs.cli import main
+from nao_walk_runs.task import holdout_seed
 
 SHORT_JSON = json.dumps(SHORT)
 PLUGINS = str(REPO / "tests" / "plugins")
@@ -19,7 +20,7 @@ def _error(capsys, argv: list[str]) -> str:
     rc = main(argv)
     err = capsys.readouterr().err
     assert rc == 2, err
-    lines = [x for x in err.splitlines() if x.strip()]
+    lines = error_lines(err)
     assert len(lines) == 1, err
     assert lines[0].startswith("nao-walk: error: ")
     return lines[0]
@@ -35,13 +36,15 @@ def test_optimizers_lists_builtins_with_options(capsys):
         "crossover_rate",
         "popsize",
         "sigma0",
-        "init_distance",
+        "init_threshold",
+        "batch_size",
     ):
         assert name in out
     assert main(["optimizers", "--json"]) == 0
     listing = json.loads(capsys.readouterr().out)
     pes = next(x for x in listing if x["name"] == "paper-es")
     assert {o["name"]: o["default"] for o in pes["options"]}["mu"] == 40
+    assert pes["class"] == "optimizers.paper_es:PaperES"
 
 
 @pytest.mark.parametrize(
@@ -51,14 +54,31 @@ def test_optimizers_lists_builtins_with_options(capsys):
         (["--backend", "gpu"], "unknown backend 'gpu'"),
         (["--env-kwargs", "{bad json"], "--env-kwargs is not valid JSON"),
         (["--env-kwargs", "[1, 2]"], "--env-kwargs must be a JSON object"),
+        (["--env-kwargs", "lava"], "--env-kwargs is not valid JSON"),
+        (["--env-kwargs", '{"preset": "lava"}'], "unknown preset 'lava'; known: flat, robust"),
         (["--env-kwargs", '{"terrain": "lava"}'], "bad env kwargs"),
         (["--env-kwargs", '{"no_such_kwarg": 1}'], "bad env kwargs"),
-        (["--options", '{"mu": "many"}'], "option mu must be an integer"),
+        (["--options", '{"mu": "many"}'], "option mu must be an integer, got 'many'"),
         (["--options", '{"nope": 1}'], "unknown option(s) nope"),
+        (["--options", "[1]"], "--options must be a JSON object"),
         (["--budget", "0"], "--budget must be >= 1"),
         (["--workers", "0"], "--workers must be >= 1"),
         (["--budget", "ten"], "invalid int value"),
         (["--env-kwargs", "@/no/such/file.json"], "cannot read"),
+        (["--seeds-per-candidate", "0"], "seeds per candidate must be a positive integer"),
+        (
+            ["--optimizer", "random", "--seeds-per-candidate", "3", "--budget", "2"],
+            "budget 2 episodes is less than 3 seeds per candidate",
+        ),
+        (["--holdout", "-1"], "holdout must be an integer >= 0"),
+        (["--holdout-every", "0"], "holdout every must be a positive integer"),
+        # paper-es's default generation is mu + lam = 80 candidates
+        (["--budget", "50"], "fewer than one generation of paper-es (80)"),
+        (
+            ["--budget", "100", "--seeds-per-candidate", "2"],
+            "gives 50 candidates, fewer than one generation of paper-es (80)",
+        ),
+        (["--optimizer", "cma", "--budget", "5"], "fewer than one generation of cma (12)"),
     ],
 )
 def test_optimize_bad_input_exit_2_nothing_written(capsys, tmp_path, argv, message):
@@ -71,15 +91,23 @@ def test_optimize_bad_input_exit_2_nothing_written(capsys, tmp_path, argv, messa
 
 def test_optimize_refuses_non_empty_out_and_bad_resume(capsys, tmp_path):
     (tmp_path / "keep.txt").write_text("x")
-    assert "not empty" in _error(capsys, ["optimize", "--out", str(tmp_path), "--budget", "2"])
+    line = _error(
+        capsys, ["optimize", "--optimizer", "random", "--out", str(tmp_path), "--budget", "2"]
+    )
+    assert "not empty" in line and "--resume" in line
     assert "not found" in _error(capsys, ["optimize", "--resume", str(tmp_path / "missing")])
     bad = tmp_path / "bad"
     bad.mkdir()
     (bad / "config.json").write_text("{not json")
     assert "corrupt" in _error(capsys, ["optimize", "--resume", str(bad)])
     assert "not both" in _error(capsys, ["optimize", "--resume", str(bad), "--out", "x"])
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad", "keep.txt"]
+    old = tmp_path / "old"
+    old.mkdir()
+    (old / "config.json").write_text('{"format": 1, "optimizer": "random"}')
+    assert "not a nao-walk run config" in _error(capsys, ["optimize", "--resume", str(old)])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad", "keep.txt", "old"]
     assert [p.name for p in bad.iterdir()] == ["config.json"]
+    assert [p.name for p in old.iterdir()] == ["config.json"]
 
 
 def test_unknown_subcommand_and_replay_evaluate_bad_files(capsys, tmp_path):
@@ -90,6 +118,11 @@ def test_unknown_subcommand_and_replay_evaluate_bad_files(capsys, tmp_path):
     assert "corrupt" in _error(capsys, ["evaluate", str(corrupt)])
     corrupt.write_text("\x00\x01garbage")
     assert "corrupt" in _error(capsys, ["replay", str(corrupt), "--gif", str(tmp_path / "a.gif")])
+    assert "--episodes must be >= 1" in _error(capsys, ["evaluate", "default", "--episodes", "0"])
+    assert "unknown backend" in _error(capsys, ["evaluate", "default", "--backend", "gpu"])
+    assert "bad env kwargs" in _error(
+        capsys, ["evaluate", "default", "--env-kwargs", '{"terrain": "lava"}']
+    )
     assert sorted(p.name for p in tmp_path.iterdir()) == ["best.json"]
 
 
@@ -107,6 +140,8 @@ def tiny_run(tmp_path_factory) -> Path:
             "6",
             "--backend",
             "serial",
+            "--holdout",
+            "2",
             "--env-kwargs",
             SHORT_JSON,
             "--seed",
@@ -122,22 +157,39 @@ def tiny_run(tmp_path_factory) -> Path:
 
 def test_optimize_prints_result_and_resume_of_finished_run_is_a_no_op(tiny_run, capsys):
     before = (tiny_run / "trials.jsonl").read_text()
+    hold = (tiny_run / "holdout.jsonl").read_text()
     assert main(["optimize", "--resume", str(tiny_run), "--no-progress"]) == 0
     out = capsys.readouterr().out
-    assert "trials: 6 of 6" in out and "best: trial" in out
+    assert f"run folder: {tiny_run}" in out
+    assert "episodes: 6 of 6 (6 candidates x 1 seeds)" in out
+    assert "held-out (2 seeds no search used): " in out and "without a fall" in out
     assert (tiny_run / "trials.jsonl").read_text() == before
+    assert (tiny_run / "holdout.jsonl").read_text() == hold
+    events = (tiny_run / "events.jsonl").read_text()
+    line = _error(capsys, ["optimize", "--resume", str(tiny_run), "--backend", "gpu"])
+    assert "unknown backend 'gpu'" in line
+    assert (tiny_run / "events.jsonl").read_text() == events
 
 
-def test_evaluate(tiny_run, capsys, tmp_path):
+def test_evaluate_reproduces_the_runs_holdout_and_takes_overrides(tiny_run, capsys, tmp_path):
+    best = json.loads((tiny_run / "best.json").read_text())
     js = tmp_path / "eval.json"
+    # the run's held-out evaluation, repeated: seed 0, the run's env kwargs
+    argv = ["evaluate", str(tiny_run / "best.json"), "--episodes", "2", "--backend", "serial"]
+    assert main([*argv, "--json", str(js)]) == 0
+    res = json.loads(js.read_text())
+    assert res["per_episode"] == best["holdout"]["per_episode"]
+    assert res["distance_mean_m"] == best["holdout"]["distance_mean_m"]
     rc = main(
         [
             "evaluate",
             str(tiny_run / "best.json"),
             "--episodes",
             "3",
-            "--backend",
-            "serial",
+            "--seed",
+            "1",
+            "--workers",
+            "2",
             "--env-kwargs",
             '{"reset_noise": 0.01}',
             "--json",
@@ -150,8 +202,11 @@ def test_evaluate(tiny_run, capsys, tmp_path):
     res = json.loads(js.read_text())
     assert res["episodes"] == 3 and len(res["per_episode"]) == 3
     assert res["env_kwargs"] == {**SHORT, "reset_noise": 0.01}
-    assert len({e["reset_seed"] for e in res["per_episode"]}) == 3
+    assert [e["reset_seed"] for e in res["per_episode"]] == [holdout_seed(1, j) for j in range(3)]
     assert 0.0 <= res["success_rate"] <= 1.0
+    # a shipped gait by name
+    assert main(["evaluate", "default", "--episodes", "1", "--backend", "serial"]) == 0
+    assert "episodes 1" in capsys.readouterr().out
 
 
 def test_replay_gif(tiny_run, capsys, tmp_path):
@@ -159,8 +214,14 @@ def test_replay_gif(tiny_run, capsys, tmp_path):
 
     gif = tmp_path / "best.gif"
     assert main(["replay", str(tiny_run / "best.json"), "--gif", str(gif)]) == 0
+    out = capsys.readouterr().out
     frames = iio.imread(gif, index=None)
     assert frames.ndim == 4 and frames.shape[0] >= 5
+    assert f"wrote {gif} ({frames.shape[0]} frames" in out
+    # default seed: the first held-out seed, so the run's first held-out episode
+    first = json.loads((tiny_run / "best.json").read_text())["holdout"]["per_episode"][0]
+    assert first["reset_seed"] == holdout_seed(0, 0)
+    assert f"reward {first['reward']:.4f}," in out
     assert "give --gif" in _error(capsys, ["replay", str(tiny_run / "best.json")])
     assert sorted(p.name for p in tmp_path.iterdir()) == ["best.gif"]
 
@@ -190,6 +251,8 @@ def test_outside_plugin_registered_through_entry_point(tmp_path):
         "5",
         "--workers",
         "2",
+        "--holdout",
+        "2",
         "--env-kwargs",
         SHORT_JSON,
         "--out",
@@ -199,8 +262,11 @@ def test_outside_plugin_registered_through_entry_point(tmp_path):
     )
     assert r.returncode == 0, r.stderr
     assert len((out / "trials.jsonl").read_text().splitlines()) == 5
-    assert json.loads((out / "config.json").read_text())["optimizer"] == "demo-hill"
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["optimizer"] == "demo-hill" and cfg["options"] == {"sigma": 0.2}
+    assert json.loads((out / "status.json").read_text())["complete"]
     # without the plugin on the path, the name is unknown (exit 2, one line)
     r = run_cli("optimize", "--optimizer", "demo-hill", "--out", str(tmp_path / "x"))
-    assert r.returncode == 2 and "unknown optimizer 'demo-hill'" in r.stderr
+    assert r.returncode == 2 and len(error_lines(r.stderr)) == 1
+    assert "unknown optimizer 'demo-hill'" in r.stderr
     assert not (tmp_path / "x").exists()
