@@ -43,8 +43,8 @@ def validate_action(action: Any, names: tuple[str, ...], what: str = "parameter(
         raise ValueError(f"action must be a numeric array of shape ({n},)") from e
     if a.shape != (n,):
         raise ValueError(f"action must have shape ({n},), got {a.shape}")
-    bad = [names[i] for i in np.flatnonzero(~np.isfinite(a))]
-    if bad:
+    if not math.isfinite(a.sum()):  # one reduction on the fast path (per control cycle)
+        bad = [names[i] for i in np.flatnonzero(~np.isfinite(a))]
         raise ValueError(f"action is not finite (NaN or inf) for {what} {bad}")
     return a
 

@@ -241,13 +241,13 @@ class NaoWalkResidualEnv(NaoWalkBase):
                 "NaoWalkResidual-v0: the episode is over (or never started): call reset()"
             )
         a = validate_action(action, RESIDUAL_NAMES, "channel(s)")
-        clipped = bool(np.any(np.abs(a) > 1.0))
+        clipped = bool(a.max() > 1.0 or a.min() < -1.0)
         if clipped:
             a = np.clip(a, -1.0, 1.0)
         trial = self.trial
-        inc = trial.cycle(a * self._scales)
-        reward = float(sum(inc.values()))
-        info: dict[str, Any] = {**inc, "action_clipped": clipped}
+        info: dict[str, Any] = trial.cycle(a * self._scales)
+        reward = float(sum(info.values()))
+        info["action_clipped"] = clipped
         if self.render_mode is not None:
             self._after_cycle()
         terminated = trial.fell
@@ -273,20 +273,27 @@ class NaoWalkResidualEnv(NaoWalkBase):
         o = self._obs
         o[0:12] = q[LEGS]
         o[12:24] = qd[LEGS]
-        roll, pitch, _ = p.getEulerFromQuaternion(orn)
-        o[24] = roll
-        o[25] = pitch
+        o[24:26] = p.getEulerFromQuaternion(orn)[:2]  # roll, pitch
+        # world to torso frame: v_torso = R^T v, both vectors in one product
         rot = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
-        o[26:29] = rot.T @ np.asarray(ang)
-        o[29:32] = rot.T @ np.asarray(trial.accel_world)
-        o[32] = fl
-        o[33] = fr
-        o[34] = 1.0 if fl > 0.0 else 0.0
-        o[35] = 1.0 if fr > 0.0 else 0.0
+        o[26:32] = (np.array([ang, trial.accel_world]) @ rot).ravel()
         phi = trial.ctrl.cpg.phi
         sin, cos = math.sin, math.cos
-        o[36:42] = (sin(phi[0]), cos(phi[0]), sin(phi[1]), cos(phi[1]), sin(phi[2]), cos(phi[2]))
-        o[42] = trial.ctrl.stride.alpha
-        out = np.nan_to_num(o, nan=0.0)
-        np.clip(out, self._low, self._high, out=out)
-        return out.astype(np.float32)
+        o[32:43] = (
+            fl,
+            fr,
+            1.0 if fl > 0.0 else 0.0,
+            1.0 if fr > 0.0 else 0.0,
+            sin(phi[0]),
+            cos(phi[0]),
+            sin(phi[1]),
+            cos(phi[1]),
+            sin(phi[2]),
+            cos(phi[2]),
+            trial.ctrl.stride.alpha,
+        )
+        if not math.isfinite(o.sum()):  # after a physics blow-up
+            o = np.nan_to_num(o, nan=0.0)
+        np.maximum(o, self._low, out=o)
+        np.minimum(o, self._high, out=o)
+        return o.astype(np.float32)

@@ -129,7 +129,7 @@ class NaoSim:
         )
         self.robot = p.loadURDF(str(urdf_path()), [0, 0, 0.5], flags=flags, physicsClientId=c)
         self._index_joints()
-        self.torque = np.full(len(JOINT_NAMES), float(torque_limit))
+        self.set_torque_limit(torque_limit)
         self.nominal_mass = []
         self.nominal_inertia = []
         for link in range(-1, p.getNumJoints(self.robot, physicsClientId=c)):
@@ -316,6 +316,7 @@ class NaoSim:
     def set_torque_limit(self, torque: float) -> None:
         """Maximal motor torque of every joint (N m)."""
         self.torque = np.full(len(JOINT_NAMES), float(torque))
+        self._torque_list = self.torque.tolist()
 
     # -- per cycle --------------------------------------------------------------------
 
@@ -356,7 +357,7 @@ class NaoSim:
             self.joint_ids,
             p.VELOCITY_CONTROL,
             targetVelocities=velocity.tolist(),
-            forces=self.torque.tolist(),
+            forces=self._torque_list,
             physicsClientId=self.cid,
         )
 

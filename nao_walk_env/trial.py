@@ -86,7 +86,7 @@ class Trial:
         self.cycles = 0
         self.done = False
         self._sensors: tuple | None = None
-        self._issued = dict.fromkeys(TERM_NAMES, 0.0)
+        self._issued = [0.0, 0.0, 0.0, 0.0]  # running sums of the increments, TERM_NAMES
 
     def sensors(self) -> tuple[np.ndarray, np.ndarray, float, float, bool]:
         """``(q, qd, left force, right force, other contact)`` now, read once per cycle."""
@@ -144,13 +144,18 @@ class Trial:
         acc = [(b - a) / dt for a, b in zip(self.lin_prev, self.lin_now, strict=True)]
         acc[2] += GRAVITY
         self.accel_world = acc
-        totals = self.terms()
+        # the increments of reward_terms(...) (inlined: this runs every cycle)
         issued = self._issued
-        inc = {}
-        for name in TERM_NAMES:
-            d = totals[name] - issued[name]
-            issued[name] += d
-            inc[name] = d
+        inc = {
+            "reward_forward": float(pos[0] - self.x0) - issued[0],
+            "reward_drift": -self.c1 * abs(float(pos[1] - self.y0)) - issued[1],
+            "reward_gyro": -self.c2 * float(self.gyro_int) - issued[2],
+            "reward_fall": (-self.fall_penalty if self.fell else 0.0) - issued[3],
+        }
+        issued[0] += inc["reward_forward"]
+        issued[1] += inc["reward_drift"]
+        issued[2] += inc["reward_gyro"]
+        issued[3] += inc["reward_fall"]
         return inc
 
     def terms(self) -> dict[str, float]:
