@@ -235,22 +235,95 @@ def cmd_optimizers(args: argparse.Namespace) -> int:
 # -- replay -------------------------------------------------------------------------
 
 
-def cmd_replay(args: argparse.Namespace) -> int:
-    """``nao-walk replay BEST.json``: a video of the trial, or the GUI."""
+def _policy_folder(path: str) -> Path | None:
+    """The run folder of a trained per-cycle policy (``policy.json``), if ``path`` names one."""
+    p = Path(path)
+    d = p if p.is_dir() else p.parent
+    return d if (d / "policy.json").is_file() else None
+
+
+def _load_policy(folder: Path) -> tuple[dict[str, Any], Any]:
+    try:
+        from baselines.sb3_residual import load_policy
+    except ImportError as exc:
+        raise CliError(f"trained policies need SB3: pip install 'nao-walk[sb3]' ({exc})") from exc
+    try:
+        return load_policy(folder)
+    except (RunError, ImportError) as exc:
+        raise CliError(str(exc)) from exc
+
+
+def _rollout(
+    best: dict[str, Any], policy: Any, env_kwargs: dict[str, Any], seed: int, render_mode: str
+) -> tuple[list[np.ndarray] | None, float, dict[str, Any]]:
+    """One episode of a gait (NaoWalk-v0) or of a trained policy (its per-cycle env)."""
     import gymnasium as gym
 
-    best = _load_best(args.best)
+    if policy is not None:
+        from baselines.sb3_residual import make_env, run_episodes
+
+        meta, act = policy
+        env = make_env(meta["env_id"], env_kwargs, render_mode=render_mode)
+        ((reward, info),) = run_episodes(act, env, [seed])
+    else:
+        env = gym.make("nao_walk_env:NaoWalk-v0", render_mode=render_mode, **env_kwargs)
+        env.reset(seed=seed)
+        _, reward, _, _, info = env.step(np.asarray(best["normalized"], dtype=np.float32))
+    frames = env.render() if render_mode == "rgb_array_list" else None
+    env.close()
+    return frames, float(reward), info
+
+
+def _write_video(frames: list[np.ndarray], path: str, kind: str, fps: int) -> None:
+    import imageio.v3 as iio
+
+    dest = Path(path)
+    fd, tmp = tempfile.mkstemp(
+        prefix=f".{dest.name}.", suffix=f".{kind}", dir=dest.parent if str(dest.parent) else "."
+    )
+    os.close(fd)
+    try:
+        if kind == "gif":
+            iio.imwrite(tmp, np.asarray(frames), duration=1000.0 / fps, loop=0)
+        else:
+            iio.imwrite(tmp, np.asarray(frames), fps=fps)
+        share_mode(tmp)
+        os.replace(tmp, dest)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+    print(f"wrote {dest} ({len(frames)} frames at {fps} fps)")
+
+
+def _side_by_side(left: list[np.ndarray], right: list[np.ndarray]) -> list[np.ndarray]:
+    """Frames of two episodes next to each other (the shorter one holds its last frame)."""
+    n = max(len(left), len(right))
+    return [
+        np.concatenate([left[min(i, len(left) - 1)], right[min(i, len(right) - 1)]], axis=1)
+        for i in range(n)
+    ]
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    """``nao-walk replay BEST.json|RUN``: a video of a gait's or a trained policy's episode."""
+    folder = _policy_folder(args.best)
+    policy = _load_policy(folder) if folder is not None else None
+    best = (
+        {"normalized": None, "env_kwargs": policy[0]["env_kwargs"]}
+        if policy is not None
+        else _load_best(args.best)
+    )
     if not (args.gif or args.mp4 or args.gui):
         raise CliError("give --gif PATH, --mp4 PATH or --gui")
     env_kwargs = dict(best.get("env_kwargs") or {})
     env_kwargs.update(_env_kwargs(args.env_kwargs))
-    _check_env(env_kwargs)
+    base_kwargs = {k: v for k, v in env_kwargs.items() if k not in ("base_gait", "residual_scale")}
+    _check_env(base_kwargs)
     seed = args.seed
     if seed is None:
         from .task import holdout_seed
 
         seed = holdout_seed(0, 0)  # the first held-out seed
-    action = np.asarray(best["normalized"], dtype=np.float32)
     if args.mp4:
         try:
             import imageio_ffmpeg  # noqa: F401
@@ -258,41 +331,25 @@ def cmd_replay(args: argparse.Namespace) -> int:
             raise CliError("--mp4 needs imageio-ffmpeg: pip install imageio-ffmpeg") from exc
     if args.gui:
         try:
-            env = gym.make("nao_walk_env:NaoWalk-v0", render_mode="human", **env_kwargs)
+            _, reward, info = _rollout(best, policy, env_kwargs, seed, "human")
         except RuntimeError as exc:  # no display
             raise CliError(f"--gui: {exc}") from exc
-        env.reset(seed=seed)
-        _, reward, _, _, info = env.step(action)
-        env.close()
         print(f"reward {reward:.4f}, distance {info['forward_distance_m']:.3f} m")
         return 0
-    env = gym.make("nao_walk_env:NaoWalk-v0", render_mode="rgb_array_list", **env_kwargs)
-    env.reset(seed=seed)
-    _, reward, _, _, info = env.step(action)
-    frames = env.render()
-    fps = int(env.metadata.get("render_fps", 25))
-    env.close()
-    import imageio.v3 as iio
-
-    for path, kind in ((args.gif, "gif"), (args.mp4, "mp4")):
-        if not path:
-            continue
-        dest = Path(path)
-        fd, tmp = tempfile.mkstemp(
-            prefix=f".{dest.name}.", suffix=f".{kind}", dir=dest.parent if str(dest.parent) else "."
+    frames, reward, info = _rollout(best, policy, env_kwargs, seed, "rgb_array_list")
+    if args.beside:
+        # the open-loop gait on the same reset seed (the same rough floor), on the left
+        other = _load_best(args.beside)
+        oframes, oreward, oinfo = _rollout(other, None, base_kwargs, seed, "rgb_array_list")
+        print(
+            f"{args.beside} (left): reward {oreward:.4f}, distance "
+            f"{oinfo['forward_distance_m']:.3f} m, fell {oinfo['fell']}"
         )
-        os.close(fd)
-        try:
-            if kind == "gif":
-                iio.imwrite(tmp, np.asarray(frames), duration=1000.0 / fps, loop=0)
-            else:
-                iio.imwrite(tmp, np.asarray(frames), fps=fps)
-            share_mode(tmp)
-            os.replace(tmp, dest)
-        finally:
-            with contextlib.suppress(FileNotFoundError):
-                os.unlink(tmp)
-        print(f"wrote {dest} ({len(frames)} frames at {fps} fps)")
+        frames = _side_by_side(oframes, frames)
+    fps = 25
+    for path, kind in ((args.gif, "gif"), (args.mp4, "mp4")):
+        if path:
+            _write_video(frames, path, kind, fps)
     print(f"reward {reward:.4f}, distance {info['forward_distance_m']:.3f} m, fell {info['fell']}")
     return 0
 
@@ -331,10 +388,13 @@ def evaluate(
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    """``nao-walk evaluate BEST.json``."""
-    best = _load_best(args.best)
+    """``nao-walk evaluate BEST.json|RUN|GAIT``."""
     if args.episodes < 1:
         raise CliError("--episodes must be >= 1")
+    folder = _policy_folder(args.best)
+    if folder is not None:
+        return _evaluate_policy(args, folder)
+    best = _load_best(args.best)
     if args.backend not in ("serial", "process", "ray"):
         raise CliError(f"unknown backend {args.backend!r}; known: serial, process, ray")
     env_kwargs = dict(best.get("env_kwargs") or {})
@@ -360,6 +420,44 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     print(f"distance: {res['distance_mean_m']:.3f} +- {res['distance_std_m']:.3f} m")
     print(f"speed:    {res['speed_mean_mps']:.3f} +- {res['speed_std_mps']:.3f} m/s")
     print(f"|drift|:  {res['abs_drift_mean_m']:.3f} m")
+    if args.json:
+        from .atomic import atomic_write_json
+
+        atomic_write_json(Path(args.json), res)
+        print(f"wrote {args.json}")
+    return 0
+
+
+def _print_eval(res: dict[str, Any], env_kwargs: dict[str, Any]) -> None:
+    print(f"episodes {res['episodes']}, env kwargs {json.dumps(env_kwargs)}")
+    print(f"success rate (no fall): {res['success_rate']:.0%} ({res['falls']} falls)")
+    print(f"distance: {res['distance_mean_m']:.3f} +- {res['distance_std_m']:.3f} m")
+    print(f"speed:    {res['speed_mean_mps']:.3f} +- {res['speed_std_mps']:.3f} m/s")
+    print(f"|drift|:  {res['abs_drift_mean_m']:.3f} m")
+
+
+def _evaluate_policy(args: argparse.Namespace, folder: Path) -> int:
+    """``nao-walk evaluate RUN`` for a trained per-cycle policy (serial, in this process)."""
+    from baselines.sb3_residual import make_env, run_episodes
+
+    from .evaluation import holdout_seeds, report
+
+    meta, act = _load_policy(folder)
+    env_kwargs = dict(meta["env_kwargs"])
+    env_kwargs.update(_env_kwargs(args.env_kwargs))
+    try:
+        env = make_env(meta["env_id"], env_kwargs)
+    except (TypeError, ValueError) as exc:
+        raise CliError(f"bad env kwargs {json.dumps(env_kwargs)}: {exc}") from exc
+    seeds = holdout_seeds(args.seed, args.episodes)
+    res = {
+        "seed": args.seed,
+        "env_kwargs": env_kwargs,
+        "policy": str(folder),
+        **report(seeds, run_episodes(act, env, seeds)),
+    }
+    env.close()
+    _print_eval(res, env_kwargs)
     if args.json:
         from .atomic import atomic_write_json
 
@@ -535,10 +633,18 @@ def build_parser() -> argparse.ArgumentParser:
     ls.set_defaults(func=cmd_optimizers)
 
     r = sub.add_parser("replay", help="render a trial of best.json to a video or the GUI")
-    r.add_argument("best", help="best.json of a run, or a gait name (nao_walk_env.GAITS)")
+    r.add_argument(
+        "best", help="best.json or folder of a run (a trained policy too), or a gait name (GAITS)"
+    )
     r.add_argument("--gif", help="write an animated GIF here")
     r.add_argument("--mp4", help="write an MP4 here (needs imageio-ffmpeg)")
     r.add_argument("--gui", action="store_true", help="open the PyBullet GUI")
+    r.add_argument(
+        "--beside",
+        metavar="GAIT",
+        help="render this open-loop gait (name or best.json) on the same reset "
+        "seed, side by side (left)",
+    )
     r.add_argument(
         "--seed", type=int, default=None, help="reset seed (default: the first held-out seed)"
     )
@@ -546,7 +652,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(func=cmd_replay)
 
     e = sub.add_parser("evaluate", help="success rate, distance and speed over reset seeds")
-    e.add_argument("best", help="best.json of a run, or a gait name (nao_walk_env.GAITS)")
+    e.add_argument(
+        "best", help="best.json or folder of a run (a trained policy too), or a gait name (GAITS)"
+    )
     e.add_argument("--episodes", type=int, default=20, help="number of reset seeds")
     e.add_argument(
         "--seed",
