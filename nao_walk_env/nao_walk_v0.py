@@ -88,7 +88,7 @@ cells). With an int ``terrain_seed`` it is one fixed 12.8 m x 12.8 m field
 With ``terrain_seed=None`` (default) every reset draws a new floor from the
 reset seed: one precomputed 20 m x 10 m field is shifted under the robot by a
 whole number of cells (15,721 floors, each covering x from -2.5 to 7.5 m and
-y from -3 to 3 m around the start; about 20 us per reset), and the robot starts
+y from -3 to 3 m around the start; a reset costs about 0.2 ms), and the robot starts
 on a flat 0.3 m x 0.3 m pad at the floor's top height. The same seed gives the
 same floor and a bit-identical trial. ``info["physics"]`` reports
 ``terrain_seed`` (the int, or None) and, for per-reset floors,

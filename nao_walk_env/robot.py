@@ -219,7 +219,7 @@ class NaoSim:
         """Shift the per-reset field to floor ``index`` (after :meth:`restore`); its offset (m).
 
         Floor ``index`` in ``[0, n_floors)`` puts the field's centre at a whole
-        number of cells from the start; about 20 us.
+        number of cells from the start; about 2 us.
         """
         if not self.n_floors:
             raise RuntimeError("set_floor needs terrain='rough' with terrain_seed=None")
