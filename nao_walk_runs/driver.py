@@ -486,7 +486,9 @@ def _restore(st: _Run) -> np.ndarray | None:
                     **e,
                 }
     for e in partial:
-        st.pool[(int(e["trial"]), int(e["k"]))] = e
+        # a kill between commit and clearing the journal leaves episodes of told trials
+        if int(e["trial"]) not in st.records:
+            st.pool[(int(e["trial"]), int(e["k"]))] = e
     if pending is not None:
         # journaled episodes must belong to the candidates asked again
         start = opt.n_asked - len(pending)
