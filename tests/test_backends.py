@@ -1,4 +1,5 @@
-"""Backends on the real env with short trials: equivalence, seeds, dead workers."""
+"""Backends on the real env with short trials: equivalence, seeds, dead workers, Ray
+(actors and a comparison scheduled as Ray tasks)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import SHORT, read_best, read_trials
+from conftest import (
+    SHORT,
+    assert_same_log,
+    read_best,
+    read_holdout,
+    read_trials,
+    strip_nondeterministic,
+)
 
 import nao_walk_env
 from nao_walk_runs.backends import (
@@ -19,20 +27,21 @@ from nao_walk_runs.backends import (
     SerialBackend,
     TrialError,
     make_backend,
-    trial_seed,
 )
-from nao_walk_runs.driver import build_config, run_optimization
+from nao_walk_runs.compare import prepare_comparison, run_comparison
+from nao_walk_runs.driver import prepare_config, run_optimization
+from nao_walk_runs.task import train_seed
 
 
 def _jobs(n: int = 6, seed: int = 0) -> list[Job]:
     rng = np.random.default_rng(42)
     xs = [np.asarray(nao_walk_env.DEFAULT_ACTION, dtype=np.float32)]
     xs += [rng.uniform(-1, 1, 17).astype(np.float32) for _ in range(n - 1)]
-    return [Job(i, x, trial_seed(seed, i)) for i, x in enumerate(xs)]
+    return [Job(i, x, train_seed(seed, i)) for i, x in enumerate(xs)]
 
 
 def _strip(results):
-    return [(r.reward, {k: v for k, v in r.info.items() if k != "wall_time_s"}) for r in results]
+    return [(r.reward, strip_nondeterministic(r.info)) for r in results]
 
 
 class CrashOnce:
@@ -56,16 +65,17 @@ class CrashOnce:
         self.inner.close()
 
 
-def test_trial_seed_depends_on_run_seed_and_index_only():
-    assert trial_seed(0, 5) == trial_seed(0, 5)
-    assert len({trial_seed(0, i) for i in range(1000)}) == 1000
-    assert trial_seed(0, 5) != trial_seed(1, 5)
-    assert 0 <= trial_seed(2**40, 10**9) < 2**31
-
-
 def test_unknown_backend():
     with pytest.raises(ValueError, match="unknown backend 'gpu'; known: serial, process, ray"):
         make_backend("gpu", EnvRunner(SHORT))
+
+
+def test_reset_seed_is_the_jobs_not_the_workers():
+    """Same job, same episode; another reset seed, another episode."""
+    x = np.asarray(nao_walk_env.DEFAULT_ACTION, dtype=np.float32)
+    with SerialBackend(EnvRunner(SHORT)) as s:
+        a, b, c = s.run([Job(0, x, 10), Job(1, x, 12), Job(2, x, 10)])
+    assert _strip([a]) == _strip([c]) and a.reward != b.reward
 
 
 def test_serial_and_process_pool_give_the_same_trials():
@@ -124,6 +134,24 @@ def test_env_error_is_raised_not_retried():
         s.run(bad)
 
 
+def test_worker_replacement_is_logged_in_the_run_folder(tmp_path, monkeypatch):
+    """A worker killed during a run: replaced, the run's results unchanged, an event logged."""
+    import nao_walk_runs.driver as driver
+
+    cfg = prepare_config("random", {"batch_size": 4}, 8, 1, SHORT, backend="process",
+                         workers=2, holdout=0)  # fmt: skip
+    ref = tmp_path / "ref"
+    run_optimization(ref, {**cfg, "backend": "serial", "workers": 1}, progress=False)
+    marker = tmp_path / "crashed"
+    monkeypatch.setattr(driver, "EnvRunner", lambda kw, env_id: CrashOnce(str(marker), 5))
+    out = tmp_path / "run"
+    run_optimization(out, cfg, progress=False)
+    assert marker.exists()
+    assert_same_log(out / "trials.jsonl", ref / "trials.jsonl")
+    events = (out / "events.jsonl").read_text()
+    assert '"kind": "worker_died"' in events and '"trial": 5' in events
+
+
 @pytest.mark.slow
 def test_ray_actors_give_the_same_trials_and_replace_dead_actors(ray_session, tmp_path):
     import ray.cloudpickle as cp
@@ -145,15 +173,46 @@ def test_ray_actors_give_the_same_trials_and_replace_dead_actors(ray_session, tm
 
 @pytest.mark.slow
 def test_same_seed_same_run_whatever_backend(tmp_path, ray_session):
-    opts = {"mu": 3, "lam": 4, "init_distance": -1.0, "init_batch": 5}
+    opts = {"mu": 3, "lam": 4, "init_threshold": None, "init_batch": 5}
     runs = {}
     for backend, workers in (("serial", 1), ("process", 2), ("process", 1), ("ray", 2)):
-        cfg = build_config("paper-es", opts, 17, 11, SHORT, backend=backend, workers=workers)
+        cfg = prepare_config("paper-es", opts, 26, 11, SHORT, seeds_per_candidate=2,
+                             holdout=3, holdout_every=10, backend=backend,
+                             workers=workers)  # fmt: skip
         out = tmp_path / f"{backend}{workers}"
         run_optimization(out, cfg, progress=False)
-        runs[out.name] = (read_trials(out), read_best(out))
-    ref_trials, ref_best = runs.pop("serial1")
-    assert len(ref_trials) == 17
-    for name, (trials, best) in runs.items():
-        assert trials == ref_trials, name
-        assert best == ref_best, name
+        runs[out.name] = out
+    ref = runs.pop("serial1")
+    assert len(read_trials(ref)) == 13 and len(read_holdout(ref)) == 3
+    for name, out in runs.items():
+        assert_same_log(out / "trials.jsonl", ref / "trials.jsonl")
+        assert_same_log(out / "holdout.jsonl", ref / "holdout.jsonl")
+        assert read_best(out) == read_best(ref), name
+    assert ray_session.is_initialized()
+
+
+@pytest.mark.slow
+def test_comparison_on_ray_equals_serial(tmp_path, ray_session):
+    """Whole runs as Ray tasks (the shared session): the same run folders as one by one."""
+    common = dict(
+        seeds=1,
+        budget=8,
+        options={"random": {"batch_size": 4}, "cma": {"popsize": 4}},
+        env_kwargs=SHORT,
+        holdout=2,
+        holdout_every=4,
+        workers=2,
+    )
+    folders = {}
+    for backend in ("ray", "serial"):
+        cfg = prepare_comparison("random,cma", backend=backend, **common)
+        folders[backend] = tmp_path / backend
+        res = run_comparison(folders[backend], cfg, progress=False)
+        assert res["utilization"]["backend"] == backend
+        assert res["utilization"]["runs_this_session"] == 2
+    assert (folders["ray"] / "report.md").exists()
+    for run in ("random@full/seed0", "cma@full/seed0"):
+        a, b = folders["ray"] / "runs" / run, folders["serial"] / "runs" / run
+        assert_same_log(a / "trials.jsonl", b / "trials.jsonl")
+        assert_same_log(a / "holdout.jsonl", b / "holdout.jsonl")
+    assert ray_session.is_initialized()  # the comparison did not shut the session down
