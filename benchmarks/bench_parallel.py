@@ -45,7 +45,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--trial-seconds", type=float, default=10.0, help="simulated s per trial")
     ap.add_argument("--json", help="also write the figures here")
     args = ap.parse_args(argv)
-    env_kwargs = {"trial_seconds": args.trial_seconds}
+    # wall_time_s (opt-in) measures how busy the workers are
+    env_kwargs = {"trial_seconds": args.trial_seconds, "info_wall_time": True}
     action = np.asarray(nao_walk_env.DEFAULT_ACTION, dtype=np.float32)
     jobs = [Job(i, action, train_seed(0, i)) for i in range(args.trials)]
     load = os.getloadavg()[0]
