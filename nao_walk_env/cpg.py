@@ -6,7 +6,7 @@ of the left and right leg::
     dphi_i/dt = omega + sum_{j != i} K_ij sin(phi_i - phi_j + delta_ij) + F_i     (1)
     F_i       = (phi_touch - phi_i) delta(t - t_touch)                            (2)
 
-Readings (``method.md`` section 1), fixed here:
+Readings (``docs/method.md`` section 1), fixed here:
 
 - Couplings are symmetric: ``K21 = K12 = K13 = K31`` (roll-leg) and
   ``K32 = K23`` (leg-leg). With ``sin(phi_i - phi_j + delta_ij)`` the locked
@@ -86,7 +86,7 @@ class PhaseOscillators:
             for j in range(3):
                 if abs(wrap(self.delta[i][j] + self.delta[j][i] + math.pi) - math.pi) > 1e-9:
                     raise ValueError("delta must be antisymmetric modulo 2 pi")
-        # K_ij, symmetric (method.md reading)
+        # K_ij, symmetric (docs/method.md reading)
         self.k = (
             (0.0, self.k12, self.k12),
             (self.k12, 0.0, self.k23),

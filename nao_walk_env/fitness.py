@@ -6,7 +6,7 @@ The env's reward is the paper's later-stage fitness of one trial::
 
 ``d``: forward distance of the torso from its start (m), ``d_y``: its
 sideways displacement (m), ``g_y``: the roll gyro (rad/s), so the last sum is
-the integral of the roll rate's magnitude (rad) (``method.md`` section 4).
+the integral of the roll rate's magnitude (rad) (``docs/method.md`` section 4).
 
 Eq. (8) switches on the generation's mean distance ``d_ave``::
 

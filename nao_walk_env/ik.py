@@ -6,7 +6,7 @@ server's (``urdf/nao.urdf``): positive hip pitch swings the leg forward,
 negative knee bends the shank backward, positive ankle pitch lifts the toes,
 positive hip roll moves the leg to +y.
 
-Geometry (``simspark_nao.md``, leg bodies): the knee axis sits 0.120 m below
+Geometry (``docs/reference/simspark_nao.md``, leg bodies): the knee axis sits 0.120 m below
 and 0.005 m in front of the hip-pitch axis, the ankle axis 0.100 m straight
 below the knee, the sole 0.050 m below the ankle axis. The ankle-roll axis is
 5 mm below the ankle-pitch axis; the IK treats them as crossing (the foot

@@ -1,6 +1,6 @@
 """The paper's 17-parameter individual: names, physical bounds, units, encode/decode.
 
-The order is the paper's (Uchitane & Hatanaka, section 4; ``method.md`` section 4)::
+The order is the paper's (Uchitane & Hatanaka, section 4; ``docs/method.md`` section 4)::
 
     (omega, K12 (= K31), K23, H, h, gamma,
      p_gain1, d_gain1, p_gain2, d_gain2, p_gain3, d_gain3, p_gain4, d_gain4,

@@ -1,4 +1,4 @@
-"""PD joint control producing angular velocity commands (``method.md`` section 2).
+"""PD joint control producing angular velocity commands (``docs/method.md`` section 2).
 
 The simulator's joints take angular velocity commands, so the PD output is
 the commanded velocity (reading of the paper), clipped to the joint speed

@@ -6,7 +6,7 @@ Per 20 ms control cycle the env calls :meth:`NaoSim.read` (one batched
 :meth:`NaoSim.command` (one ``setJointMotorControlArray``), then
 :meth:`NaoSim.advance` (the physics substeps).
 
-PyBullet behaviours handled here (``pybullet_notes.md``):
+PyBullet behaviours handled here (``docs/reference/pybullet_notes.md``):
 
 - ``restoreState`` is repeatable only with ``deterministicOverlappingPairs=1``;
 - every revolute joint loads with a braking velocity motor: the commands

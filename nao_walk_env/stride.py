@@ -6,7 +6,7 @@ to walk, so the stride grows at each touchdown up to ``alpha_max``::
     alpha_{t+1} = alpha_t + stride delta(t - t_touch)   if alpha_{t+1} < alpha_max
                   alpha_max                              otherwise          (7)
 
-Reading (``method.md`` section 3): ``alpha_0 = 0``; walking starts by stepping
+Reading (``docs/method.md`` section 3): ``alpha_0 = 0``; walking starts by stepping
 in place and lengthens by ``stride`` at every touchdown of either foot. With
 the rule switched off (the paper's ablation) the stride is ``alpha_max`` from
 the first cycle.

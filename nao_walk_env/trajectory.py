@@ -10,7 +10,7 @@ major axis of an ellipse at ``z = -H`` (support) and the upper half ellipse
     x_swing   = (alpha / 2) cos(phi)        (5)
     z_swing   = -H + h cos(phi)             (6)  as printed
 
-Reading (``method.md`` section 2): (6) as printed would put the swing foot
+Reading (``docs/method.md`` section 2): (6) as printed would put the swing foot
 below the ground for half the swing; the intended curve is the upper half
 ellipse. We parametrise both halves by one phase ``phi`` in ``[0, 2 pi)``:
 

@@ -1,4 +1,4 @@
-"""``paper-es``: the (mu+lambda)-ES of Uchitane & Hatanaka (method.md section 4).
+"""``paper-es``: the (mu+lambda)-ES of Uchitane & Hatanaka (docs/method.md section 4).
 
 What the paper states, and how it is implemented here (env-agnostic: every
 number comes from the trials' :class:`~optimizers.base.TrialResult`):

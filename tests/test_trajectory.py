@@ -1,4 +1,4 @@
-"""Foot trajectory, eq. (3)-(6) as read in method.md."""
+"""Foot trajectory, eq. (3)-(6) as read in docs/method.md."""
 
 import math
 

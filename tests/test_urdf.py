@@ -1,6 +1,6 @@
 """Tests of ``urdf/nao.urdf`` against the SimSpark Nao reference tables.
 
-Expected values are copied from ``simspark_nao.md`` (server frame: x right,
+Expected values are copied from ``docs/reference/simspark_nao.md`` (server frame: x right,
 y forward, z up; degrees) and are deliberately not imported from the
 generator, so a mistake in the generator's tables shows up here.
 """
