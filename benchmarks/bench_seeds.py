@@ -4,11 +4,14 @@ A constant optimizer asks ``--candidates`` copies of ``DEFAULT_ACTION`` (a gait
 that never falls, so every episode is a full trial and the comparison is not
 muddied by early falls); the real run loop (:func:`nao_walk_runs.driver.run_optimization`,
 serial backend, no held-out evaluation) scores them with K = 1 and K = 4 in
-interleaved rounds. Goal: K = 4 costs at most 4.05 x K = 1 per candidate, i.e.
-the machinery around the K episodes (journal, aggregation, records) adds
-little to the physics.
+interleaved rounds. Each configuration runs with ``n`` and ``2 n`` candidates and
+the difference gives the marginal cost of a candidate (so the env's
+construction and the run folder's set-up, paid once per run, are left out).
+Goal: K = 4 costs at most 4.05 x K = 1 per candidate, i.e. the machinery
+around the K episodes (journal, aggregation, records) adds little to the
+physics.
 
-    python benchmarks/bench_seeds.py [--candidates 6] [--rounds 3] [--trial-seconds 10]
+    python benchmarks/bench_seeds.py [--candidates 4] [--rounds 3] [--trial-seconds 10]
 """
 
 from __future__ import annotations
@@ -67,7 +70,7 @@ def _once(reg: Registry, k: int, n: int, trial_seconds: float, tmp: Path) -> flo
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print seconds per candidate and the ratio."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--candidates", type=int, default=6, help="candidates per run")
+    ap.add_argument("--candidates", type=int, default=4, help="n: runs of n and 2n candidates")
     ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds")
     ap.add_argument("--trial-seconds", type=float, default=10.0, help="simulated s per episode")
     args = ap.parse_args(argv)
@@ -78,8 +81,12 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         _once(reg, 1, 2, 0.2, Path(tmp))  # imports and env construction off the clock
         for r in range(args.rounds):
-            t1.append(_once(reg, 1, args.candidates, args.trial_seconds, Path(tmp)))
-            t4.append(_once(reg, 4, args.candidates, args.trial_seconds, Path(tmp)))
+            n, ts = args.candidates, args.trial_seconds
+            a1, a4 = _once(reg, 1, n, ts, Path(tmp)) * n, _once(reg, 4, n, ts, Path(tmp)) * n
+            b1 = _once(reg, 1, 2 * n, ts, Path(tmp)) * 2 * n
+            b4 = _once(reg, 4, 2 * n, ts, Path(tmp)) * 2 * n
+            t1.append((b1 - a1) / n)
+            t4.append((b4 - a4) / n)
             print(
                 f"round {r + 1}: K=1 {t1[-1]:.3f} s/candidate, K=4 {t4[-1]:.3f} s/candidate, "
                 f"ratio {t4[-1] / t1[-1]:.3f}",
