@@ -48,7 +48,7 @@ from .atomic import (  # noqa: F401  (re-exported)
     read_jsonl,
     share_mode,
 )
-from .lock import FolderLock
+from .lock import LOCK, FolderLock
 
 CONFIG = "config.json"
 TRIALS = "trials.jsonl"
@@ -253,7 +253,8 @@ class RunFolder:
         :raises RunError: the folder exists and is not empty.
         """
         out = Path(out_dir)
-        if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        # a lone lock file (a writer killed before config.json, an SB3 restart) is no content
+        if out.exists() and (not out.is_dir() or any(p.name != LOCK for p in out.iterdir())):
             raise RunError(f"{out} exists and is not empty (use --resume {out} to continue it)")
         out.mkdir(parents=True, exist_ok=True)
         w = cls(out)
