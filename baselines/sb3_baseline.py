@@ -64,6 +64,10 @@ ALGOS: dict[str, dict[str, Any]] = {
 POLICY = "policy.pt"
 
 
+class _BudgetSpent(Exception):
+    """An algorithm asked for a step past the budget."""
+
+
 def _model_class(algo: str) -> Any:
     try:
         import stable_baselines3 as sb3
@@ -178,6 +182,8 @@ def run_sb3_config(out: Path, cfg: Mapping[str, Any], progress: bool = True) -> 
 
         def step(self, action: np.ndarray):
             nonlocal best_trial
+            if len(records) >= budget // k:
+                raise _BudgetSpent  # ARS ignores the callback's stop inside an iteration
             a = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
             obs, reward, terminated, truncated, info = self.env.step(a)
             eps = [{"k": 0, "reset_seed": self._seeds[0], "reward": float(reward), "info": info}]
@@ -265,7 +271,10 @@ def run_sb3_config(out: Path, cfg: Mapping[str, Any], progress: bool = True) -> 
             return len(records) < budget // k
 
     try:
-        model.learn(total_timesteps=budget // k, callback=_Budget())
+        try:
+            model.learn(total_timesteps=budget // k, callback=_Budget())
+        except _BudgetSpent:
+            pass  # the unfinished iteration is dropped: the policy of the last update stays
         evaluate(final=True)
     finally:
         env.close()
