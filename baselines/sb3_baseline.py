@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from nao_walk_runs.atomic import RunError, share_mode
-from nao_walk_runs.driver import check_holdout
+from nao_walk_runs.driver import check_env_kwargs, check_holdout
 from nao_walk_runs.evaluation import evaluate_policy, holdout_seeds
 from nao_walk_runs.runfolder import (
     PARTIAL,
@@ -328,6 +328,7 @@ def run_sb3(
     :param holdout: ``seeds_per_candidate``, ``holdout``, ``holdout_every``, ``holdout_seed``.
     """
     cfg = prepare_sb3_config(algo, budget, seed, env_kwargs, algo_kwargs, **holdout)
+    check_env_kwargs(cfg["env_kwargs"], cfg["env_id"])  # bad kwargs fail before any file
     return run_sb3_config(Path(out), cfg, progress=progress)
 
 
