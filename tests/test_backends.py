@@ -175,7 +175,8 @@ def test_ray_actors_give_the_same_trials_and_replace_dead_actors(ray_session, tm
 def test_same_seed_same_run_whatever_backend(tmp_path, ray_session):
     opts = {"mu": 3, "lam": 4, "init_threshold": None, "init_batch": 5}
     runs = {}
-    for backend, workers in (("serial", 1), ("process", 2), ("process", 1), ("ray", 2)):
+    # (serial = process x 1 = process x 2 at K = 2: tests/test_runs.py)
+    for backend, workers in (("serial", 1), ("process", 2), ("ray", 2)):
         cfg = prepare_config("paper-es", opts, 26, 11, SHORT, seeds_per_candidate=2,
                              holdout=3, holdout_every=10, backend=backend,
                              workers=workers)  # fmt: skip
