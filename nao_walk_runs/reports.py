@@ -163,7 +163,12 @@ def summary_md(
             "| training episodes | success | distance (m) | speed (m/s) | mean abs. drift (m) |",
             "|---|---|---|---|---|",
         ]
-        for h in holdout:
+        shown = [
+            h
+            for i, h in enumerate(holdout)
+            if i == 0 or h["at_episodes"] != holdout[i - 1]["at_episodes"]
+        ]  # the final evaluation reuses the last due one when nothing changed since
+        for h in shown:
             lines.append(
                 f"| {h['at_episodes']} | {h['episodes'] - h['falls']}/{h['episodes']} | "
                 f"{h['distance_mean_m']:.3f} +- {h['distance_std_m']:.3f} | "
