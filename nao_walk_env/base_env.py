@@ -19,6 +19,7 @@ import numpy as np
 from nao_walk_env import camera
 from nao_walk_env.controller import CPGController
 from nao_walk_env.robot import DEFAULT_TORQUE_LIMIT, NaoSim
+from nao_walk_env.stance_profile import STANCE_PROFILES
 from nao_walk_env.trial import Trial
 
 
@@ -64,6 +65,9 @@ class NaoWalkBase(gym.Env):
         friction: float = 1.0,
         stride_update: bool = True,
         touch_feedback: bool = True,
+        stance_profile: str = "cosine",
+        heading_gain: float = 0.0,
+        ankle_gain: float = 0.0,
         reset_noise: float = 0.01,
         terrain: str = "flat",
         terrain_amplitude: float = 0.02,
@@ -104,6 +108,8 @@ class NaoWalkBase(gym.Env):
             "fall_penalty": fall_penalty,
             "fall_height": fall_height,
             "fall_tilt": fall_tilt,
+            "heading_gain": heading_gain,
+            "ankle_gain": ankle_gain,
         }
         for name, v in nonneg.items():
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
@@ -112,6 +118,10 @@ class NaoWalkBase(gym.Env):
             raise ValueError(f"physics_substeps must be an int >= 1, got {physics_substeps!r}")
         if not (isinstance(solver_iterations, int) and solver_iterations >= 1):
             raise ValueError(f"solver_iterations must be an int >= 1, got {solver_iterations!r}")
+        if stance_profile not in STANCE_PROFILES:
+            raise ValueError(
+                f"unknown stance_profile {stance_profile!r}: expected one of {STANCE_PROFILES}"
+            )
         if terrain not in ("flat", "rough"):
             raise ValueError(f"unknown terrain {terrain!r}: expected 'flat' or 'rough'")
         if terrain_seed is not None and (
@@ -135,6 +145,9 @@ class NaoWalkBase(gym.Env):
         self.friction = float(friction)
         self.stride_update = bool(stride_update)
         self.touch_feedback = bool(touch_feedback)
+        # controller extensions beyond the paper (off by default)
+        self.stance_profile = stance_profile
+        self.heading_gain, self.ankle_gain = float(heading_gain), float(ankle_gain)
         self.reset_noise = float(reset_noise)
         self.terrain = terrain
         self.terrain_seed = None if terrain_seed is None else int(terrain_seed)
@@ -247,6 +260,9 @@ class NaoWalkBase(gym.Env):
             sim.joint_high,
             touch_feedback=self.touch_feedback,
             stride_update=self.stride_update,
+            stance_profile=self.stance_profile,
+            heading_gain=self.heading_gain,
+            ankle_gain=self.ankle_gain,
         )
         self.trial.reset(ctrl, self._pushes)
 

@@ -10,6 +10,12 @@ Joint order is :data:`nao_walk_env.joints.JOINT_NAMES` (the server's perceptor
 names). An optional residual vector (:data:`RESIDUAL_NAMES`) modulates the
 generator's inputs each cycle; zero residuals give the paper's controller bit
 for bit.
+
+Optional extensions beyond the paper, each off by default (then the paper's
+controller, bit for bit): ``stance_profile`` (:mod:`nao_walk_env.stance_profile`),
+``heading_gain`` (:mod:`nao_walk_env.heading`) and ``ankle_gain``
+(:mod:`nao_walk_env.ankle`). The two feedbacks read the torso's IMU, passed
+to :meth:`CPGController.step` as ``torso``.
 """
 
 from __future__ import annotations
@@ -18,7 +24,14 @@ import math
 
 import numpy as np
 
+from nao_walk_env.ankle import ankle_correction, torso_tilt
 from nao_walk_env.cpg import PhaseOscillators
+from nao_walk_env.heading import (
+    PITCH_COUPLING,
+    HeadingFeedback,
+    heading_rate,
+    hip_yaw_targets,
+)
 from nao_walk_env.joints import (
     ANKLE_PITCH,
     ANKLE_ROLL,
@@ -32,8 +45,8 @@ from nao_walk_env.joints import JOINT_NAMES as JOINT_NAMES  # re-exported
 from nao_walk_env.joints import stance_pose as stance_pose  # re-exported
 from nao_walk_env.params import PARAM_INDEX
 from nao_walk_env.pd import MAX_JOINT_SPEED, leg_gains, pd_velocity
+from nao_walk_env.stance_profile import foot_target_fn
 from nao_walk_env.stride import StrideRule
-from nao_walk_env.trajectory import foot_target
 
 #: Gain holding head and arms (1/s): not evolved by the paper.
 UPPER_BODY_GAIN = 20.0
@@ -80,6 +93,15 @@ class CPGController:
     the oscillator's touch window (:meth:`PhaseOscillators.in_touch_window`);
     new contacts elsewhere in the cycle are counted in ``other_contacts``.
     :param max_speed: joint speed limit for the PD output (rad/s).
+
+    Extensions beyond the paper (off by default):
+
+    :param stance_profile: ``"cosine"`` (eq. 3) or ``"linear"`` (constant
+        support speed), :mod:`nao_walk_env.stance_profile`.
+    :param heading_gain: rad of hip yaw-pitch per rad of heading error (the
+        integrated gyro yaw rate), :mod:`nao_walk_env.heading`; 0 is off.
+    :param ankle_gain: rad of support-ankle correction per rad of torso tilt,
+        :mod:`nao_walk_env.ankle`; 0 is off.
     """
 
     def __init__(
@@ -92,6 +114,9 @@ class CPGController:
         stride_update: bool = True,
         min_air_s: float = 0.04,
         max_speed: float = MAX_JOINT_SPEED,
+        stance_profile: str = "cosine",
+        heading_gain: float = 0.0,
+        ankle_gain: float = 0.0,
     ) -> None:
         p = np.asarray(params, dtype=np.float64)
         self.params = p
@@ -111,6 +136,14 @@ class CPGController:
         self.p_gain = np.concatenate([np.full(10, UPPER_BODY_GAIN), leg_p, leg_p])
         self.d_gain = np.concatenate([np.zeros(10), leg_d, leg_d])
         self.min_air_cycles = max(1, int(round(min_air_s / self.dt)))
+        self.foot_target = foot_target_fn(stance_profile)
+        self.heading = HeadingFeedback(heading_gain, self.dt) if heading_gain > 0.0 else None
+        if not (math.isfinite(ankle_gain) and ankle_gain >= 0.0):
+            raise ValueError(f"ankle_gain must be >= 0, got {ankle_gain!r}")
+        self.ankle_gain = float(ankle_gain)
+        #: whether :meth:`step` needs the torso IMU (``torso``)
+        self.uses_torso = self.heading is not None or self.ankle_gain > 0.0
+        self.tilt = (0.0, 0.0)  # (roll, pitch) of the torso, rad, when ankle_gain > 0
         self.reset()
 
     def reset(self) -> None:
@@ -122,6 +155,25 @@ class CPGController:
         self.touchdown_order: list[str] = []  # "L"/"R" in the order the feet landed
         self.other_contacts = [0, 0]
         self.q_target_prev: np.ndarray | None = None
+        if self.heading is not None:
+            self.heading.reset()
+        self.tilt = (0.0, 0.0)
+
+    def _feedback(self, left: list[float], right: list[float], gamma: float) -> None:
+        """Add the heading and ankle feedbacks (extensions) to the legs' targets, in place."""
+        _, phi_l, phi_r = self.cpg.phi
+        if self.heading is not None:
+            yl, yr = hip_yaw_targets(self.heading.command, phi_l, phi_r)
+            left[0] += yl
+            left[2] += PITCH_COUPLING * yl  # undo the pitch of the 45 degree yaw axis
+            right[0] += yr
+            right[2] += PITCH_COUPLING * yr
+        if self.ankle_gain > 0.0:
+            roll, pitch = self.tilt
+            for leg, phi in ((left, phi_l), (right, phi_r)):
+                dp, dr = ankle_correction(roll, pitch, gamma, self.ankle_gain, phi)
+                leg[ANKLE_PITCH] += dp
+                leg[ANKLE_ROLL] += dr
 
     def targets(self, residual: np.ndarray | None = None) -> np.ndarray:
         """Joint angle targets (rad) for the current phases and stride.
@@ -135,10 +187,14 @@ class CPGController:
             alpha = self.stride.alpha
             q = np.empty(len(JOINT_NAMES))
             q[UPPER_BODY] = UPPER_BODY_POSE
-            xl, zl = foot_target(phi_l, alpha, self.H, self.h)
-            xr, zr = foot_target(phi_r, alpha, self.H, self.h)
-            q[LEFT_LEG] = leg_angles(xl, zl, sway, self.gamma)
-            q[RIGHT_LEG] = leg_angles(xr, zr, sway, self.gamma)
+            xl, zl = self.foot_target(phi_l, alpha, self.H, self.h)
+            xr, zr = self.foot_target(phi_r, alpha, self.H, self.h)
+            left = leg_angles(xl, zl, sway, self.gamma)
+            right = leg_angles(xr, zr, sway, self.gamma)
+            if self.uses_torso:
+                self._feedback(left, right, self.gamma)
+            q[LEFT_LEG] = left
+            q[RIGHT_LEG] = right
             return np.minimum(np.maximum(q, self.joint_low), self.joint_high)
         # x + 0.0 == x and max(0, x) == x for x >= 0: zero residuals change no bit
         (_, d_alpha, d_h, d_gamma, d_roll, dxl, dzl, dxr, dzr, apl, arl, apr, arr) = (
@@ -150,14 +206,16 @@ class CPGController:
         gamma = self.gamma + d_gamma
         q = np.empty(len(JOINT_NAMES))
         q[UPPER_BODY] = UPPER_BODY_POSE
-        xl, zl = foot_target(phi_l, alpha, self.H, h)
-        xr, zr = foot_target(phi_r, alpha, self.H, h)
+        xl, zl = self.foot_target(phi_l, alpha, self.H, h)
+        xr, zr = self.foot_target(phi_r, alpha, self.H, h)
         left = leg_angles(xl + dxl, zl + dzl, sway, gamma)
         right = leg_angles(xr + dxr, zr + dzr, sway, gamma)
         left[ANKLE_PITCH] += apl
         left[ANKLE_ROLL] += arl
         right[ANKLE_PITCH] += apr
         right[ANKLE_ROLL] += arr
+        if self.uses_torso:
+            self._feedback(left, right, gamma)
         q[LEFT_LEG] = left
         q[RIGHT_LEG] = right
         return np.minimum(np.maximum(q, self.joint_low), self.joint_high)
@@ -179,6 +237,7 @@ class CPGController:
         qd: np.ndarray,
         contact: tuple[bool, bool],
         residual: np.ndarray | None = None,
+        torso: tuple[tuple, tuple, tuple] | None = None,
     ) -> np.ndarray:
         """One control cycle: sensors in, joint velocity commands (rad/s) out.
 
@@ -189,7 +248,19 @@ class CPGController:
             cycle in physical units (order :data:`RESIDUAL_NAMES`): ``d_omega``
             speeds up the oscillators for this cycle, the others offset the
             targets. None or all zeros: the paper's controller, bit for bit.
+        :param torso: the torso IMU now, ``(x axis, z axis, gyro)``: the torso's
+            axes in the world (unit vectors) and the gyro, the torso-frame mean
+            angular velocity over the last cycle (rad/s,
+            :func:`nao_walk_env.heading.rotation_rate`). Needed when
+            :attr:`uses_torso` (heading or ankle feedback), ignored otherwise.
         """
+        if self.uses_torso:
+            if torso is None:
+                raise ValueError("heading/ankle feedback needs the torso IMU (torso=...)")
+            ax, az, gyro = torso
+            self.tilt = roll, pitch = torso_tilt(ax, az)
+            if self.heading is not None:
+                self.heading.update(heading_rate(gyro, roll, pitch))
         new_contact = self.detect_contacts(contact)
         if residual is None:
             self.cpg.step(self.dt)  # eq. (1)

@@ -109,6 +109,9 @@ shorter trials itself; for trials longer than 10 s pass
 | ``friction`` | 1.0 | 1 | effective foot-ground lateral friction |
 | ``stride_update`` | True | | eq. (7) on (the paper's first ablation) |
 | ``touch_feedback`` | True | | eq. (2) touch reset on (the second ablation) |
+| ``stance_profile`` | "cosine" | | ``"cosine"``: eq. (3); ``"linear"``: uniform support speed (*) |
+| ``heading_gain`` | 0.0 | rad/rad | hip yaw-pitch per rad of gyro-integrated heading (*) |
+| ``ankle_gain`` | 0.0 | rad/rad | support-ankle correction per rad of torso tilt (*) |
 | ``reset_noise`` | 0.01 | rad | joint angle noise at reset (uniform half-width) |
 | ``terrain`` | "flat" | | ``"flat"`` or ``"rough"`` (heightfield) |
 | ``terrain_amplitude`` | 0.02 | m | height range of the rough terrain (0.05 m cells) |
@@ -126,6 +129,11 @@ shorter trials itself; for trials longer than 10 s pass
 | ``info_wall_time`` | False | | report the episode's ``wall_time_s`` (not deterministic) |
 | ``render_mode`` | None | | ``"rgb_array"``, ``"rgb_array_list"`` (25 fps) or ``"human"`` |
 | ``render_width``, ``render_height`` | 320, 240 | px | frame size |
+
+(*) Controller extensions beyond the paper, off by default (then the paper's
+controller, bit for bit): :mod:`nao_walk_env.stance_profile`,
+:mod:`nao_walk_env.heading`, :mod:`nao_walk_env.ankle`; measured in
+BENCHMARKS.md, "Controller extensions (beyond the paper)".
 
 The rough terrain and the per-reset floors are described in
 :mod:`nao_walk_env.nao_walk_v0` ("Rough terrain").

@@ -61,6 +61,9 @@ than the feet touching the ground, or a physics blow-up (non-finite or
 | ``friction`` | 1.0 | 1 | effective foot-ground lateral friction |
 | ``stride_update`` | True | | eq. (7) on (the paper's first ablation) |
 | ``touch_feedback`` | True | | eq. (2) touch reset on (the second ablation) |
+| ``stance_profile`` | "cosine" | | ``"cosine"``: eq. (3); ``"linear"``: uniform support speed (*) |
+| ``heading_gain`` | 0.0 | rad/rad | hip yaw-pitch per rad of gyro-integrated heading (*) |
+| ``ankle_gain`` | 0.0 | rad/rad | support-ankle correction per rad of torso tilt (*) |
 | ``reset_noise`` | 0.01 | rad | joint angle noise at reset (uniform half-width) |
 | ``terrain`` | "flat" | | ``"flat"`` or ``"rough"`` (heightfield) |
 | ``terrain_amplitude`` | 0.02 | m | height range of the rough terrain (0.05 m cells) |
@@ -78,6 +81,11 @@ than the feet touching the ground, or a physics blow-up (non-finite or
 | ``info_wall_time`` | False | | report ``wall_time_s`` (opt-in: the one non-deterministic entry) |
 | ``render_mode`` | None | | ``"rgb_array"``, ``"rgb_array_list"`` or ``"human"`` |
 | ``render_width``, ``render_height`` | 320, 240 | px | frame size |
+
+(*) Controller extensions beyond the paper, off by default (then the paper's
+controller, bit for bit): :mod:`nao_walk_env.stance_profile`,
+:mod:`nao_walk_env.heading`, :mod:`nao_walk_env.ankle`; measured in
+BENCHMARKS.md, "Controller extensions (beyond the paper)".
 
 ## Rough terrain
 

@@ -13,6 +13,12 @@ last finite position; otherwise the roll-rate integral is updated and the
 robot has fallen when the torso centre is lower than ``fall_height`` above
 the ground, tilted beyond ``fall_tilt``, or a body other than the feet touched
 the ground (contacts as read at the start of the cycle).
+
+A controller with heading or ankle feedback (extensions beyond the paper,
+``CPGController.uses_torso``) also gets the torso IMU of the cycle's start:
+the torso's x and z axes as read after the last physics step, and the gyro:
+the torso-frame mean angular velocity over the last cycle
+(:func:`nao_walk_env.heading.rotation_rate` of the orientations at its ends).
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ import numpy as np
 
 from nao_walk_env.controller import CPGController
 from nao_walk_env.fitness import reward_terms
+from nao_walk_env.heading import rotation_rate
 from nao_walk_env.robot import GRAVITY, NaoSim, torso_axes
 
 #: m/s or rad/s: no walking robot gets near; beyond it the physics blew up.
@@ -78,6 +85,8 @@ class Trial:
         self.x0, self.y0 = pos0[0], pos0[1]
         self.pos = self.last_finite_pos = pos0
         self.base = (pos0, orn, lin, ang)
+        self.axes = torso_axes(orn)  # torso x and z axes in the world, now
+        self.gyro = (0.0, 0.0, 0.0)  # torso-frame mean rate of the last cycle (rad/s)
         self.lin_prev = self.lin_now = lin
         self.accel_world = [0.0, 0.0, GRAVITY]  # at rest in the restored settled state
         self.gyro_int = 0.0
@@ -111,16 +120,24 @@ class Trial:
         sim, dt = self.sim, self.dt
         k = self.cycles
         q, qd, fl, fr, other = self.sensors()
-        u = self.ctrl.step(q, qd, (fl > 0.0, fr > 0.0), residual)
+        ctrl = self.ctrl
+        if ctrl.uses_torso:
+            torso = (self.axes[0], self.axes[1], self.gyro)
+            u = ctrl.step(q, qd, (fl > 0.0, fr > 0.0), residual, torso)
+        else:
+            u = ctrl.step(q, qd, (fl > 0.0, fr > 0.0), residual)
         sim.command(u)
         if self.pushes and self.pushes[0][0] == k:
             sim.push(self.pushes.pop(0)[1])  # acts during the first substep only
         sim.advance()
         self._sensors = None
         self.cycles = cycles = k + 1
+        orn_prev = self.base[1]
         pos, orn, lin, ang = self.base = sim.base()
+        if ctrl.uses_torso:
+            self.gyro = rotation_rate(orn_prev, orn, dt)
         self.lin_prev, self.lin_now = self.lin_now, lin
-        ax, az = torso_axes(orn)
+        self.axes = ax, az = torso_axes(orn)
         roll_rate = ang[0] * ax[0] + ang[1] * ax[1] + ang[2] * ax[2]
         if not (
             math.isfinite(pos[2])
