@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from nao_walk_runs.atomic import RunError, atomic_write_json
-from nao_walk_runs.driver import check_holdout
+from nao_walk_runs.driver import check_env_kwargs, check_holdout
 from nao_walk_runs.evaluation import holdout_seeds, report
 from nao_walk_runs.runfolder import (
     PARTIAL,
@@ -291,11 +291,12 @@ def run_residual_config(out: Path, cfg: Mapping[str, Any], progress: bool = True
     torch.set_num_threads(1)  # one core per run: comparisons run runs side by side
     algo = cfg["algo"]
     model_cls = _model_class(algo)
+    check_env_kwargs(cfg["env_kwargs"], cfg["env_id"])  # bad kwargs fail before any file
     task = WalkTask.from_config(cfg)
     seed, budget = int(cfg["seed"]), int(cfg["budget"])
     base = [float(v) for v in _base_gait(cfg["env_kwargs"])]
     phys = task.physical(base)
-    folder = RunFolder.create(Path(out), cfg)
+    folder: RunFolder
     t0 = time.time()
     records: list[dict[str, Any]] = []
     holdout: list[dict[str, Any]] = []
@@ -380,7 +381,16 @@ def run_residual_config(out: Path, cfg: Mapping[str, Any], progress: bool = True
     env = EpisodeLogger(make_env(cfg["env_id"], cfg["env_kwargs"]))
     opts = copy.deepcopy(dict(cfg["options"]))  # SB3 edits policy_kwargs in place
     policy = opts.pop("policy", "MlpPolicy")
-    model = model_cls(policy, env, seed=seed, device="cpu", verbose=0, **opts)
+    try:  # bad option values (a policy name, n_steps=0...) fail before any file
+        model = model_cls(policy, env, seed=seed, device="cpu", verbose=0, **opts)
+        folder = RunFolder.create(Path(out), cfg)
+    except BaseException as exc:
+        env.close()
+        if pbar is not None:
+            pbar.close()
+        if isinstance(exc, AssertionError | TypeError):
+            raise ValueError(f"bad options for {model_cls.__name__}: {exc}") from exc
+        raise
     state["model"] = model
     n_cycles = int(round(float(cfg["env_kwargs"].get("trial_seconds", 10.0)) / 0.02))
     try:
