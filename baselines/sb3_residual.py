@@ -124,7 +124,9 @@ def check_options(model_cls: Any, options: Mapping[str, Any]) -> None:
     """
     import inspect
 
-    known = set(inspect.signature(model_cls.__init__).parameters) - {"self", "env"}
+    # the drivers set seed, device and verbose themselves (as options: a TypeError later)
+    fixed = {"self", "env", "seed", "device", "verbose", "_init_setup_model"}
+    known = set(inspect.signature(model_cls.__init__).parameters) - fixed
     bad = sorted(set(options) - known)
     if bad:
         raise ValueError(
