@@ -394,7 +394,10 @@ def run_residual_config(out: Path, cfg: Mapping[str, Any], progress: bool = True
             raise ValueError(f"bad options for {model_cls.__name__}: {exc}") from exc
         raise
     state["model"] = model
-    n_cycles = int(round(float(cfg["env_kwargs"].get("trial_seconds", 10.0)) / 0.02))
+    # an upper bound on the steps of the budget (the env's cycle count, with its control_dt)
+    kw = cfg["env_kwargs"]
+    dt = float(kw.get("control_dt", 0.02))
+    n_cycles = max(1, int(round(float(kw.get("trial_seconds", 10.0)) / dt)))
     try:
         model.learn(total_timesteps=budget * n_cycles + 1)
     except _BudgetSpent:
