@@ -404,6 +404,8 @@ def run_residual_config(out: Path, cfg: Mapping[str, Any], progress: bool = True
         pass
     try:
         evaluate(final=True)
+        if not holdout:  # no held-out evaluation saved it (holdout 0)
+            _save_policy(model, folder.dir, cfg)
     finally:
         env.close()
         if state["eval_env"] is not None:
