@@ -261,11 +261,15 @@ def load_policy(folder: Path) -> tuple[dict[str, Any], Callable[[np.ndarray], np
     :return: ``(policy.json content, act)`` where ``act`` maps a scaled observation to an action.
     :raises RunError: missing or corrupt files.
     """
+    import pickle
+
     import torch
 
     folder = Path(folder)
     try:
         meta = json.loads((folder / POLICY_JSON).read_text(encoding="utf-8"))
+        if not isinstance(meta, dict):
+            raise ValueError(f"{POLICY_JSON} is not a JSON object")
         algo = meta["algo"]
         env = make_env(meta["env_id"], meta["env_kwargs"], trial_seconds=0.02)
         opts = copy.deepcopy(dict(meta["options"]))
@@ -273,8 +277,17 @@ def load_policy(folder: Path) -> tuple[dict[str, Any], Callable[[np.ndarray], np
         state = torch.load(folder / meta["weights"], weights_only=True, map_location="cpu")
         model.policy.load_state_dict(state)
         env.close()
-    except (OSError, KeyError, ValueError, RuntimeError, json.JSONDecodeError) as exc:
-        raise RunError(f"{folder}: cannot load the policy: {exc}") from exc
+    except (
+        OSError,
+        KeyError,
+        ValueError,
+        TypeError,  # bad env kwargs or options in policy.json
+        AssertionError,
+        RuntimeError,
+        pickle.UnpicklingError,  # policy.pt not a torch file
+    ) as exc:
+        msg = " ".join(str(exc).split())
+        raise RunError(f"{folder}: cannot load the policy: {type(exc).__name__}: {msg}") from exc
     return meta, policy_act(model)
 
 
