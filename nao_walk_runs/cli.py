@@ -86,6 +86,9 @@ def _load_best(path: str) -> dict[str, Any]:
         data = json.loads(p.read_text(encoding="utf-8"))
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise CliError(f"{path} is corrupt: not valid JSON") from exc
+    if isinstance(data, dict) and data.get("policy_json"):
+        # a trained per-cycle policy's result: its "normalized" is only the base gait
+        raise CliError(f"{path}: the trained policy's {data['policy_json']} is missing beside it")
     x = data.get("normalized") if isinstance(data, dict) else None
     if (
         not isinstance(x, list)
