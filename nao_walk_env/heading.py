@@ -2,7 +2,7 @@
 
 An optional controller extension (keyword ``heading_gain``), beyond the paper.
 The paper's controller has no sense of direction: small asymmetries turn the
-walk into a curve (the default gait drifts about 3.4 m sideways in 30 s).
+walk into a curve (the default gait drifts 3.3 m sideways in 30 s on average).
 This module integrates the gyro's yaw rate (torso frame, the robot's own
 sensor) into a heading estimate ``psi`` (rad, 0 at the start of the trial,
 positive = turned left) and turns it into a turn command::
