@@ -331,6 +331,12 @@ def run_residual_config(out: Path, cfg: Mapping[str, Any], progress: bool = True
         n = int(cfg["holdout"])
         if not due or n <= 0:
             return
+        if due == ["final"] and holdout and holdout[-1]["at_trials"] == len(records):
+            # nothing was learned since the last evaluation: the same policy, the same figures
+            rec = {**holdout[-1], "due": "final", "covers": ["final"], "final": True}
+            folder.log_holdout(rec)
+            holdout.append(rec)
+            return
         if state["eval_env"] is None:
             state["eval_env"] = make_env(cfg["env_id"], cfg["env_kwargs"])
         seeds = holdout_seeds(int(cfg["holdout_seed"]), n)
