@@ -541,6 +541,23 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_report(args: argparse.Namespace) -> int:
+    """``nao-walk report DIR``: rewrite a comparison's report; ``--export DEST`` copies it."""
+    from .compare import export_comparison, read_comparison, write_comparison_report
+
+    try:
+        cfg = read_comparison(Path(args.dir))
+        if args.export:
+            files = export_comparison(Path(args.dir), Path(args.export))
+            print(f"exported {len(files)} files to {args.export}")
+        else:
+            write_comparison_report(Path(args.dir), cfg)
+    except RunError as exc:
+        raise CliError(str(exc)) from exc
+    print(f"report: {Path(args.export or args.dir) / 'report.md'}")
+    return 0
+
+
 def _holdout_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--seeds-per-candidate",
@@ -630,6 +647,15 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--resume", metavar="DIR", help="continue the comparison in DIR")
     c.add_argument("--no-progress", action="store_true", help="no progress bar")
     c.set_defaults(func=cmd_compare)
+
+    rp = sub.add_parser("report", help="rewrite a comparison's report (and export it)")
+    rp.add_argument("dir", help="a comparison folder")
+    rp.add_argument(
+        "--export",
+        metavar="DEST",
+        help="copy the report and each run's small files (no trial logs) to DEST",
+    )
+    rp.set_defaults(func=cmd_report)
 
     ls = sub.add_parser("optimizers", help="list the optimizer plugins and their options")
     ls.add_argument("--json", action="store_true", help="machine-readable listing")

@@ -517,3 +517,45 @@ def write_comparison_report(out: Path, cfg: Mapping[str, Any]) -> dict[str, Any]
         budget=int(cfg["budget"]),
         command=cmd,
     )
+
+
+#: Files of a run folder kept by :func:`export_comparison` (small: no trial log).
+EXPORT_RUN_FILES = ("config.json", "status.json", "holdout.jsonl", "best.json", "summary.md")
+
+
+def export_comparison(out: Path, dest: Path) -> list[str]:
+    """Rewrite the report of a comparison and copy its compact form to ``dest``.
+
+    ``dest`` gets ``compare.json``, the report (``report.md``, ``table.csv``,
+    PNGs, ``utilization.json``) and, per run, :data:`EXPORT_RUN_FILES` (no
+    trial logs: tens of KB per run instead of MB). Unfinished runs are copied
+    whole, so ``nao-walk compare --resume DEST`` continues the comparison from
+    the exported folder.
+
+    :return: the files written, relative to ``dest``.
+    :raises RunError: ``out`` is not a comparison folder, or ``dest`` is ``out``.
+    """
+    out, dest = Path(out), Path(dest)
+    cfg = read_comparison(out)
+    if dest.resolve() == out.resolve():
+        raise RunError("export destination is the comparison folder itself")
+    write_comparison_report(out, cfg)
+    written: list[str] = []
+    dest.mkdir(parents=True, exist_ok=True)
+    for p in sorted(out.iterdir()):
+        if p.is_file() and p.name != ".lock" and p.name != EVENTS:
+            shutil.copy2(p, dest / p.name)
+            written.append(p.name)
+    for r in cfg["runs"]:
+        src, dst = out / r["dir"], dest / r["dir"]
+        if not src.exists():
+            continue
+        dst.mkdir(parents=True, exist_ok=True)
+        if _complete(src):
+            names = [n for n in EXPORT_RUN_FILES if (src / n).exists()]
+        else:
+            names = [q.name for q in src.iterdir() if q.is_file() and q.name != ".lock"]
+        for n in names:
+            shutil.copy2(src / n, dst / n)
+            written.append(f"{r['dir']}/{n}")
+    return written

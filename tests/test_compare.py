@@ -250,3 +250,29 @@ def test_resume_after_kill9_keeps_complete_runs_and_ends_as_uninterrupted(compar
     assert util["runs_this_session"] == left[-1]
     table = (out / "table.csv").read_text().splitlines()
     assert len(table) == 4 and all(",1,1,1," in row for row in table[1:])
+
+
+def test_export_is_small_and_resumable(comparison, tmp_path, capsys):
+    """`nao-walk report DIR --export DEST`: report + small per-run files; DEST resumes.
+
+    A run missing from the export (as if never started) is run by `compare --resume DEST`
+    and ends equal to the original's; the exported complete runs are left as they were.
+    """
+    dest = tmp_path / "exp"
+    assert main(["report", str(comparison), "--export", str(dest)]) == 0
+    assert (dest / "report.md").is_file() and (dest / "table.csv").is_file()
+    for d in EXPECTED:
+        names = {p.name for p in (dest / "runs" / d).iterdir()}
+        assert names == {"config.json", "status.json", "holdout.jsonl", "best.json", "summary.md"}
+    gone = "random@full/seed1"
+    for p in (dest / "runs" / gone).iterdir():
+        p.unlink()
+    (dest / "runs" / gone).rmdir()
+    kept = snapshot(dest / "runs" / "cma@full" / "seed0")
+    assert main(["compare", "--resume", str(dest), "--no-progress"]) == 0
+    assert snapshot(dest / "runs" / "cma@full" / "seed0") == kept
+    assert read_holdout(dest / "runs" / gone) == read_holdout(comparison / "runs" / gone)
+    assert read_status(dest / "runs" / gone)["complete"]
+    capsys.readouterr()
+    assert main(["report", str(tmp_path / "nowhere")]) == 2
+    assert "not a comparison folder" in capsys.readouterr().err
