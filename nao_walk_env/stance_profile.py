@@ -3,9 +3,13 @@
 An optional controller extension (keyword ``stance_profile``), beyond the
 paper. Eq. (3) moves the support foot as ``x = (alpha/2) cos(phi)``: its speed
 ``(alpha/2) omega |sin(phi)|`` peaks at mid-support at ``pi/2`` times the
-mean support speed ``alpha omega / pi``. The joints' speed limit (6.1395 rad/s,
-:data:`nao_walk_env.pd.MAX_JOINT_SPEED`) caps that peak, so it caps the mean
-walking speed at ``2/pi`` of what the joints could carry.
+mean support speed ``alpha omega / pi``. The linear profile removes that peak
+from the support phase only: the swing of eq. (5)-(6) still moves the foot at
+a peak of ``pi/2`` times its mean, and the hip, knee and ankle rates peak in
+the swing, so the joint-speed ceiling of the controller is the same for both
+profiles (``benchmarks/bench_kinematic_ceiling.py``, BENCHMARKS.md "Kinematic
+ceiling"). What the option changes is the support's timing (a constant
+backward sweep instead of slow ends and a fast middle).
 
 - ``"cosine"`` (default): eq. (3)-(6), exactly
   :func:`nao_walk_env.trajectory.foot_target` (the same function, same bits).
