@@ -1,6 +1,7 @@
 """SB3 / sb3-contrib policies on ``NaoWalkResidual-v0``: a policy modulates the CPG every cycle.
 
-The same run folder as every other driver (:mod:`nao_walk_runs.runfolder`):
+The same run folder as every other driver (:mod:`nao_walk_runs.runfolder`;
+what this driver shares with :mod:`baselines.sb3_baseline` is in :mod:`baselines.common`):
 each training *episode* (one 10 s trial, up to 500 control cycles) is one
 line of ``trials.jsonl``, reset with :func:`nao_walk_runs.task.train_seed`
 ``(run seed, episode)``; the budget counts episodes, and training stops
@@ -19,10 +20,8 @@ statistics to save), so the policy file is all a user needs.
 
 from __future__ import annotations
 
-import argparse
 import copy
 import json
-import sys
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -30,21 +29,27 @@ from typing import Any
 
 import numpy as np
 
-from nao_walk_runs.atomic import RunError, atomic_write_json
-from nao_walk_runs.driver import check_env_kwargs, check_holdout
-from nao_walk_runs.evaluation import holdout_seeds, report
-from nao_walk_runs.runfolder import (
-    PARTIAL,
-    RunFolder,
-    best_record,
-    build_config,
-    holdout_due,
-    trial_record,
+from baselines.common import (
+    POLICY,
+    BudgetSpent,
+    SB3Run,
+    build_sb3_config,
+    cli_inputs,
+    cli_main,
+    holdout_args,
+    model_class,
+    parse_cli,
+    save_weights,
 )
+from baselines.common import check_options as check_options  # re-exported: moved there
+from nao_walk_runs.atomic import RunError, atomic_write_json
+from nao_walk_runs.driver import check_env_kwargs
+from nao_walk_runs.evaluation import report
+from nao_walk_runs.runfolder import RunFolder, best_record, trial_record
 from nao_walk_runs.task import WalkTask, train_seed
 
 ENV_ID = "nao_walk_env:NaoWalkResidual-v0"
-POLICY, POLICY_JSON = "policy.pt", "policy.json"
+POLICY_JSON = "policy.json"
 
 #: Settings for budgets of a few hundred episodes on 2 cores. Small initial
 #: action noise: the zero action is the base gait, so exploration starts near it.
@@ -104,35 +109,8 @@ OBS_SCALE = obs_scale()
 
 
 def _model_class(algo: str) -> Any:
-    try:
-        import stable_baselines3 as sb3
-    except ImportError as exc:  # optional part
-        raise ImportError("RL baselines need: pip install 'nao-walk[sb3]'") from exc
-    if algo == "ars":
-        try:
-            from sb3_contrib import ARS
-        except ImportError as exc:
-            raise ImportError("ARS needs sb3-contrib: pip install 'nao-walk[sb3]'") from exc
-        return ARS
-    return {"ppo": sb3.PPO, "sac": sb3.SAC}[algo]
-
-
-def check_options(model_cls: Any, options: Mapping[str, Any]) -> None:
-    """Refuse option names the algorithm's constructor does not take (before any file exists).
-
-    :raises ValueError: an unknown name.
-    """
-    import inspect
-
-    # the drivers set seed, device and verbose themselves (as options: a TypeError later)
-    fixed = {"self", "env", "seed", "device", "verbose", "_init_setup_model"}
-    known = set(inspect.signature(model_cls.__init__).parameters) - fixed
-    bad = sorted(set(options) - known)
-    if bad:
-        raise ValueError(
-            f"unknown option(s) {', '.join(bad)} for {model_cls.__name__}; "
-            f"known: {', '.join(sorted(known))}"
-        )
+    """The SB3 class of one of :data:`ALGOS` (see :func:`baselines.common.model_class`)."""
+    return model_class(algo, ALGOS, "RL baselines")
 
 
 def make_env(env_id: str, env_kwargs: Mapping[str, Any], **extra: Any) -> Any:
@@ -181,25 +159,20 @@ def prepare_residual_config(
         raise ValueError(
             "seeds per candidate must be 1 for a per-cycle policy (it acts per episode)"
         )
-    if algo_kwargs is not None and not isinstance(algo_kwargs, Mapping):
-        raise ValueError("algorithm options must be a JSON object")
-    check_options(_model_class(algo), algo_kwargs or {})
-    check_holdout(holdout, holdout_every)
-    if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
-        raise ValueError(f"budget must be a positive integer, got {budget!r}")
-    task = WalkTask(dict(env_kwargs or {}), env_id, 1)
-    settings = {**ALGOS[algo], **dict(algo_kwargs or {})}
-    return build_config(
-        f"sb3-{algo}",
-        settings,
+    return build_sb3_config(
+        ALGOS,
+        algo,
         budget,
         seed,
-        task.config(),
+        env_kwargs,
+        algo_kwargs,
+        model_cls=_model_class,
+        env_id=env_id,
+        seeds_per_candidate=1,
         holdout=holdout,
         holdout_every=holdout_every,
         holdout_seed=holdout_seed,
-        extra_versions=("stable-baselines3", "sb3-contrib", "torch"),
-        algo=algo,
+        budget_rule="a positive integer",
         obs_scale=[float(v) for v in OBS_SCALE],
     )
 
@@ -226,22 +199,8 @@ def run_episodes(
 
 
 def _save_policy(model: Any, folder: Path, cfg: Mapping[str, Any]) -> None:
-    import os
-    import tempfile
-
-    import torch
-
-    from nao_walk_runs.atomic import share_mode
-
-    fd, tmp = tempfile.mkstemp(prefix=f".{POLICY}.", suffix=".tmp", dir=folder)
-    os.close(fd)
-    try:
-        torch.save(model.policy.state_dict(), tmp)
-        share_mode(tmp)
-        os.replace(tmp, folder / POLICY)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    """Save ``policy.pt`` and the ``policy.json`` that rebuilds the model around it."""
+    save_weights(model, folder / POLICY)
     atomic_write_json(
         folder / POLICY_JSON,
         {
@@ -291,10 +250,6 @@ def load_policy(folder: Path) -> tuple[dict[str, Any], Callable[[np.ndarray], np
     return meta, policy_act(model)
 
 
-class _BudgetSpent(Exception):
-    """Raised at the reset that would start the episode after the budget."""
-
-
 def run_residual_config(out: Path, cfg: Mapping[str, Any], progress: bool = True) -> dict:
     """Train as ``cfg`` (from :func:`prepare_residual_config`) into the new run folder ``out``.
 
@@ -311,92 +266,42 @@ def run_residual_config(out: Path, cfg: Mapping[str, Any], progress: bool = True
     seed, budget = int(cfg["seed"]), int(cfg["budget"])
     base = [float(v) for v in _base_gait(cfg["env_kwargs"])]
     phys = task.physical(base)
-    folder: RunFolder
-    t0 = time.time()
-    records: list[dict[str, Any]] = []
-    holdout: list[dict[str, Any]] = []
-    best_trial: dict[str, Any] | None = None
-    state: dict[str, Any] = {"model": None, "eval_env": None}
-    pbar = None
-    if progress:
-        from tqdm import tqdm
+    model: Any = None
 
-        pbar = tqdm(total=budget, unit="episode", file=sys.stderr, dynamic_ncols=True)
+    def walk(eval_env: Any, seeds: list[int]) -> tuple[Any, dict[str, float], dict[str, Any]]:
+        """The deterministic policy on the held-out seeds; the record names the base gait."""
+        return base, phys, report(seeds, run_episodes(policy_act(model), eval_env, seeds))
 
-    def evaluate(final: bool) -> None:
-        done = {h["due"] for h in holdout}
-        due = [d for d in holdout_due(cfg, len(records)) if d not in done]
-        if final and "final" not in done:
-            due.append("final")
-        n = int(cfg["holdout"])
-        if not due or n <= 0:
-            return
-        if due == ["final"] and holdout and holdout[-1]["at_trials"] == len(records):
-            # nothing was learned since the last evaluation: the same policy, the same figures
-            rec = {**holdout[-1], "due": "final", "covers": ["final"], "final": True}
-            folder.log_holdout(rec)
-            holdout.append(rec)
-            return
-        if state["eval_env"] is None:
-            state["eval_env"] = make_env(cfg["env_id"], cfg["env_kwargs"])
-        seeds = holdout_seeds(int(cfg["holdout_seed"]), n)
-        res = report(seeds, run_episodes(policy_act(state["model"]), state["eval_env"], seeds))
-        rec = {
-            "due": due[-1],
-            "covers": due,
-            "final": due[-1] == "final",
-            "at_episodes": len(records),
-            "at_trials": len(records),
-            "generation": len(records),
-            "normalized": base,
-            "physical": phys,
-            "holdout_seed": int(cfg["holdout_seed"]),
-            "policy": POLICY,
-            **res,
-        }
-        folder.log_holdout(rec)
-        holdout.append(rec)
-        _save_policy(state["model"], folder.dir, cfg)
-        if pbar is not None:
-            pbar.set_postfix_str(
-                f"held-out {rec['episodes'] - rec['falls']}/{rec['episodes']} no fall, "
-                f"{rec['distance_mean_m']:.2f} m"
-            )
+    run = SB3Run(
+        cfg,
+        episodes_per_trial=1,
+        make_eval_env=lambda: make_env(cfg["env_id"], cfg["env_kwargs"]),
+        walk=walk,
+        save_policy=lambda: _save_policy(model, run.run_folder.dir, cfg),
+        progress=progress,
+    )
 
     class EpisodeLogger(gym.Wrapper):
         """Seeds each reset from the run seed; logs each finished episode as a trial."""
 
         def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
             del seed
-            if len(records) >= budget:
-                raise _BudgetSpent
-            self._seed = train_seed(int(cfg["seed"]), len(records), 0)
+            if run.trials >= budget:
+                raise BudgetSpent  # the episode after the budget is never started
+            self._seed = train_seed(int(cfg["seed"]), run.trials, 0)
             return self.env.reset(seed=self._seed, options=options)
 
         def step(self, action: np.ndarray):
-            nonlocal best_trial
             obs, reward, term, trunc, info = self.env.step(action)
             if term or trunc:
                 r, inf = float(info["trial_reward"]), episode_info(info)
                 res = task.result([(r, inf)])
-                rec = trial_record(
-                    len(records),
-                    len(records),
-                    0,
-                    base,
-                    phys,
-                    [{"k": 0, "reset_seed": self._seed, "reward": r, "info": inf}],
-                    res.value,
-                    res.metrics,
-                    res.value,
+                n = run.trials
+                eps = [{"k": 0, "reset_seed": self._seed, "reward": r, "info": inf}]
+                run.log_trial(
+                    trial_record(n, n, 0, base, phys, eps, res.value, res.metrics, res.value)
                 )
-                folder.log_trial(rec)
-                records.append(rec)
-                if best_trial is None or rec["fitness"] > best_trial["fitness"]:
-                    best_trial = rec
-                if pbar is not None:
-                    pbar.update(1)
-                evaluate(final=False)
+                run.evaluate(final=False)
             return obs, reward, term, trunc, info
 
     env = EpisodeLogger(make_env(cfg["env_id"], cfg["env_kwargs"]))
@@ -404,60 +309,32 @@ def run_residual_config(out: Path, cfg: Mapping[str, Any], progress: bool = True
     policy = opts.pop("policy", "MlpPolicy")
     try:  # bad option values (a policy name, n_steps=0...) fail before any file
         model = model_cls(policy, env, seed=seed, device="cpu", verbose=0, **opts)
-        folder = RunFolder.create(Path(out), cfg)
+        run.folder = RunFolder.create(Path(out), cfg)
     except BaseException as exc:
-        env.close()
-        if pbar is not None:
-            pbar.close()
+        run.close(env)
         if isinstance(exc, AssertionError | TypeError):
             raise ValueError(f"bad options for {model_cls.__name__}: {exc}") from exc
         raise
-    state["model"] = model
     # an upper bound on the steps of the budget (the env's cycle count, with its control_dt)
     kw = cfg["env_kwargs"]
     dt = float(kw.get("control_dt", 0.02))
     n_cycles = max(1, int(round(float(kw.get("trial_seconds", 10.0)) / dt)))
     try:
-        model.learn(total_timesteps=budget * n_cycles + 1)
-    except _BudgetSpent:
-        pass
-    try:
-        evaluate(final=True)
-        if not holdout:  # no held-out evaluation saved it (holdout 0)
-            _save_policy(model, folder.dir, cfg)
+        run.train(model, budget * n_cycles + 1)
+        if not run.holdout:  # no held-out evaluation saved it (holdout 0)
+            _save_policy(model, run.run_folder.dir, cfg)
     finally:
-        env.close()
-        if state["eval_env"] is not None:
-            state["eval_env"].close()
-        if pbar is not None:
-            pbar.close()
-    wall = time.time() - t0
-    if holdout:
-        h = holdout[-1]
-        hold = {k: v for k, v in h.items() if k not in ("normalized", "physical")}
-    else:
-        hold = None
-    best = best_record(cfg, base, phys, hold, best_trial, policy=POLICY, policy_json=POLICY_JSON)
-    folder.write_best(best)
+        run.close(env)
+    wall = time.time() - run.t0
+    best = best_record(
+        cfg, base, phys, run.last_holdout(), run.best_trial, policy=POLICY, policy_json=POLICY_JSON
+    )
     extra = {
-        "episodes": len(records),
+        "episodes": run.episodes,
         "wall time in total (s)": round(wall, 1),
         "policy": f"{POLICY} ({POLICY_JSON})",
     }
-    folder.write_reports(cfg, records, holdout, best, extra)
-    (folder.dir / PARTIAL).unlink(missing_ok=True)
-    folder.write_status(
-        {
-            "complete": True,
-            "trials": len(records),
-            "episodes": len(records),
-            "budget": budget,
-            "holdout_evaluations": len(holdout),
-            "wall_time_s": round(wall, 3),
-        }
-    )
-    folder.close()
-    return best
+    return run.finish(best, extra, wall)
 
 
 def _base_gait(env_kwargs: Mapping[str, Any]) -> np.ndarray:
@@ -468,42 +345,17 @@ def _base_gait(env_kwargs: Mapping[str, Any]) -> np.ndarray:
 
 def main(argv: list[str] | None = None) -> int:
     """Command line: ``python -m baselines.sb3_residual --algo ars --budget 200 --out DIR``."""
-    from nao_walk_runs.task import resolve_env_kwargs
+    desc = "RL on NaoWalkResidual-v0 into a run folder"
+    args = parse_cli(argv, desc, ALGOS, "ars", 200, seeds_per_candidate=False)
 
-    ap = argparse.ArgumentParser(description="RL on NaoWalkResidual-v0 into a run folder")
-    ap.add_argument("--algo", default="ars", help=f"one of {', '.join(ALGOS)}")
-    ap.add_argument("--budget", type=int, default=200, help="training episodes (200)")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--env-kwargs", default=None, help="env kwargs: JSON object or preset name")
-    ap.add_argument("--options", default=None, help="algorithm settings (JSON object)")
-    ap.add_argument("--holdout", type=int, default=20, help="held-out episodes (20)")
-    ap.add_argument("--holdout-every", type=int, default=None, help="held-out period (episodes)")
-    ap.add_argument("--holdout-seed", type=int, default=0, help="held-out seed (0)")
-    ap.add_argument("--no-progress", action="store_true")
-    ap.add_argument("--out", required=True, help="new run folder")
-    args = ap.parse_args(argv)
-    try:
+    def run() -> dict[str, Any]:
+        env_kwargs, opts = cli_inputs(args)
         cfg = prepare_residual_config(
-            args.algo,
-            args.budget,
-            args.seed,
-            resolve_env_kwargs(args.env_kwargs),
-            json.loads(args.options) if args.options else None,
-            holdout=args.holdout,
-            holdout_every=args.holdout_every,
-            holdout_seed=args.holdout_seed,
+            args.algo, args.budget, args.seed, env_kwargs, opts, **holdout_args(args)
         )
-        best = run_residual_config(Path(args.out), cfg, progress=not args.no_progress)
-    except (ValueError, ImportError, RunError) as exc:
-        print(f"sb3_residual: {exc}", file=sys.stderr)
-        return 2
-    h = best.get("holdout")
-    if h:
-        print(
-            f"held-out: {h['episodes'] - h['falls']}/{h['episodes']} without a fall, "
-            f"distance {h['distance_mean_m']:.3f} m"
-        )
-    return 0
+        return run_residual_config(Path(args.out), cfg, progress=not args.no_progress)
+
+    return cli_main("sb3_residual", run)
 
 
 if __name__ == "__main__":

@@ -14,7 +14,7 @@ import os
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -108,6 +108,68 @@ def _check_env(env_kwargs: dict[str, Any]) -> None:
         raise CliError(str(exc)) from exc
 
 
+def _run_settings(args: argparse.Namespace) -> dict[str, Any]:
+    """K, held-out settings and backend of a new run or comparison, from the command line."""
+    return {
+        "seeds_per_candidate": args.seeds_per_candidate,
+        "holdout": args.holdout,
+        "holdout_every": args.holdout_every,
+        "holdout_seed": args.holdout_seed,
+        "backend": args.backend or "process",
+        "workers": args.workers or 2,
+        "ray_address": args.ray_address,
+    }
+
+
+def _resume_override(args: argparse.Namespace) -> dict[str, Any]:
+    """The backend settings a resume takes from the command line (None: the folder's own)."""
+    return {"backend": args.backend, "workers": args.workers, "ray_address": args.ray_address}
+
+
+def _check_new_folder(out: Path) -> None:
+    """Refuse to start a new run or comparison in a folder that holds anything.
+
+    :raises CliError: ``out`` is a file or a non-empty directory.
+    """
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise CliError(f"{out} exists and is not empty (use --resume {out} to continue it)")
+
+
+def _run_or_resume(
+    command: str,
+    run: Callable[..., dict[str, Any]],
+    out: Path,
+    config: dict[str, Any] | None,
+    args: argparse.Namespace,
+    override: dict[str, Any] | None,
+) -> dict[str, Any] | None:
+    """Run (or resume) ``nao-walk COMMAND`` into ``out``.
+
+    :param command: ``optimize`` or ``compare``, for the resume hint.
+    :param run: :func:`~nao_walk_runs.driver.run_optimization` or
+        :func:`~nao_walk_runs.compare.run_comparison`.
+    :param out: the run or comparison folder.
+    :param config: the new folder's config (None to resume).
+    :param args: the parsed command line (``resume``, ``no_progress``).
+    :param override: backend settings of a resume.
+    :return: ``run``'s result, or None when interrupted (the resume hint printed).
+    :raises CliError: the run fails on bad input (RunError, ImportError).
+    """
+    try:
+        return run(
+            out,
+            config,
+            resume=bool(args.resume),
+            progress=not args.no_progress,
+            backend_override=override,
+        )
+    except (RunError, ImportError) as exc:
+        raise CliError(str(exc)) from exc
+    except KeyboardInterrupt:
+        print(f"\ninterrupted; continue with: nao-walk {command} --resume {out}", file=sys.stderr)
+        return None
+
+
 # -- optimize ----------------------------------------------------------------------
 
 
@@ -128,11 +190,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
             raise CliError(str(exc)) from exc
         out = Path(args.resume)
         config = None
-        override = {
-            "backend": args.backend,
-            "workers": args.workers,
-            "ray_address": args.ray_address,
-        }
+        override = _resume_override(args)
         if args.backend is not None and args.backend not in ("serial", "process", "ray"):
             raise CliError(f"unknown backend {args.backend!r}; known: serial, process, ray")
     else:
@@ -145,13 +203,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
                 args.budget,
                 args.seed,
                 env_kwargs,
-                seeds_per_candidate=args.seeds_per_candidate,
-                holdout=args.holdout,
-                holdout_every=args.holdout_every,
-                holdout_seed=args.holdout_seed,
-                backend=args.backend or "process",
-                workers=args.workers or 2,
-                ray_address=args.ray_address,
+                **_run_settings(args),
             )
         except (RegistryError, OptionsError, RunError, ImportError) as exc:
             raise CliError(str(exc)) from exc
@@ -159,22 +211,11 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         out = Path(
             args.out or f"runs/{args.optimizer}-seed{args.seed}-{time.strftime('%Y%m%d-%H%M%S')}"
         )
-        if out.exists() and (not out.is_dir() or any(out.iterdir())):
-            raise CliError(f"{out} exists and is not empty (use --resume {out} to continue it)")
+        _check_new_folder(out)
         cfg = config
         override = None
-    try:
-        res = run_optimization(
-            out,
-            config=config,
-            resume=bool(args.resume),
-            progress=not args.no_progress,
-            backend_override=override,
-        )
-    except (RunError, ImportError) as exc:
-        raise CliError(str(exc)) from exc
-    except KeyboardInterrupt:
-        print(f"\ninterrupted; continue with: nao-walk optimize --resume {out}", file=sys.stderr)
+    res = _run_or_resume("optimize", run_optimization, out, config, args, override)
+    if res is None:
         return 130
     best = res["best"]
     print(f"run folder: {out}")
@@ -485,17 +526,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
         except RunError as exc:
             raise CliError(str(exc)) from exc
         out, config = Path(args.resume), None
-        override = {
-            "backend": args.backend,
-            "workers": args.workers,
-            "ray_address": args.ray_address,
-        }
+        override = _resume_override(args)
     else:
         if not args.optimizers:
             raise CliError("--optimizers is required for a new comparison")
         out = Path(args.out or f"runs/compare-{time.strftime('%Y%m%d-%H%M%S')}")
-        if out.exists() and (not out.is_dir() or any(out.iterdir())):
-            raise CliError(f"{out} exists and is not empty (use --resume {out} to continue it)")
+        _check_new_folder(out)
         variants = _json_arg(args.variants, "--variants") if args.variants else None
         try:
             config = prepare_comparison(
@@ -505,30 +541,14 @@ def cmd_compare(args: argparse.Namespace) -> int:
                 variants=variants,
                 env_kwargs=_env_kwargs(args.env_kwargs),
                 options=_json_arg(args.options, "--options"),
-                seeds_per_candidate=args.seeds_per_candidate,
-                holdout=args.holdout,
-                holdout_every=args.holdout_every,
-                holdout_seed=args.holdout_seed,
-                backend=args.backend or "process",
-                workers=args.workers or 2,
-                ray_address=args.ray_address,
+                **_run_settings(args),
                 seed_base=args.seed_base,
                 env_id=args.env_id,
             )
         except (RunError, ImportError) as exc:
             raise CliError(str(exc)) from exc
-    try:
-        res = run_comparison(
-            out,
-            config,
-            resume=bool(args.resume),
-            progress=not args.no_progress,
-            backend_override=override,
-        )
-    except (RunError, ImportError) as exc:
-        raise CliError(str(exc)) from exc
-    except KeyboardInterrupt:
-        print(f"\ninterrupted; continue with: nao-walk compare --resume {out}", file=sys.stderr)
+    res = _run_or_resume("compare", run_comparison, out, config, args, override)
+    if res is None:
         return 130
     u = res["utilization"]
     print(f"comparison folder: {out} (report: {out / 'report.md'})")

@@ -146,17 +146,12 @@ def prepare_comparison(
     from optimizers.base import OptionsError
     from optimizers.registry import RegistryError
 
-    from .backends import BACKENDS, import_ray
-    from .driver import check_env_kwargs, prepare_config
+    from .driver import check_backend, check_env_kwargs, prepare_config
+    from .task import is_count
 
-    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
+    if not is_count(seeds):
         raise RunError(f"--seeds must be a positive integer, got {seeds!r}")
-    if backend not in BACKENDS:
-        raise RunError(f"unknown backend {backend!r}; known: {', '.join(BACKENDS)}")
-    if backend == "ray":
-        import_ray()
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise RunError(f"workers must be a positive integer, got {workers!r}")
+    check_backend(backend, workers)
     variants = check_variants(variants)
     if options is not None and not isinstance(options, Mapping):
         raise RunError("--options must be a JSON object keyed by optimizer name")

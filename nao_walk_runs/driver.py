@@ -44,7 +44,7 @@ from .runfolder import (
     holdout_due,
     trial_record,
 )
-from .task import ENV_ID, WalkTask, train_seed
+from .task import ENV_ID, WalkTask, is_count, train_seed
 
 
 def min_candidates(opt: Optimizer) -> int:
@@ -101,19 +101,14 @@ def prepare_config(
     :raises optimizers.RegistryError: unknown optimizer.
     """
     reg = registry or default_registry()
-    if backend not in BACKENDS:
-        raise RunError(f"unknown backend {backend!r}; known: {', '.join(BACKENDS)}")
-    if backend == "ray":
-        import_ray()
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise RunError(f"workers must be a positive integer, got {workers!r}")
+    check_backend(backend, workers)
     if env_kwargs is not None and not isinstance(env_kwargs, Mapping):
         raise RunError("env kwargs must be a JSON object")
     if options is not None and not isinstance(options, Mapping):
         raise RunError("optimizer options must be a JSON object")
     check_holdout(holdout, holdout_every)
     task = WalkTask(dict(env_kwargs or {}), env_id, seeds_per_candidate)
-    if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
+    if not is_count(budget):
         raise RunError(f"budget must be a positive integer, got {budget!r}")
     k = task.seeds_per_candidate
     if budget < k:
@@ -155,16 +150,30 @@ def prepare_config(
     )
 
 
+def check_backend(backend: str, workers: int) -> None:
+    """Validate a backend name and worker count (a run's or a comparison's).
+
+    :param backend: one of :data:`nao_walk_runs.backends.BACKENDS` (``ray`` is imported).
+    :param workers: episodes (or runs) at once.
+    :raises RunError: unknown backend, or a non-positive worker count.
+    :raises ImportError: ``ray`` without Ray installed.
+    """
+    if backend not in BACKENDS:
+        raise RunError(f"unknown backend {backend!r}; known: {', '.join(BACKENDS)}")
+    if backend == "ray":
+        import_ray()
+    if not is_count(workers):
+        raise RunError(f"workers must be a positive integer, got {workers!r}")
+
+
 def check_holdout(holdout: int, holdout_every: int | None) -> None:
     """Validate held-out settings.
 
     :raises RunError: negative count, or a non-positive period.
     """
-    if isinstance(holdout, bool) or not isinstance(holdout, int) or holdout < 0:
+    if not is_count(holdout, 0):
         raise RunError(f"holdout must be an integer >= 0, got {holdout!r}")
-    if holdout_every is not None and (
-        isinstance(holdout_every, bool) or not isinstance(holdout_every, int) or holdout_every < 1
-    ):
+    if holdout_every is not None and not is_count(holdout_every):
         raise RunError(f"holdout every must be a positive integer, got {holdout_every!r}")
 
 

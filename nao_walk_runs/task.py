@@ -96,6 +96,18 @@ def holdout_seed(seed: int, episode: int) -> int:
     return 2 * _seed(seed, 2, episode) + 1
 
 
+def is_count(value: Any, minimum: int = 1) -> bool:
+    """Whether ``value`` is an ``int`` (not a ``bool``) of at least ``minimum``.
+
+    The one check of every count a run is given: budget, K, workers, seeds,
+    held-out episodes and period.
+
+    :param value: the value given.
+    :param minimum: the smallest value allowed.
+    """
+    return not isinstance(value, bool) and isinstance(value, int) and value >= minimum
+
+
 def resolve_env_kwargs(spec: str | Mapping[str, Any] | None) -> dict[str, Any]:
     """Env keyword arguments from a preset name, a mapping, or a mapping with ``preset``.
 
@@ -177,7 +189,7 @@ class WalkTask:
 
     def __post_init__(self) -> None:
         k = self.seeds_per_candidate
-        if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+        if not is_count(k):
             raise RunError(f"seeds per candidate must be a positive integer, got {k!r}")
 
     # -- the box -----------------------------------------------------------------
