@@ -515,7 +515,15 @@ def write_comparison_report(out: Path, cfg: Mapping[str, Any]) -> dict[str, Any]
 
 
 #: Files of a run folder kept by :func:`export_comparison` (small: no trial log).
-EXPORT_RUN_FILES = ("config.json", "status.json", "holdout.jsonl", "best.json", "summary.md")
+EXPORT_RUN_FILES = (
+    "config.json",
+    "status.json",
+    "holdout.jsonl",
+    "best.json",
+    "summary.md",
+    "policy.pt",
+    "policy.json",
+)
 
 
 def export_comparison(out: Path, dest: Path) -> list[str]:
@@ -523,7 +531,8 @@ def export_comparison(out: Path, dest: Path) -> list[str]:
 
     ``dest`` gets ``compare.json``, the report (``report.md``, ``table.csv``,
     PNGs, ``utilization.json``) and, per run, :data:`EXPORT_RUN_FILES` (no
-    trial logs: tens of KB per run instead of MB). Unfinished runs are copied
+    trial logs: tens of KB per run instead of MB; trained policies' weights
+    are kept, so ``nao-walk evaluate/replay`` work on the export). Unfinished runs are copied
     whole, so ``nao-walk compare --resume DEST`` continues the comparison from
     the exported folder.
 

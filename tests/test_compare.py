@@ -263,7 +263,8 @@ def test_export_is_small_and_resumable(comparison, tmp_path, capsys):
     assert (dest / "report.md").is_file() and (dest / "table.csv").is_file()
     for d in EXPECTED:
         names = {p.name for p in (dest / "runs" / d).iterdir()}
-        assert names == {"config.json", "status.json", "holdout.jsonl", "best.json", "summary.md"}
+        small = {"config.json", "status.json", "holdout.jsonl", "best.json", "summary.md"}
+        assert names == (small | {"policy.pt"} if d.startswith("sac") else small)
     gone = "random@full/seed1"
     for p in (dest / "runs" / gone).iterdir():
         p.unlink()
