@@ -9,7 +9,8 @@ the difference gives the marginal cost of a candidate (so the env's
 construction and the run folder's set-up, paid once per run, are left out).
 Goal: K = 4 costs at most 4.05 x K = 1 per candidate, i.e. the machinery
 around the K episodes (journal, aggregation, records) adds little to the
-physics.
+physics. Times are this process's CPU time (the serial backend runs the
+episodes in this process), so other load on the machine barely moves them.
 
     python benchmarks/bench_seeds.py [--candidates 4] [--rounds 3] [--trial-seconds 10]
 """
@@ -62,9 +63,9 @@ def _once(reg: Registry, k: int, n: int, trial_seconds: float, tmp: Path) -> flo
     )
     out = Path(tempfile.mkdtemp(dir=tmp))
     os.rmdir(out)
-    t0 = time.perf_counter()
+    t0 = time.process_time()  # this process's CPU time: the serial backend runs here
     run_optimization(out, cfg, progress=False, registry=reg)
-    return (time.perf_counter() - t0) / n
+    return (time.process_time() - t0) / n
 
 
 def main(argv: list[str] | None = None) -> int:
