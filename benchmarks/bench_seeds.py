@@ -4,9 +4,12 @@ A constant optimizer asks ``--candidates`` copies of ``DEFAULT_ACTION`` (a gait
 that never falls, so every episode is a full trial and the comparison is not
 muddied by early falls); the real run loop (:func:`nao_walk_runs.driver.run_optimization`,
 serial backend, no held-out evaluation) scores them with K = 1 and K = 4 in
-interleaved rounds. Each configuration runs with ``n`` and ``2 n`` candidates and
-the difference gives the marginal cost of a candidate (so the env's
-construction and the run folder's set-up, paid once per run, are left out).
+interleaved rounds. The CPU time inside the episodes (``reset`` + ``step``) is
+measured apart from the rest of the run (the machinery: optimizer, journal,
+aggregation, records, checkpoints, reports, the env's construction), so the
+cost per candidate is ``K x episode + machinery(K)`` with one episode cost
+for both K (this VM's speed drifts by tens of percent between runs; the
+decomposition keeps that drift out of the ratio).
 Goal: K = 4 costs at most 4.05 x K = 1 per candidate, i.e. the machinery
 around the K episodes (journal, aggregation, records) adds little to the
 physics. Times are this process's CPU time (the serial backend runs the
@@ -26,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from nao_walk_runs.backends import EnvRunner
 from nao_walk_runs.driver import prepare_config, run_optimization
 from optimizers.base import BaseOptions, Optimizer
 from optimizers.registry import Registry, default_registry
@@ -48,7 +52,22 @@ class ConstantOptimizer(Optimizer):
         del candidates, results, fitness
 
 
-def _once(reg: Registry, k: int, n: int, trial_seconds: float, tmp: Path) -> float:
+_IN_ENV = [0.0]  # CPU seconds spent inside episodes (reset + step) in this process
+
+
+def _timed_call(self: EnvRunner, job: object) -> dict:
+    t0 = time.process_time()
+    try:
+        return _CALL(self, job)
+    finally:
+        _IN_ENV[0] += time.process_time() - t0
+
+
+_CALL = EnvRunner.__call__
+EnvRunner.__call__ = _timed_call  # the serial backend calls it in this process
+
+
+def _once(reg: Registry, k: int, n: int, trial_seconds: float, tmp: Path) -> tuple[float, float]:
     cfg = prepare_config(
         "constant",
         {},
@@ -63,9 +82,11 @@ def _once(reg: Registry, k: int, n: int, trial_seconds: float, tmp: Path) -> flo
     )
     out = Path(tempfile.mkdtemp(dir=tmp))
     os.rmdir(out)
+    _IN_ENV[0] = 0.0
     t0 = time.process_time()  # this process's CPU time: the serial backend runs here
     run_optimization(out, cfg, progress=False, registry=reg)
-    return (time.process_time() - t0) / n
+    total = time.process_time() - t0
+    return total, _IN_ENV[0]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -78,25 +99,29 @@ def main(argv: list[str] | None = None) -> int:
     reg = default_registry()
     reg.register("constant", ConstantOptimizer)
     print(f"load average before the run: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
-    t1, t4 = [], []
+    ep, m1, m4 = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
-        _once(reg, 1, 2, 0.2, Path(tmp))  # imports and env construction off the clock
+        _once(reg, 1, 2, 0.2, Path(tmp))  # imports off the clock
         for r in range(args.rounds):
             n, ts = args.candidates, args.trial_seconds
-            a1, a4 = _once(reg, 1, n, ts, Path(tmp)) * n, _once(reg, 4, n, ts, Path(tmp)) * n
-            b1 = _once(reg, 1, 2 * n, ts, Path(tmp)) * 2 * n
-            b4 = _once(reg, 4, 2 * n, ts, Path(tmp)) * 2 * n
-            t1.append((b1 - a1) / n)
-            t4.append((b4 - a4) / n)
+            for k, m in ((1, m1), (4, m4)):
+                total, env = _once(reg, k, n, ts, Path(tmp))
+                ep.append(env / (n * k))
+                m.append((total - env) / n)
             print(
-                f"round {r + 1}: K=1 {t1[-1]:.3f} s/candidate, K=4 {t4[-1]:.3f} s/candidate, "
-                f"ratio {t4[-1] / t1[-1]:.3f}",
+                f"round {r + 1}: episode {ep[-1]:.3f} s; machinery per candidate: "
+                f"K=1 {1000 * m1[-1]:.1f} ms, K=4 {1000 * m4[-1]:.1f} ms",
                 flush=True,
             )
-    m1, m4 = float(np.median(t1)), float(np.median(t4))
+    e, a1, a4 = (float(np.median(v)) for v in (ep, m1, m4))
+    ratio = (4 * e + a4) / (e + a1)
     print(
-        f"median: K=1 {m1:.3f} s, K=4 {m4:.3f} s per candidate; K=4 / K=1 = {m4 / m1:.3f} "
-        "(goal <= 4.05)"
+        f"median episode {e:.3f} CPU s; machinery per candidate K=1 {1000 * a1:.1f} ms, "
+        f"K=4 {1000 * a4:.1f} ms"
+    )
+    print(
+        f"K=4 / K=1 cost per candidate = (4 x episode + machinery K=4) / (episode + "
+        f"machinery K=1) = {ratio:.4f} (goal <= 4.05)"
     )
     return 0
 
