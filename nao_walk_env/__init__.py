@@ -13,7 +13,7 @@ from __future__ import annotations
 from gymnasium.envs.registration import register, registry
 
 from nao_walk_env.controller import RESIDUAL_NAMES, RESIDUAL_SCALES
-from nao_walk_env.gaits import DEFAULT_ACTION, DEFAULT_GAIT, GAITS
+from nao_walk_env.gaits import DEFAULT_ACTION, DEFAULT_GAIT, GAIT_ENV_KWARGS, GAITS
 from nao_walk_env.params import (
     N_PARAMS,
     PARAM_DOCS,
@@ -33,6 +33,7 @@ __all__ = [
     "DEFAULT_ACTION",
     "DEFAULT_GAIT",
     "GAITS",
+    "GAIT_ENV_KWARGS",
     "N_PARAMS",
     "PARAM_DOCS",
     "PARAM_HIGH",

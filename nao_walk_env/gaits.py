@@ -43,6 +43,10 @@ DEFAULT_ACTION = encode(from_dict(DEFAULT_GAIT))
 #: Named base gaits, normalized (``[-1, 1]^17``, order :data:`PARAM_NAMES`).
 GAITS: dict[str, np.ndarray] = {"default": DEFAULT_ACTION}
 
+#: The env kwargs a named gait needs beyond the paper's controller (a gait
+#: found with a controller extension on); absent names need none.
+GAIT_ENV_KWARGS: dict[str, dict[str, Any]] = {}
+
 
 def resolve_gait(gait: Any) -> np.ndarray:
     """A gait name of :data:`GAITS` or a normalized 17-vector, as a float64 copy.

@@ -76,12 +76,15 @@ def _load_best(path: str) -> dict[str, Any]:
     import nao_walk_env
     from nao_walk_env.params import N_PARAMS
 
-    gaits = getattr(nao_walk_env, "GAITS", {"default": nao_walk_env.DEFAULT_ACTION})
+    gaits = nao_walk_env.GAITS
     if path in gaits:
-        return {"normalized": [float(v) for v in gaits[path]], "env_kwargs": {}}
+        kw = dict(nao_walk_env.GAIT_ENV_KWARGS.get(path, {}))
+        return {"normalized": [float(v) for v in gaits[path]], "env_kwargs": kw}
     p = Path(path)
+    if p.is_dir():  # a run folder
+        p = p / "best.json"
     if not p.is_file():
-        raise CliError(f"{path}: no such file")
+        raise CliError(f"{p}: no such file")
     try:
         data = json.loads(p.read_text(encoding="utf-8"))
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
@@ -472,6 +475,45 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_card(args: argparse.Namespace) -> int:
+    """``nao-walk card GAIT|best.json ...``: each gait under every test condition."""
+    from .atomic import atomic_write_json, atomic_write_text
+    from .conditions import CONTROLLER_KEYS, card_rows, check_conditions, gait_card
+
+    if args.episodes < 1:
+        raise CliError("--episodes must be >= 1")
+    if args.backend not in ("serial", "process", "ray"):
+        raise CliError(f"unknown backend {args.backend!r}; known: serial, process, ray")
+    try:
+        names = check_conditions([c for c in args.conditions.split(",") if c])
+    except ValueError as exc:
+        raise CliError(str(exc)) from exc
+    gaits = []
+    for g in args.gaits:  # check every input before the first episode
+        best = _load_best(g)
+        # a run's best.json carries its training distribution: keep the controller only
+        kw = {k: v for k, v in (best.get("env_kwargs") or {}).items() if k in CONTROLLER_KEYS}
+        _check_env(kw)
+        gaits.append((g, np.asarray(best["normalized"]), kw))
+    out: dict[str, Any] = {"episodes": args.episodes, "seed": args.seed, "gaits": {}}
+    lines = [f"Held-out seeds: --seed {args.seed}, {args.episodes} episodes per condition.", ""]
+    for g, x, kw in gaits:
+        card = gait_card(
+            x, kw, names, args.episodes, args.seed, backend=args.backend, workers=args.workers
+        )
+        out["gaits"][g] = {"normalized": [float(v) for v in x], "env_kwargs": kw, "card": card}
+        block = [f"### {g}" + (f" ({json.dumps(kw)})" if kw else ""), "", *card_rows(card), ""]
+        lines += block
+        print("\n".join(block), flush=True)
+    if args.json:
+        atomic_write_json(Path(args.json), out)
+        print(f"wrote {args.json}")
+    if args.md:
+        atomic_write_text(Path(args.md), "\n".join(lines))
+        print(f"wrote {args.md}")
+    return 0
+
+
 def _print_eval(res: dict[str, Any], env_kwargs: dict[str, Any]) -> None:
     print(f"episodes {res['episodes']}, env kwargs {json.dumps(env_kwargs)}")
     print(f"success rate (no fall): {res['success_rate']:.0%} ({res['falls']} falls)")
@@ -716,6 +758,21 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--workers", type=int, default=2, help="workers")
     e.add_argument("--json", help="also write the figures to this JSON file")
     e.set_defaults(func=cmd_evaluate)
+
+    cd = sub.add_parser("card", help="gaits under every test condition, on held-out seeds")
+    cd.add_argument("gaits", nargs="+", help="gait names (GAITS) or best.json files / run folders")
+    cd.add_argument(
+        "--conditions",
+        default="flat,noise,rough1,rough2,physics,pushes,long",
+        help="comma-separated condition names (default: all)",
+    )
+    cd.add_argument("--episodes", type=int, default=20, help="held-out episodes per condition")
+    cd.add_argument("--seed", type=int, default=123, help="evaluation seed (123)")
+    cd.add_argument("--backend", default="process", help="serial | process | ray")
+    cd.add_argument("--workers", type=int, default=2, help="workers")
+    cd.add_argument("--json", help="also write the figures to this JSON file")
+    cd.add_argument("--md", help="also write the cards as markdown to this file")
+    cd.set_defaults(func=cmd_card)
     return p
 
 

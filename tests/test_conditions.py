@@ -1,0 +1,80 @@
+"""``nao-walk card``: a gait under the test conditions, on held-out seeds."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+import nao_walk_env
+from nao_walk_runs.cli import main
+from nao_walk_runs.conditions import CONDITIONS, check_conditions, gait_card
+from nao_walk_runs.evaluation import evaluate_action, holdout_seeds
+
+
+def test_unknown_condition_is_refused():
+    with pytest.raises(ValueError, match="unknown condition 'moon'; known: flat"):
+        check_conditions(["flat", "moon"])
+    with pytest.raises(ValueError, match="no condition"):
+        check_conditions([])
+
+
+def test_card_lays_each_condition_over_the_gaits_own_kwargs():
+    x = nao_walk_env.DEFAULT_ACTION
+    card = gait_card(
+        x, {"stance_profile": "linear"}, ["rough1"], episodes=1, seed=5, backend="serial"
+    )
+    kw = card["rough1"]["env_kwargs"]
+    assert kw == {"stance_profile": "linear", **CONDITIONS["rough1"][0]}
+    # the same figures as a plain held-out evaluation under those kwargs
+    ref = evaluate_action(x, kw, holdout_seeds(5, 1), backend_name="serial")
+    assert card["rough1"]["per_episode"] == ref["per_episode"]
+
+
+def test_card_cli_keeps_only_the_controller_of_a_runs_best(tmp_path, capsys):
+    best = tmp_path / "best.json"
+    best.write_text(
+        json.dumps(
+            {
+                "normalized": [float(v) for v in nao_walk_env.DEFAULT_ACTION],
+                # a training distribution (pushes) and a controller extension
+                "env_kwargs": {"push_count": 3, "push_impulse": 0.5, "heading_gain": 0.5},
+            }
+        )
+    )
+    out_json, out_md = tmp_path / "card.json", tmp_path / "card.md"
+    argv = ["card", str(best), "default", "--conditions", "flat", "--episodes", "1"]
+    argv += ["--backend", "serial", "--json", str(out_json), "--md", str(out_md)]
+    assert main(argv) == 0
+    data = json.loads(out_json.read_text())
+    assert data["gaits"][str(best)]["env_kwargs"] == {"heading_gain": 0.5}
+    assert data["gaits"]["default"]["env_kwargs"] == {}
+    assert data["gaits"][str(best)]["card"]["flat"]["env_kwargs"] == {"heading_gain": 0.5}
+    md = out_md.read_text()
+    assert "### default" in md and "| flat: flat floor" in md
+    assert "/1 |" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "argv, msg",
+    [
+        (["card", "default", "--conditions", "moon"], "unknown condition 'moon'"),
+        (["card", "nope.json"], "nope.json: no such file"),
+        (["card", "default", "--episodes", "0"], "--episodes must be >= 1"),
+    ],
+)
+def test_card_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, argv, msg):
+    out = tmp_path / "card.json"
+    assert main([*argv, "--json", str(out)]) == 2
+    assert msg in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_every_condition_makes_a_valid_env():
+    import gymnasium as gym
+
+    for kw, _ in CONDITIONS.values():
+        env = gym.make("NaoWalk-v0", **kw)
+        obs, _ = env.reset(seed=1)
+        assert env.observation_space.contains(obs)
+        env.close()
