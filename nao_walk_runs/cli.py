@@ -604,9 +604,22 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    """``nao-walk report DIR``: rewrite a comparison's report; ``--export DEST`` copies it."""
-    from .compare import export_comparison, read_comparison, write_comparison_report
+    """``nao-walk report DIR``: rewrite a comparison's report; ``--export DEST`` copies it.
 
+    A single run folder (no ``compare.json``) can only be exported.
+    """
+    from .compare import CONFIG, export_comparison, read_comparison, write_comparison_report
+    from .runfolder import export_run
+
+    if not (Path(args.dir) / CONFIG).exists() and (Path(args.dir) / "config.json").exists():
+        if not args.export:
+            raise CliError(f"{args.dir} is a run folder: its report is summary.md; use --export")
+        try:
+            files = export_run(Path(args.dir), Path(args.export))
+        except RunError as exc:
+            raise CliError(str(exc)) from exc
+        print(f"exported {len(files)} files to {args.export}")
+        return 0
     try:
         cfg = read_comparison(Path(args.dir))
         if args.export:
@@ -711,7 +724,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.set_defaults(func=cmd_compare)
 
     rp = sub.add_parser("report", help="rewrite a comparison's report (and export it)")
-    rp.add_argument("dir", help="a comparison folder")
+    rp.add_argument("dir", help="a comparison folder (or a run folder, with --export)")
     rp.add_argument(
         "--export",
         metavar="DEST",

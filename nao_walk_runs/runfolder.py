@@ -396,3 +396,36 @@ def read_status(folder: Path) -> dict[str, Any]:
     """A run folder's ``status.json`` (``{"complete": False, ...}`` when absent)."""
     st = _read_json(Path(folder) / STATUS)
     return st if st is not None else {"complete": False, "episodes": 0, "wall_time_s": 0.0}
+
+
+#: Files of a finished run kept by :func:`export_run` besides the gzipped trial log.
+EXPORT_FILES = (CONFIG, STATUS, HOLDOUT, BEST, SUMMARY, CURVE)
+
+
+def export_run(src: Path, dest: Path) -> list[str]:
+    """Copy a finished run's config, report and held-out log to ``dest``, with
+    its trial log as ``trials.jsonl.gz`` (a tenth of the size: every candidate
+    of the search stays inspectable).
+
+    :return: the files written, relative to ``dest``.
+    :raises RunError: not a run folder, not complete, or ``dest`` is ``src``.
+    """
+    import gzip
+
+    from .atomic import atomic_write_bytes
+
+    src, dest = Path(src), Path(dest)
+    read_config(src)
+    if not read_status(src).get("complete"):
+        raise RunError(f"{src}: the run is not complete; finish it with --resume first")
+    if dest.resolve() == src.resolve():
+        raise RunError("export destination is the run folder itself")
+    dest.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name in EXPORT_FILES:
+        if (src / name).is_file():
+            atomic_write_bytes(dest / name, (src / name).read_bytes())
+            written.append(name)
+    data = gzip.compress((src / TRIALS).read_bytes(), mtime=0)  # mtime 0: same bytes each time
+    atomic_write_bytes(dest / (TRIALS + ".gz"), data)
+    return [*written, TRIALS + ".gz"]

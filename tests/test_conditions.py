@@ -78,3 +78,33 @@ def test_every_condition_makes_a_valid_env():
         obs, _ = env.reset(seed=1)
         assert env.observation_space.contains(obs)
         env.close()
+
+
+def test_report_exports_a_single_run_with_its_trial_log(tmp_path, capsys):
+    import gzip
+
+    from conftest import SHORT
+
+    run = tmp_path / "run"
+    argv = ["optimize", "--optimizer", "random", "--budget", "4", "--backend", "serial"]
+    argv += ["--holdout", "2", "--env-kwargs", json.dumps(SHORT), "--out", str(run)]
+    assert main([*argv, "--no-progress"]) == 0
+    dest = tmp_path / "gait"
+    assert main(["report", str(run), "--export", str(dest)]) == 0
+    names = sorted(p.name for p in dest.iterdir())
+    assert names == sorted(
+        ["config.json", "status.json", "holdout.jsonl", "best.json", "summary.md", "curve.png",
+         "trials.jsonl.gz"]
+    )  # fmt: skip
+    assert gzip.decompress((dest / "trials.jsonl.gz").read_bytes()) == (
+        run / "trials.jsonl"
+    ).read_bytes()
+    # the export is a gait file for evaluate/card
+    assert main(["evaluate", str(dest), "--episodes", "1", "--backend", "serial"]) == 0
+    capsys.readouterr()
+    # a run folder without --export, and an unfinished run, are refused
+    assert main(["report", str(run)]) == 2
+    (run / "status.json").write_text(json.dumps({"complete": False}))
+    assert main(["report", str(run), "--export", str(tmp_path / "x")]) == 2
+    assert "not complete" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
