@@ -207,6 +207,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
                 args.seed,
                 env_kwargs,
                 **_run_settings(args),
+                x0=None if args.x0 is None else _load_best(args.x0)["normalized"],
             )
         except (RegistryError, OptionsError, RunError, ImportError) as exc:
             raise CliError(str(exc)) from exc
@@ -679,6 +680,11 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--backend", default=None, help="serial | process (default) | ray")
     o.add_argument("--ray-address", default=None, help="join this Ray cluster (ray backend)")
     o.add_argument("--seed", type=int, default=0, help="run seed (0)")
+    o.add_argument(
+        "--x0",
+        metavar="GAIT",
+        help="start point: a gait name (GAITS), or a best.json / run folder (default: 'default')",
+    )
     o.add_argument(
         "--env-kwargs",
         help="env keyword arguments: a JSON object, @file, or a preset (flat, robust, rough)",

@@ -89,6 +89,7 @@ def prepare_config(
     ray_address: str | None = None,
     env_id: str = ENV_ID,
     registry: Registry | None = None,
+    x0: Any = None,
 ) -> dict[str, Any]:
     """Validate the inputs of a run and return its ``config.json`` content (nothing written).
 
@@ -107,7 +108,7 @@ def prepare_config(
     if options is not None and not isinstance(options, Mapping):
         raise RunError("optimizer options must be a JSON object")
     check_holdout(holdout, holdout_every)
-    task = WalkTask(dict(env_kwargs or {}), env_id, seeds_per_candidate)
+    task = WalkTask(dict(env_kwargs or {}), env_id, seeds_per_candidate, x0)
     if not is_count(budget):
         raise RunError(f"budget must be a positive integer, got {budget!r}")
     k = task.seeds_per_candidate

@@ -181,16 +181,25 @@ class WalkTask:
         :func:`resolve_env_kwargs`).
     :param env_id: the env id.
     :param seeds_per_candidate: K, the reset seeds each candidate is scored on.
+    :param start: the search's start point (normalized 17-vector); None: the
+        shipped default gait.
     """
 
     env_kwargs: Mapping[str, Any] = field(default_factory=dict)
     env_id: str = ENV_ID
     seeds_per_candidate: int = 1
+    start: Sequence[float] | None = None
 
     def __post_init__(self) -> None:
         k = self.seeds_per_candidate
         if not is_count(k):
             raise RunError(f"seeds per candidate must be a positive integer, got {k!r}")
+        if self.start is not None:
+            x = np.asarray(self.start, dtype=np.float64)
+            if x.shape != (self.dim,) or not np.all(np.isfinite(x)) or np.abs(x).max() > 1.0:
+                raise RunError(
+                    f"start point must be {self.dim} finite numbers in [-1, 1], got {self.start!r}"
+                )
 
     # -- the box -----------------------------------------------------------------
     @property
@@ -207,7 +216,9 @@ class WalkTask:
 
     @property
     def x0(self) -> np.ndarray:
-        """The default start: the shipped default gait (normalized)."""
+        """The start: ``start``, else the shipped default gait (normalized)."""
+        if self.start is not None:
+            return np.array(self.start, dtype=np.float64)
         import nao_walk_env
 
         return np.asarray(nao_walk_env.DEFAULT_ACTION, dtype=np.float64).copy()
@@ -289,4 +300,5 @@ class WalkTask:
             env_kwargs=dict(cfg.get("env_kwargs") or {}),
             env_id=str(cfg.get("env_id", ENV_ID)),
             seeds_per_candidate=int(cfg.get("seeds_per_candidate", 1)),
+            start=cfg.get("x0"),
         )

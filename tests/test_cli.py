@@ -270,3 +270,28 @@ def test_outside_plugin_registered_through_entry_point(tmp_path):
     assert r.returncode == 2 and len(error_lines(r.stderr)) == 1
     assert "unknown optimizer 'demo-hill'" in r.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_optimize_starts_from_x0_a_gait_or_a_runs_best(tmp_path, capsys):
+    import nao_walk_env
+
+    start = [0.1] * 17
+    (tmp_path / "start.json").write_text(json.dumps({"normalized": start}))
+    run = tmp_path / "run"
+    argv = ["optimize", "--optimizer", "cma", "--budget", "12", "--backend", "serial"]
+    argv += ["--holdout", "0", "--env-kwargs", SHORT_JSON, "--no-progress"]
+    assert main([*argv, "--x0", str(tmp_path / "start.json"), "--out", str(run)]) == 0
+    cfg = json.loads((run / "config.json").read_text())
+    assert cfg["x0"] == start
+    # resume rebuilds the optimizer from the recorded start, not from the default gait
+    assert main(["optimize", "--resume", str(run), "--no-progress"]) == 0
+    assert main([*argv, "--x0", "default", "--out", str(tmp_path / "run2")]) == 0
+    cfg2 = json.loads((tmp_path / "run2" / "config.json").read_text())
+    assert cfg2["x0"] == [float(v) for v in nao_walk_env.GAITS["default"]]
+    capsys.readouterr()
+    (tmp_path / "bad.json").write_text(json.dumps({"normalized": [2.0] * 17}))
+    bad = [*argv, "--x0", str(tmp_path / "bad.json"), "--out", str(tmp_path / "r3")]
+    line = _error(capsys, bad)
+    assert "start point must be 17 finite numbers in [-1, 1]" in line
+    assert not (tmp_path / "r3").exists()
+    assert "no such file" in _error(capsys, [*argv, "--x0", "nope", "--out", str(tmp_path / "r4")])
