@@ -126,7 +126,14 @@ def test_box_start_and_config_round_trip():
     assert list(phys) == task.param_names() and len(phys) == 17
     cfg = task.config()
     assert cfg["env_id"] == ENV_ID and cfg["seeds_per_candidate"] == 2 and cfg["dim"] == 17
-    assert WalkTask.from_config(json.loads(json.dumps(cfg))) == task
+    again = WalkTask.from_config(json.loads(json.dumps(cfg)))
+    assert again.config() == cfg and again.env_kwargs == task.env_kwargs
+    # a recorded start point wins over the shipped default (which may change)
+    moved = WalkTask(start=[0.25] * 17)
+    assert WalkTask.from_config({**cfg, "x0": [0.25] * 17}).config()["x0"] == [0.25] * 17
+    np.testing.assert_array_equal(moved.x0, np.full(17, 0.25))
+    with pytest.raises(RunError, match="start point must be 17 finite numbers"):
+        WalkTask(start=[0.0] * 16)
     assert task.default_options("paper-es") == {"init_threshold": 0.3}
     assert task.default_options("cma") == {}
 
