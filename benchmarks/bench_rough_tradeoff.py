@@ -1,0 +1,66 @@
+"""Stride against survival: what a rough floor costs the paper's controller.
+
+Takes one gait (a name of ``nao_walk_env.GAITS`` or a ``best.json`` / run
+folder) and replaces its stride ``alpha_max`` by each value of a grid, all
+other parameters kept. Each variant walks the same held-out reset seeds on
+the flat floor (speed) and on the 1 cm rough floor, a new floor per seed
+(success rate), through ``nao_walk_runs.conditions``. The table is the
+trade-off a single open-loop gait of this controller has to make between
+flat-floor speed and rough-floor survival.
+
+    python benchmarks/bench_rough_tradeoff.py default --episodes 20 --seed 123
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+from nao_walk_env.params import PARAM_INDEX, decode, encode
+from nao_walk_runs.cli import _load_best
+from nao_walk_runs.conditions import CONTROLLER_KEYS, gait_card
+
+GRID = (0.02, 0.03, 0.04, 0.05, 0.06, 0.08, 0.10, 0.12)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("gait", help="a gait name (GAITS) or best.json / run folder")
+    ap.add_argument("--episodes", type=int, default=20)
+    ap.add_argument("--seed", type=int, default=123)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--grid", default=",".join(str(a) for a in GRID), help="alpha_max values (m)")
+    ap.add_argument("--json", help="also write the rows here")
+    args = ap.parse_args()
+    best = _load_best(args.gait)
+    kw = {k: v for k, v in (best.get("env_kwargs") or {}).items() if k in CONTROLLER_KEYS}
+    phys = decode(np.asarray(best["normalized"], dtype=np.float32))
+    i = PARAM_INDEX["alpha_max"]
+    print(f"gait {args.gait} (alpha_max {phys[i]:.4f} m), {args.episodes} held-out seeds")
+    print("| alpha_max (m) | flat: no fall | flat speed (m/s) | rough 1 cm: no fall "
+          "| rough distance (m) |")  # fmt: skip
+    print("|---|---|---|---|---|")
+    rows = []
+    for a in [float(v) for v in args.grid.split(",")]:
+        p = phys.copy()
+        p[i] = a
+        card = gait_card(encode(p), kw, ["flat", "rough1"], args.episodes, args.seed,
+                         workers=args.workers)  # fmt: skip
+        f, r = card["flat"], card["rough1"]
+        n = args.episodes
+        rows.append({"alpha_max": a, "flat": f, "rough1": r})
+        print(
+            f"| {a:.3f} | {n - f['falls']}/{n} | {f['speed_mean_mps']:.3f} "
+            f"| {n - r['falls']}/{n} | {r['distance_mean_m']:.2f} +- {r['distance_std_m']:.2f} |",
+            flush=True,
+        )
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump({"gait": args.gait, "episodes": args.episodes, "seed": args.seed,
+                       "rows": rows}, fh, indent=1)  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
