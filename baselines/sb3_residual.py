@@ -159,13 +159,23 @@ def prepare_residual_config(
         raise ValueError(
             "seeds per candidate must be 1 for a per-cycle policy (it acts per episode)"
         )
+    opts = dict(algo_kwargs or {}) if isinstance(algo_kwargs, Mapping) else algo_kwargs
+    paired = False
+    if isinstance(opts, dict) and "paired_seeds" in opts:
+        paired = opts.pop("paired_seeds")
+        if algo != "ars":
+            raise ValueError("paired_seeds is an option of ars only")
+        if not isinstance(paired, bool):
+            raise ValueError(f"paired_seeds must be true or false, got {paired!r}")
+        if int(opts.get("n_eval_episodes", 1)) != 1:
+            raise ValueError("paired_seeds needs n_eval_episodes 1")
     return build_sb3_config(
         ALGOS,
         algo,
         budget,
         seed,
         env_kwargs,
-        algo_kwargs,
+        opts,
         model_cls=_model_class,
         env_id=env_id,
         seeds_per_candidate=1,
@@ -174,6 +184,7 @@ def prepare_residual_config(
         holdout_seed=holdout_seed,
         budget_rule="a positive integer",
         obs_scale=[float(v) for v in OBS_SCALE],
+        paired_seeds=paired,
     )
 
 
@@ -288,7 +299,7 @@ def run_residual_config(out: Path, cfg: Mapping[str, Any], progress: bool = True
             del seed
             if run.trials >= budget:
                 raise BudgetSpent  # the episode after the budget is never started
-            self._seed = train_seed(int(cfg["seed"]), run.trials, 0)
+            self._seed = train_seed(int(cfg["seed"]), episode_seed_index(run.trials), 0)
             return self.env.reset(seed=self._seed, options=options)
 
         def step(self, action: np.ndarray):
@@ -303,6 +314,18 @@ def run_residual_config(out: Path, cfg: Mapping[str, Any], progress: bool = True
                 )
                 run.evaluate(final=False)
             return obs, reward, term, trunc, info
+
+    n_pair = int(cfg["options"].get("n_delta", 8)) if cfg.get("paired_seeds") else 0
+
+    def episode_seed_index(trial: int) -> int:
+        """Which training seed episode ``trial`` gets: its own, or with ``paired_seeds``
+        its antithetic twin's. ARS evaluates ``w + delta_i`` (i < n) then ``w - delta_i``,
+        one episode each, so episodes ``i`` and ``i + n`` of each block of ``2 n``
+        share a floor and the update compares the pair on the same terrain."""
+        if not n_pair:
+            return trial
+        block, j = divmod(trial, 2 * n_pair)
+        return block * n_pair + j % n_pair
 
     env = EpisodeLogger(make_env(cfg["env_id"], cfg["env_kwargs"]))
     opts = copy.deepcopy(dict(cfg["options"]))  # SB3 edits policy_kwargs in place

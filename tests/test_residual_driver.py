@@ -107,7 +107,7 @@ def test_run_folder_on_budget_with_held_out_seeds(runs, algo):
     }
     # config.json: an optimize run's keys, plus the algorithm and the observation scales
     ref = prepare_config("random", None, BUDGET, SEED, ENV, holdout=HOLDOUT, holdout_every=EVERY)
-    assert set(cfg) == set(ref) | {"algo", "obs_scale"}
+    assert set(cfg) == set(ref) | {"algo", "obs_scale", "paired_seeds"}
     for key in SHARED:
         assert cfg[key] == ref[key], key
     assert cfg["env_id"] == "nao_walk_env:NaoWalkResidual-v0"
@@ -181,6 +181,23 @@ def test_zero_ars_policy_is_the_open_loop_gait(tmp_path, capsys):
     capsys.readouterr()
 
 
+def test_ars_paired_seeds_give_each_antithetic_pair_one_floor(tmp_path):
+    env_kw = {**ENV, "terrain": "rough", "terrain_amplitude": 0.01}
+    opts = {**TINY["ars"], "paired_seeds": True}  # n_delta 2: blocks of 4 episodes
+    cfg = prepare_residual_config("ars", 8, SEED, env_kw, opts, holdout=0)
+    assert cfg["paired_seeds"] is True and "paired_seeds" not in cfg["options"]
+    run_residual_config(tmp_path / "run", cfg, progress=False)
+    seeds = [t["episodes"][0]["reset_seed"] for t in read_trials(tmp_path / "run")]
+    s = [train_seed(SEED, i, 0) for i in range(4)]
+    assert seeds == [s[0], s[1], s[0], s[1], s[2], s[3], s[2], s[3]]
+    # without it every episode has its own seed (the default)
+    cfg = prepare_residual_config("ars", 4, SEED, env_kw, TINY["ars"], holdout=0)
+    assert cfg["paired_seeds"] is False
+    run_residual_config(tmp_path / "plain", cfg, progress=False)
+    plain = [t["episodes"][0]["reset_seed"] for t in read_trials(tmp_path / "plain")]
+    assert plain == [train_seed(SEED, i, 0) for i in range(4)]
+
+
 @pytest.mark.parametrize("algo", ["sac", "ars"])
 def test_same_config_twice_gives_the_same_logs(runs, tmp_path, algo):
     out = tmp_path / algo
@@ -222,6 +239,9 @@ BAD = [
     ("sac", {"trial_seconds": -1.0}, {}, {}),
     ("sac", {"nope": 1}, {}, {}),  # not an env kwarg
     ("sac", {}, {}, {"holdout": -1}),
+    ("sac", {}, {"paired_seeds": True}, {}),  # an ARS option
+    ("ars", {}, {"paired_seeds": 1}, {}),
+    ("ars", {}, {"paired_seeds": True, "n_eval_episodes": 2}, {}),
 ]
 
 
