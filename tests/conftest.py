@@ -17,6 +17,39 @@ SHORT = {"trial_seconds": 0.3}
 
 REPO = Path(__file__).resolve().parents[1]
 
+#: The shipped default gait of nao-walk 0.1 (physical values), frozen here: the
+#: golden regression trials and the kinematic figures of the tests are its, so
+#: they stay fixed when the shipped gaits (nao_walk_env.GAITS) change.
+GAIT_V0: dict[str, float] = {
+    "omega": 15.1506,
+    "K12": -1.8738,
+    "K23": -6.8976,
+    "H": 0.2255,
+    "h": 0.0293,
+    "gamma": 0.1782,
+    "p_gain1": 34.6246,
+    "d_gain1": 0.0167,
+    "p_gain2": 28.1348,
+    "d_gain2": 0.1234,
+    "p_gain3": 28.5669,
+    "d_gain3": 0.0452,
+    "p_gain4": 28.2617,
+    "d_gain4": 0.1573,
+    "roll": 0.1158,
+    "stride": 0.0165,
+    "alpha_max": 0.1087,
+}
+
+
+def gait_v0_action():
+    """:data:`GAIT_V0` as a normalized float32 action."""
+    import numpy as np
+
+    from nao_walk_env.params import encode, from_dict
+
+    return np.asarray(encode(from_dict(GAIT_V0)), dtype=np.float32)
+
+
 #: info entries that are not deterministic (only present when the env reports them).
 NONDETERMINISTIC = ("wall_time_s",)
 

@@ -10,6 +10,7 @@ import gymnasium as gym
 import numpy as np
 import pybullet as p
 import pytest
+from conftest import gait_v0_action
 
 import nao_walk_env
 from nao_walk_env.ik import ANKLE_TO_SOLE, leg_ik
@@ -395,8 +396,8 @@ GOLDEN_FULL = (4.328010298226252, 0.492149389677876, 4.717260076108413, 3.364134
 
 
 def _golden_action(name: str) -> np.ndarray:
-    if name == "default":
-        return np.asarray(nao_walk_env.DEFAULT_ACTION, dtype=np.float32)
+    if name == "default":  # the default gait the golden numbers were recorded with
+        return gait_v0_action()
     if name == "ones":
         return np.ones(17, dtype=np.float32)
     rng = np.random.default_rng(2024)
@@ -424,7 +425,7 @@ def test_trial_matches_the_pre_refactor_numbers(case):
 def test_full_default_trial_matches_the_pre_refactor_numbers():
     e = gym.make("NaoWalk-v0")
     e.reset(seed=0)
-    _, r, *_, info = e.step(nao_walk_env.DEFAULT_ACTION)
+    _, r, *_, info = e.step(gait_v0_action())
     e.close()
     got = (info["forward_distance_m"], info["sideways_drift_m"], info["gyro_roll_integral_rad"], r)
     assert got == GOLDEN_FULL

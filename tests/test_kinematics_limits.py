@@ -7,10 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import GAIT_V0
 
 from nao_walk_env.controller import CPGController
 from nao_walk_env.cpg import PhaseOscillators
-from nao_walk_env.gaits import DEFAULT_GAIT
 from nao_walk_env.joints import JOINT_NAMES, LEFT_LEG
 from nao_walk_env.kinematics_limits import (
     JOINT_HIGH,
@@ -56,7 +56,7 @@ def test_targets_are_the_controllers():
     lim = _urdf_limits()
     low = np.array([lim[n][0] for n in JOINT_NAMES])
     high = np.array([lim[n][1] for n in JOINT_NAMES])
-    g = dict(DEFAULT_GAIT)
+    g = dict(GAIT_V0)
     ctl = CPGController(from_dict(g), 0.02, low, high, stride_update=False)
     k = gait_kinematics(g, n=16)
     for i in (0, 3, 8, 13):
@@ -100,7 +100,7 @@ def test_peak_foot_speed_against_the_mean(profile, support_ratio):
 
 
 def test_linear_stance_raises_no_ceiling_the_swing_binds():
-    for g in (DEFAULT_GAIT, BEST):
+    for g in (GAIT_V0, BEST):
         c, lin = gait_kinematics(g, "cosine"), gait_kinematics(g, "linear")
         assert lin.peak_rates == pytest.approx(c.peak_rates, rel=1e-9)
         peak_phase = c.phi[np.argmax(np.abs(c.dq_dphi[:, 1:4]), axis=0)]
@@ -141,7 +141,7 @@ def test_gait_peak_rates_and_the_issues_estimates():
     assert (r["hip_pitch"], r["knee"], r["ankle_pitch"]) == pytest.approx(
         (6.75, 8.12, 7.42), abs=0.01
     )
-    r = gait_kinematics(DEFAULT_GAIT).peak_rates
+    r = gait_kinematics(GAIT_V0).peak_rates
     assert (r["hip_pitch"], r["knee"], r["ankle_pitch"]) == pytest.approx(
         (6.26, 7.20, 6.96), abs=0.01
     )
@@ -187,7 +187,7 @@ def test_trackable_alpha():
     assert cycle_kinematics(w, a, 0.245, 0.005).peak_rate <= MAX_JOINT_SPEED
     assert cycle_kinematics(w, a + 0.002, 0.245, 0.005).peak_rate > MAX_JOINT_SPEED
     assert (
-        trackable_alpha(DEFAULT_GAIT["omega"], 0.2255, 0.0293, 0.1782) == 0.0
+        trackable_alpha(GAIT_V0["omega"], 0.2255, 0.0293, 0.1782) == 0.0
     )  # lift alone too fast
 
 

@@ -7,10 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import GAIT_V0
 
 import nao_walk_env
 from nao_walk_env import kinematics_limits as kl
-from nao_walk_env.gaits import DEFAULT_GAIT
 from nao_walk_env.params import PARAM_UNITS, as_dict
 
 REPO = Path(__file__).resolve().parents[1]
@@ -90,7 +90,7 @@ def test_documented_trackable_points():
             k = kl.cycle_kinematics(W_MIN, HI["alpha_max"], H, LO["h"], gamma, HI["roll"])
             assert not k.limits_hit and 2.15 < k.peak_rate < 2.5
     # the shipped gaits run beyond the limit: trackable only up to 2.05 / 1.89 Hz
-    for g, f in ((DEFAULT_GAIT, 2.05), (BEST, 1.89)):
+    for g, f in ((GAIT_V0, 2.05), (BEST, 1.89)):
         w = kl.trackable_omega(g["alpha_max"], g["H"], g["h"], g["gamma"], g["roll"])
         assert w / (2 * math.pi) == pytest.approx(f, abs=0.01) and w < g["omega"]
 
