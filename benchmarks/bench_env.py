@@ -24,7 +24,6 @@ import statistics
 import time
 
 import gymnasium as gym
-import numpy as np
 import pybullet as p
 
 import nao_walk_env
@@ -52,8 +51,8 @@ def run(repeats: int, seed: int, env_kwargs: dict) -> dict[str, float]:
     recorded: list[list[float]] = []
     send = sim.command
 
-    def recording_command(u: np.ndarray) -> None:
-        recorded.append(u.tolist())
+    def recording_command(u: list[float]) -> None:
+        recorded.append(list(u))  # the trial sends a list of floats
         send(u)
 
     rows = []

@@ -1,25 +1,41 @@
 """Cost of a NaoWalkResidual-v0 episode against the raw PyBullet physics of the same cycles.
 
-In one run, alternating, ``--repeats`` times:
+The episode's joint commands are recorded once (an untimed episode), then in
+one run, ``--repeats`` times, three runs take turns of ``--segment`` cycles
+(default 50; 500 alternates whole episodes), each in its own PyBullet client,
+so that a drifting machine speed hits them alike:
 
 1. ``env``: ``reset(seed)`` and 500 ``step(zero action)`` through ``gym.make``
    (with its TimeLimit, OrderEnforcing and PassiveEnvChecker wrappers): a
    full 10 s episode of the default base gait, one control cycle per step;
 2. ``raw``: the same robot restored to the same start state, replaying the
-   episode's recorded joint commands (one ``setJointMotorControlArray`` and
-   the physics substeps of ``p.stepSimulation()`` per cycle), as
-   ``bench_env.py`` does for NaoWalk-v0.
+   recorded joint commands (one ``setJointMotorControlArray`` and the
+   physics substeps of ``p.stepSimulation()`` per cycle), as ``bench_env.py``
+   does for NaoWalk-v0;
+3. ``raw + reads``: the raw replay plus the PyBullet reads the env needs every
+   cycle (``getJointStates``, ``getContactPoints``,
+   ``getBasePositionAndOrientation``, ``getBaseVelocity``): the cost of any env
+   that observes the robot, its ratio the floor of the env's.
 
 Prints env steps per second and the ratio raw / env (medians over repeats),
-in this thread's CPU time and in wall-clock time.
+in this thread's CPU time and in wall-clock time. With ``--parts``, after
+those runs, ``--repeats`` more env episodes time each piece of a step in
+place (``perf_counter_ns`` around its calls; medians per step, robust to a
+busy machine's preemptions, unlike differences of whole runs): the wrappers,
+the action check, the controller, the observation, the sensor reads, the
+command, the physics substeps and the trial's and ``step()``'s bookkeeping
+(the step's time less all the others).
 
-    python benchmarks/bench_residual.py --repeats 5
+    python benchmarks/bench_residual.py --repeats 5 [--parts] [--segment 50]
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -27,52 +43,161 @@ import pybullet as p
 from bench_env import _Clock
 
 import nao_walk_env  # noqa: F401  (registers the envs)
+from nao_walk_env import nao_walk_residual_v0
+from nao_walk_env.controller import CPGController
 
 
-def run(repeats: int, seed: int, env_kwargs: dict) -> dict[str, float]:
-    """Time ``repeats`` episodes and raw replays; medians in seconds."""
+def run(
+    repeats: int, seed: int, env_kwargs: dict, parts: bool = False, segment: int = 50
+) -> dict[str, Any]:
+    """Time ``repeats`` rounds of the three runs, interleaved by ``segment`` cycles.
+
+    :return: medians in seconds per run (``env_cpu``, ``raw_wall`` ...), the
+        step count and, with ``parts``, :func:`time_parts`'s figures.
+    """
     env = gym.make("NaoWalkResidual-v0", **env_kwargs)
     sim = env.unwrapped.sim
     zero = np.zeros(env.action_space.shape, dtype=np.float32)
     recorded: list[list[float]] = []
     send = sim.command
 
-    def recording_command(u: np.ndarray) -> None:
-        recorded.append(u.tolist())
-        send(u)
+    def recording_command(cmd: list[float]) -> None:
+        recorded.append(list(cmd))
+        send(cmd)
 
-    rows = []
+    sim.command = recording_command
+    env.reset(seed=seed)
+    while True:
+        _, _, term, trunc, info = env.step(zero)
+        if term or trunc:
+            break
+    sim.command = send
+    n = len(recorded)
+    # the replays run in PyBullet clients of their own, so that the runs can interleave
+    replay_envs = [gym.make("NaoWalkResidual-v0", **env_kwargs) for _ in range(2)]
+
+    def env_run() -> Iterator[None]:
+        env.reset(seed=seed)  # timed, part of the episode
+        for k in range(1, n + 1):
+            env.step(zero)
+            if k % segment == 0 and k < n:
+                yield
+
+    def raw_run(e: gym.Env, reads: bool) -> Iterator[None]:
+        e.reset(seed=seed)
+        yield  # the reset is not timed: the replay starts from the restored state
+        s = e.unwrapped.sim
+        ids, torque, cid, robot = s.joint_ids, s.torque.tolist(), s.cid, s.robot
+        substeps, grounds = s.substeps, s.grounds
+        for k, cmd in enumerate(recorded, start=1):
+            if reads:
+                p.getJointStates(robot, ids, physicsClientId=cid)
+                for ground in grounds:
+                    p.getContactPoints(robot, ground, physicsClientId=cid)
+                p.getBasePositionAndOrientation(robot, physicsClientId=cid)
+                p.getBaseVelocity(robot, physicsClientId=cid)
+            p.setJointMotorControlArray(
+                robot, ids, p.VELOCITY_CONTROL, targetVelocities=cmd, forces=torque,
+                physicsClientId=cid,
+            )  # fmt: skip
+            for _ in range(substeps):
+                p.stepSimulation(physicsClientId=cid)
+            if k % segment == 0 and k < n:
+                yield
+
+    times: dict[str, list[_Clock]] = {"env": [], "raw": [], "reads": []}
     for _ in range(repeats):
-        recorded.clear()
-        sim.command = recording_command
-        steps = 0
-        with _Clock() as t_env:
+        runs = {
+            "env": env_run(),
+            "raw": raw_run(replay_envs[0], False),
+            "reads": raw_run(replay_envs[1], True),
+        }
+        next(runs["raw"])
+        next(runs["reads"])
+        clocks = {key: _Clock() for key in runs}
+        while runs:
+            for key, segments in list(runs.items()):
+                with clocks[key]:
+                    done = next(segments, StopIteration) is StopIteration
+                if done:
+                    del runs[key]
+        for key, clock in clocks.items():
+            times[key].append(clock)
+    out: dict[str, Any] = {"steps": n, "sim_s": info["sim_time_s"]}
+    for key, ts in times.items():
+        for kind in ("cpu", "wall"):
+            out[f"{key}_{kind}"] = statistics.median(getattr(t, kind) for t in ts)
+    if parts:
+        out["parts"] = time_parts(env, seed, repeats)
+    for e in [env, *replay_envs]:
+        e.close()
+    return out
+
+
+def time_parts(env: gym.Env, seed: int, episodes: int) -> dict[str, float]:
+    """Median wall time (us) of each piece of a step, timed in place over ``episodes`` episodes.
+
+    ``perf_counter_ns`` around every call of the pieces (its cost, about
+    0.1 us a call, is included in the outer pieces).
+    """
+    u = env.unwrapped
+    sim, trial = u.sim, u.trial
+    samples: dict[str, list[int]] = {}
+    clock = time.perf_counter_ns
+
+    def timed(name: str, f: Callable[..., Any]) -> Callable[..., Any]:
+        calls = samples.setdefault(name, [])
+
+        def call(*args: Any, **kwargs: Any) -> Any:
+            t = clock()
+            result = f(*args, **kwargs)
+            calls.append(clock() - t)
+            return result
+
+        return call
+
+    instance = [(sim, n) for n in ("joint_lists", "contacts", "base", "command", "advance")]
+    instance += [(trial, "cycle"), (u, "_observation"), (u, "step")]
+    shared = [(CPGController, "step_list"), (nao_walk_residual_v0, "validate_action_list")]
+    saved = [getattr(obj, name) for obj, name in shared]
+    try:
+        for obj, name in instance + shared:
+            setattr(obj, name, timed(name, getattr(obj, name)))
+        zero = np.zeros(env.action_space.shape, dtype=np.float32)
+        whole = samples.setdefault("wrapped", [])
+        for _ in range(episodes):
             env.reset(seed=seed)
             while True:
-                _, _, term, trunc, info = env.step(zero)
-                steps += 1
+                t = clock()
+                _, _, term, trunc, _ = env.step(zero)
+                whole.append(clock() - t)
                 if term or trunc:
                     break
-        sim.command = send
-
-        env.reset(seed=seed)
-        ids, torque, cid, robot = sim.joint_ids, sim.torque.tolist(), sim.cid, sim.robot
-        substeps = sim.substeps
-        with _Clock() as t_raw:
-            for u in recorded:
-                p.setJointMotorControlArray(
-                    robot, ids, p.VELOCITY_CONTROL, targetVelocities=u, forces=torque,
-                    physicsClientId=cid,
-                )  # fmt: skip
-                for _ in range(substeps):
-                    p.stepSimulation(physicsClientId=cid)
-        rows.append((t_env, t_raw))
-    env.close()
-    out: dict[str, float] = {"steps": steps, "sim_s": info["sim_time_s"]}
-    for kind in ("cpu", "wall"):
-        out[f"env_{kind}"] = statistics.median(getattr(r[0], kind) for r in rows)
-        out[f"raw_{kind}"] = statistics.median(getattr(r[1], kind) for r in rows)
-    return out
+    finally:
+        for obj, name in instance:
+            delattr(obj, name)  # the class's method again
+        for (obj, name), f in zip(shared, saved, strict=True):
+            setattr(obj, name, f)
+    m = {k: statistics.median(v) / 1e3 for k, v in samples.items()}
+    reads = m["joint_lists"] + m["contacts"] + m["base"]
+    return {
+        "gymnasium wrappers": m["wrapped"] - m["step"],
+        "action check": m["validate_action_list"],
+        "controller": m["step_list"],
+        # the observation reads the next cycle's joints and contacts
+        "observation (besides its reads)": m["_observation"] - m["joint_lists"] - m["contacts"],
+        "trial and step() bookkeeping": m["step"]
+        - m["validate_action_list"]
+        - m["_observation"]
+        - m["advance"]
+        - m["step_list"]
+        - m["command"]
+        - m["base"],
+        "sensor reads (joints, contacts, base)": reads,
+        "command (also in the raw replay)": m["command"],
+        "all but the physics": m["wrapped"] - m["advance"],
+        "physics substeps": m["advance"],
+    }
 
 
 def main() -> None:
@@ -80,20 +205,30 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--trial-seconds", type=float, default=10.0)
+    ap.add_argument("--parts", action="store_true", help="also take the per-cycle cost apart")
+    ap.add_argument(
+        "--segment", type=int, default=50, help="cycles per turn of the interleaved runs"
+    )
     args = ap.parse_args()
-    r = run(args.repeats, args.seed, {"trial_seconds": args.trial_seconds})
+    kw = {"trial_seconds": args.trial_seconds}
+    r = run(args.repeats, args.seed, kw, args.parts, max(1, args.segment))
     n = r["steps"]
     print(f"zero-action episode of the default gait: {r['sim_s']:.2f} s simulated, {n} steps, "
-          f"median of {args.repeats} repeats")  # fmt: skip
+          f"median of {args.repeats} repeats, interleaved by {args.segment} cycles")  # fmt: skip
     print(f"{'':22s}{'cpu ms':>10s}{'wall ms':>10s}")
-    for label, key in (("env episode", "env"), ("raw replay", "raw")):
+    for label, key in (("env episode", "env"), ("raw replay", "raw"), ("raw + reads", "reads")):
         print(f"{label:22s}{r[key + '_cpu'] * 1e3:10.1f}{r[key + '_wall'] * 1e3:10.1f}")
     for kind in ("cpu", "wall"):
-        env_t, raw_t = r[f"env_{kind}"], r[f"raw_{kind}"]
+        env_t, raw_t, reads_t = r[f"env_{kind}"], r[f"raw_{kind}"], r[f"reads_{kind}"]
         print(f"[{kind}] raw / env {raw_t / env_t:.3f}, "
-              f"env overhead {(env_t - raw_t) / n * 1e6:.0f} us/step")  # fmt: skip
+              f"env overhead {(env_t - raw_t) / n * 1e6:.0f} us/step; "
+              f"floor raw / (raw + reads) {raw_t / reads_t:.3f}")  # fmt: skip
     print(f"env steps per second {n / r['env_wall']:.0f} (wall), "
           f"{r['sim_s'] / r['env_wall']:.1f} simulated s per wall s")  # fmt: skip
+    if args.parts:
+        print("per step, timed in place (median wall us; the parts' medians need not add up):")
+        for label, us in r["parts"].items():
+            print(f"  {label:40s}{us:8.1f}")
 
 
 if __name__ == "__main__":

@@ -44,10 +44,38 @@ def validate_action(action: Any, names: tuple[str, ...], what: str = "parameter(
         raise ValueError(f"action must be a numeric array of shape ({n},)") from e
     if a.shape != (n,):
         raise ValueError(f"action must have shape ({n},), got {a.shape}")
-    if not math.isfinite(a.sum()):  # one reduction on the fast path (per control cycle)
+    with np.errstate(over="ignore"):  # huge finite values may overflow the sum
+        total = a.sum()
+    if not math.isfinite(total):  # one reduction on the fast path
         bad = [names[i] for i in np.flatnonzero(~np.isfinite(a))]
-        raise ValueError(f"action is not finite (NaN or inf) for {what} {bad}")
+        if bad:  # none: the sum of huge finite values overflowed
+            raise ValueError(f"action is not finite (NaN or inf) for {what} {bad}")
     return a
+
+
+_LIST_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
+
+
+def validate_action_list(
+    action: Any, names: tuple[str, ...], what: str = "parameter(s)"
+) -> list[float]:
+    """:func:`validate_action` as a list of floats, cheap for a well-formed action.
+
+    A float32 or float64 ndarray of the right shape with a finite sum is
+    converted by one ``tolist`` (exact: every float32 is a float), without
+    numpy's conversion and reductions (the residual env checks an action every
+    control cycle); anything else goes through :func:`validate_action` and its
+    errors.
+    """
+    if (
+        type(action) is np.ndarray
+        and action.shape == (len(names),)
+        and action.dtype in _LIST_DTYPES
+    ):
+        a = action.tolist()
+        if math.isfinite(sum(a)):
+            return a
+    return validate_action(action, names, what).tolist()
 
 
 class NaoWalkBase(gym.Env):

@@ -21,6 +21,7 @@ to :meth:`CPGController.step` as ``torso``.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -35,8 +36,7 @@ from nao_walk_env.heading import (
 from nao_walk_env.joints import (
     ANKLE_PITCH,
     ANKLE_ROLL,
-    LEFT_LEG,
-    RIGHT_LEG,
+    LEGS,
     UPPER_BODY,
     UPPER_BODY_POSE,
     leg_angles,
@@ -44,7 +44,7 @@ from nao_walk_env.joints import (
 from nao_walk_env.joints import JOINT_NAMES as JOINT_NAMES  # re-exported
 from nao_walk_env.joints import stance_pose as stance_pose  # re-exported
 from nao_walk_env.params import PARAM_INDEX
-from nao_walk_env.pd import MAX_JOINT_SPEED, leg_gains, pd_velocity
+from nao_walk_env.pd import MAX_JOINT_SPEED, leg_gains, pd_velocity_list
 from nao_walk_env.stance_profile import foot_target_fn
 from nao_walk_env.stride import StrideRule
 
@@ -135,6 +135,15 @@ class CPGController:
         leg_p, leg_d = leg_gains(p[g["p_gain1"] : g["d_gain4"] + 1])
         self.p_gain = np.concatenate([np.full(10, UPPER_BODY_GAIN), leg_p, leg_p])
         self.d_gain = np.concatenate([np.zeros(10), leg_d, leg_d])
+        # the per-cycle arithmetic runs on Python floats (pd_velocity_list)
+        self._p_list, self._d_list = self.p_gain.tolist(), self.d_gain.tolist()
+        low, high = self.joint_low.tolist(), self.joint_high.tolist()
+        self._leg_low, self._leg_high = low[LEGS], high[LEGS]
+        # the upper body's targets are a constant pose: clipped once
+        pose, lows, highs = UPPER_BODY_POSE.tolist(), low[UPPER_BODY], high[UPPER_BODY]
+        self._upper_targets = [
+            min(max(v, lo), hi) for v, lo, hi in zip(pose, lows, highs, strict=True)
+        ]
         self.min_air_cycles = max(1, int(round(min_air_s / self.dt)))
         self.foot_target = foot_target_fn(stance_profile)
         self.heading = HeadingFeedback(heading_gain, self.dt) if heading_gain > 0.0 else None
@@ -154,7 +163,7 @@ class CPGController:
         self.touchdowns = [0, 0]
         self.touchdown_order: list[str] = []  # "L"/"R" in the order the feet landed
         self.other_contacts = [0, 0]
-        self.q_target_prev: np.ndarray | None = None
+        self.q_target_prev: list[float] | None = None
         if self.heading is not None:
             self.heading.reset()
         self.tilt = (0.0, 0.0)
@@ -175,50 +184,48 @@ class CPGController:
                 leg[ANKLE_PITCH] += dp
                 leg[ANKLE_ROLL] += dr
 
-    def targets(self, residual: np.ndarray | None = None) -> np.ndarray:
+    def targets(self, residual: Sequence[float] | np.ndarray | None = None) -> np.ndarray:
         """Joint angle targets (rad) for the current phases and stride.
 
         :param residual: optional (:data:`N_RESIDUALS`,) offsets in physical
             units, order :data:`RESIDUAL_NAMES`; all zeros give the same bits as None.
         """
+        return np.array(self.target_list(_as_list(residual)))
+
+    def target_list(self, residual: list[float] | None = None) -> list[float]:
+        """:meth:`targets` as a list of floats (the per-cycle path)."""
         phi_roll, phi_l, phi_r = self.cpg.phi
         if residual is None:
             sway = self.roll * math.sin(phi_roll)
             alpha = self.stride.alpha
-            q = np.empty(len(JOINT_NAMES))
-            q[UPPER_BODY] = UPPER_BODY_POSE
             xl, zl = self.foot_target(phi_l, alpha, self.H, self.h)
             xr, zr = self.foot_target(phi_r, alpha, self.H, self.h)
-            left = leg_angles(xl, zl, sway, self.gamma)
-            right = leg_angles(xr, zr, sway, self.gamma)
-            if self.uses_torso:
-                self._feedback(left, right, self.gamma)
-            q[LEFT_LEG] = left
-            q[RIGHT_LEG] = right
-            return np.minimum(np.maximum(q, self.joint_low), self.joint_high)
-        # x + 0.0 == x and max(0, x) == x for x >= 0: zero residuals change no bit
-        (_, d_alpha, d_h, d_gamma, d_roll, dxl, dzl, dxr, dzr, apl, arl, apr, arr) = (
-            residual.tolist()
-        )
-        sway = (self.roll + d_roll) * math.sin(phi_roll)
-        alpha = max(0.0, self.stride.alpha + d_alpha)
-        h = max(0.0, self.h + d_h)
-        gamma = self.gamma + d_gamma
-        q = np.empty(len(JOINT_NAMES))
-        q[UPPER_BODY] = UPPER_BODY_POSE
-        xl, zl = self.foot_target(phi_l, alpha, self.H, h)
-        xr, zr = self.foot_target(phi_r, alpha, self.H, h)
-        left = leg_angles(xl + dxl, zl + dzl, sway, gamma)
-        right = leg_angles(xr + dxr, zr + dzr, sway, gamma)
-        left[ANKLE_PITCH] += apl
-        left[ANKLE_ROLL] += arl
-        right[ANKLE_PITCH] += apr
-        right[ANKLE_ROLL] += arr
+            gamma = self.gamma
+            left = leg_angles(xl, zl, sway, gamma)
+            right = leg_angles(xr, zr, sway, gamma)
+        else:
+            # x + 0.0 == x and max(0, x) == x for x >= 0: zero residuals change no bit
+            (_, d_alpha, d_h, d_gamma, d_roll, dxl, dzl, dxr, dzr, apl, arl, apr, arr) = residual
+            sway = (self.roll + d_roll) * math.sin(phi_roll)
+            alpha = max(0.0, self.stride.alpha + d_alpha)
+            h = max(0.0, self.h + d_h)
+            gamma = self.gamma + d_gamma
+            xl, zl = self.foot_target(phi_l, alpha, self.H, h)
+            xr, zr = self.foot_target(phi_r, alpha, self.H, h)
+            left = leg_angles(xl + dxl, zl + dzl, sway, gamma)
+            right = leg_angles(xr + dxr, zr + dzr, sway, gamma)
+            left[ANKLE_PITCH] += apl
+            left[ANKLE_ROLL] += arl
+            right[ANKLE_PITCH] += apr
+            right[ANKLE_ROLL] += arr
         if self.uses_torso:
             self._feedback(left, right, gamma)
-        q[LEFT_LEG] = left
-        q[RIGHT_LEG] = right
-        return np.minimum(np.maximum(q, self.joint_low), self.joint_high)
+        # clipped to the joint limits as np.minimum(np.maximum(v, lo), hi) would
+        # (the same bits; conditional expressions cost a third of min/max calls)
+        return self._upper_targets + [
+            lo if v < lo else (hi if v > hi else v)
+            for v, lo, hi in zip(left + right, self._leg_low, self._leg_high, strict=True)
+        ]
 
     def detect_contacts(self, contact: tuple[bool, bool]) -> tuple[bool, bool]:
         """Per foot: no contact (for at least ``min_air_s``) to contact."""
@@ -233,10 +240,10 @@ class CPGController:
 
     def step(
         self,
-        q: np.ndarray,
-        qd: np.ndarray,
+        q: Sequence[float] | np.ndarray,
+        qd: Sequence[float] | np.ndarray,
         contact: tuple[bool, bool],
-        residual: np.ndarray | None = None,
+        residual: Sequence[float] | np.ndarray | None = None,
         torso: tuple[tuple, tuple, tuple] | None = None,
     ) -> np.ndarray:
         """One control cycle: sensors in, joint velocity commands (rad/s) out.
@@ -254,6 +261,17 @@ class CPGController:
             :func:`nao_walk_env.heading.rotation_rate`). Needed when
             :attr:`uses_torso` (heading or ankle feedback), ignored otherwise.
         """
+        return np.array(self.step_list(q, qd, contact, _as_list(residual), torso))
+
+    def step_list(
+        self,
+        q: Sequence[float],
+        qd: Sequence[float],
+        contact: tuple[bool, bool],
+        residual: list[float] | None = None,
+        torso: tuple[tuple, tuple, tuple] | None = None,
+    ) -> list[float]:
+        """:meth:`step` on floats, the commands as a list (the per-cycle path of the trial)."""
         if self.uses_torso:
             if torso is None:
                 raise ValueError("heading/ankle feedback needs the torso IMU (torso=...)")
@@ -266,24 +284,30 @@ class CPGController:
             self.cpg.step(self.dt)  # eq. (1)
         else:
             # omega + d_omega, kept >= 0; with d_omega = 0 the same bits as above
-            d_omega = max(float(residual[0]), -self.cpg.omega)
+            d_omega = max(residual[0], -self.cpg.omega)
             self.cpg.step(self.dt, omega_offset=d_omega)
-        for leg in (0, 1):
-            if not new_contact[leg]:
-                continue
-            if self.cpg.in_touch_window(leg):
-                # a landing: the touchdown of eq. (2) and (7)
-                self.touchdowns[leg] += 1
-                self.touchdown_order.append("LR"[leg])
-                self.stride.touchdown()
-                if self.touch_feedback:
-                    self.cpg.touch(leg)
-            else:
-                self.other_contacts[leg] += 1  # a scuff in swing or a bounce in support
-        q_target = self.targets(residual)
-        if self.q_target_prev is None:
-            qd_target = np.zeros_like(q_target)
-        else:
-            qd_target = (q_target - self.q_target_prev) / self.dt
-        self.q_target_prev = q_target
-        return pd_velocity(q_target, q, qd_target, qd, self.p_gain, self.d_gain, self.max_speed)
+        if new_contact[0] or new_contact[1]:
+            for leg in (0, 1):
+                if not new_contact[leg]:
+                    continue
+                if self.cpg.in_touch_window(leg):
+                    # a landing: the touchdown of eq. (2) and (7)
+                    self.touchdowns[leg] += 1
+                    self.touchdown_order.append("LR"[leg])
+                    self.stride.touchdown()
+                    if self.touch_feedback:
+                        self.cpg.touch(leg)
+                else:
+                    self.other_contacts[leg] += 1  # a scuff in swing or a bounce in support
+        q_target = self.target_list(residual)
+        prev, self.q_target_prev = self.q_target_prev, q_target
+        return pd_velocity_list(
+            q_target, prev, q, qd, self._p_list, self._d_list, self.dt, self.max_speed
+        )
+
+
+def _as_list(residual: Sequence[float] | np.ndarray | None) -> list[float] | None:
+    """A residual vector as a list of floats (None stays None)."""
+    if residual is None or type(residual) is list:
+        return residual
+    return np.asarray(residual, dtype=np.float64).tolist()

@@ -138,11 +138,14 @@ class PhaseOscillators:
             policy's modulation; 0 changes no bit.
         :return: the new phases ``[roll, left, right]`` (rad, in ``[0, 2 pi)``).
         """
-        dphi = self.derivative(self.phi, omega_offset)
-        self.phi = [wrap(p + dt * v) for p, v in zip(self.phi, dphi, strict=True)]
-        for leg in (0, 1):
-            if touched[leg] and self.in_touch_window(leg):
-                self.touch(leg)
+        p1, p2, p3 = self.phi
+        d1, d2, d3 = self.derivative(self.phi, omega_offset)
+        # unrolled: this runs every 20 ms cycle
+        self.phi = [wrap(p1 + dt * d1), wrap(p2 + dt * d2), wrap(p3 + dt * d3)]
+        if touched[0] or touched[1]:
+            for leg in (0, 1):
+                if touched[leg] and self.in_touch_window(leg):
+                    self.touch(leg)
         return self.phi
 
     def phase_differences(self) -> tuple[float, float]:

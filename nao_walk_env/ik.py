@@ -36,6 +36,9 @@ L2 = SHANK
 THIGH_OFFSET = math.atan2(THIGH[0], -THIGH[1])
 REACH_MAX = L1 + L2
 REACH_MIN = abs(L1 - L2)
+# the law of cosines' constant parts, folded once (the same values as written out)
+_L1_SQ, _L2_SQ, _TWO_L1 = L1 * L1, L2 * L2, 2.0 * L1
+_L1_SQ_PLUS_L2_SQ, _TWO_L1_L2 = L1 * L1 + L2 * L2, 2.0 * L1 * L2
 
 
 def _sagittal_ik(x: float, z: float) -> tuple[float, float, bool]:
@@ -48,10 +51,15 @@ def _sagittal_ik(x: float, z: float) -> tuple[float, float, bool]:
         d, clamped = REACH_MIN, True
     # direction of the hip->ankle line, measured forward from straight down
     psi = math.atan2(x, -z) if (x != 0.0 or z != 0.0) else 0.0
-    cos_knee = (L1 * L1 + L2 * L2 - d * d) / (2.0 * L1 * L2)
-    cos_hip = (L1 * L1 + d * d - L2 * L2) / (2.0 * L1 * d)
-    beta = math.acos(max(-1.0, min(1.0, cos_knee)))  # interior angle at the knee
-    a = math.acos(max(-1.0, min(1.0, cos_hip)))  # thigh forward of the hip-ankle line
+    cos_knee = (_L1_SQ_PLUS_L2_SQ - d * d) / _TWO_L1_L2
+    cos_hip = (_L1_SQ + d * d - _L2_SQ) / (_TWO_L1 * d)
+    # clamped to [-1, 1] as max(-1.0, min(1.0, c)) would (a NaN to 1.0), without the calls
+    if not -1.0 < cos_knee < 1.0:
+        cos_knee = -1.0 if cos_knee < 1.0 else 1.0
+    if not -1.0 < cos_hip < 1.0:
+        cos_hip = -1.0 if cos_hip < 1.0 else 1.0
+    beta = math.acos(cos_knee)  # interior angle at the knee
+    a = math.acos(cos_hip)  # thigh forward of the hip-ankle line
     hip_pitch = psi + a - THIGH_OFFSET
     knee = THIGH_OFFSET - (math.pi - beta)
     return hip_pitch, knee, clamped

@@ -147,13 +147,13 @@ from __future__ import annotations
 
 import math
 import time
+from operator import mul
 from typing import Any
 
 import numpy as np
-import pybullet as p
 from gymnasium import spaces
 
-from nao_walk_env.base_env import NaoWalkBase, validate_action
+from nao_walk_env.base_env import NaoWalkBase, validate_action_list
 from nao_walk_env.controller import N_RESIDUALS, RESIDUAL_NAMES, RESIDUAL_SCALES
 from nao_walk_env.gaits import resolve_gait
 from nao_walk_env.joints import LEGS
@@ -161,6 +161,12 @@ from nao_walk_env.params import N_PARAMS, PARAM_HIGH, decode
 
 _N_LEG = 12
 _OBS_DIM = 2 * _N_LEG + 2 + 3 + 3 + 2 + 2 + 6 + 1 + N_PARAMS  # 60
+_N_VARYING = _OBS_DIM - N_PARAMS  # the entries before the base gait's parameters
+#: Observation bounds (+-): leg joint angle (rad) and rate (rad/s), gyro (rad/s),
+#: accelerometer (m/s^2); foot normal force (N, from 0).
+_ANGLE, _RATE, _GYRO, _ACCEL, _FORCE = 2.0 * math.pi, 50.0, 100.0, 200.0, 500.0
+#: The pitch p.getEulerFromQuaternion returns at +-90 degrees (its constant, not pi / 2).
+_PYBULLET_HALF_PI = 0.5 * 3.141592538
 
 
 __all__ = ["RESIDUAL_NAMES", "RESIDUAL_SCALES", "NaoWalkResidualEnv"]
@@ -189,19 +195,18 @@ class NaoWalkResidualEnv(NaoWalkBase):
         self.residual_scale = float(residual_scale)
         self.base_gait = resolve_gait(base_gait)
         self._params = decode(self.base_gait)
-        self._scales = self.residual_scale * RESIDUAL_SCALES
+        self._scales = (self.residual_scale * RESIDUAL_SCALES).tolist()
         super().__init__(**kwargs)
 
     def _build_spaces(self) -> None:
         self.action_space = spaces.Box(-1.0, 1.0, (N_RESIDUALS,), np.float32)
-        ang = 2.0 * math.pi
         low = np.concatenate(
             [
-                np.full(_N_LEG, -ang),
-                np.full(_N_LEG, -50.0),
+                np.full(_N_LEG, -_ANGLE),
+                np.full(_N_LEG, -_RATE),
                 [-math.pi] * 2,
-                [-100.0] * 3,
-                [-200.0] * 3,
+                [-_GYRO] * 3,
+                [-_ACCEL] * 3,
                 [0.0] * 2,
                 [0.0] * 2,
                 [-1.0] * 6,
@@ -211,12 +216,12 @@ class NaoWalkResidualEnv(NaoWalkBase):
         )
         high = np.concatenate(
             [
-                np.full(_N_LEG, ang),
-                np.full(_N_LEG, 50.0),
+                np.full(_N_LEG, _ANGLE),
+                np.full(_N_LEG, _RATE),
                 [math.pi] * 2,
-                [100.0] * 3,
-                [200.0] * 3,
-                [500.0] * 2,
+                [_GYRO] * 3,
+                [_ACCEL] * 3,
+                [_FORCE] * 2,
                 [1.0] * 2,
                 [1.0] * 6,
                 [float(PARAM_HIGH[-1])],
@@ -224,10 +229,12 @@ class NaoWalkResidualEnv(NaoWalkBase):
             ]
         )
         assert low.shape == (_OBS_DIM,)
-        self._low, self._high = low, high
         self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32))
-        self._obs = np.zeros(_OBS_DIM)
-        self._obs[43:] = self.base_gait
+        # per cycle the observation is built from floats (cheaper than numpy on a
+        # cache that the physics substeps have just cooled): bounds as lists
+        self._low, self._high = low[:_N_VARYING].tolist(), high[:_N_VARYING].tolist()
+        self._alpha_high = self._high[-1]
+        self._gait_list = self.base_gait.tolist()  # constant and inside its bounds
         self._running = False
 
     # -- Gymnasium API -----------------------------------------------------------------
@@ -248,12 +255,12 @@ class NaoWalkResidualEnv(NaoWalkBase):
             raise RuntimeError(
                 "NaoWalkResidual-v0: the episode is over (or never started): call reset()"
             )
-        a = validate_action(action, RESIDUAL_NAMES, "channel(s)")
-        clipped = bool(a.max() > 1.0 or a.min() < -1.0)
+        a = validate_action_list(action, RESIDUAL_NAMES, "channel(s)")
+        clipped = max(a) > 1.0 or min(a) < -1.0
         if clipped:
-            a = np.clip(a, -1.0, 1.0)
+            a = [min(max(v, -1.0), 1.0) for v in a]
         trial = self.trial
-        info: dict[str, Any] = trial.cycle(a * self._scales)
+        info: dict[str, Any] = trial.cycle(list(map(mul, a, self._scales)))
         reward = float(sum(info.values()))
         info["action_clipped"] = clipped
         if self.render_mode is not None:
@@ -277,31 +284,78 @@ class NaoWalkResidualEnv(NaoWalkBase):
     def _observation(self) -> np.ndarray:
         trial = self.trial
         q, qd, fl, fr, _ = trial.sensors()
-        _, orn, _, ang = trial.base
-        o = self._obs
-        o[0:12] = q[LEGS]
-        o[12:24] = qd[LEGS]
-        o[24:26] = p.getEulerFromQuaternion(orn)[:2]  # roll, pitch
-        # world to torso frame: v_torso = R^T v, both vectors in one product
-        rot = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
-        o[26:32] = (np.array([ang, trial.accel_world]) @ rot).ravel()
-        phi = trial.ctrl.cpg.phi
+        _, (x, y, z, w), _, (wx, wy, wz) = trial.base
+        # roll, pitch: p.getEulerFromQuaternion's formula, the same bits without the call
+        roll = math.atan2(2 * (y * z + w * x), w * w - x * x - y * y + z * z)
+        sarg = -2 * (x * z - w * y)
+        if sarg <= -1.0:
+            pitch = -_PYBULLET_HALF_PI
+        elif sarg >= 1.0:
+            pitch = _PYBULLET_HALF_PI
+        else:
+            pitch = math.asin(sarg)
+        # world to torso frame, v_torso = R^T v: dot products with the torso's axes
+        # (x and z as the trial computed them from the quaternion, y likewise)
+        (xx, xy, xz), (zx, zy, zz) = trial.axes
+        yx, yy, yz = 2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)
+        gx = wx * xx + wy * xy + wz * xz
+        gy = wx * yx + wy * yy + wz * yz
+        gz = wx * zx + wy * zy + wz * zz
+        a0, a1, a2 = trial.accel_world
+        ax = a0 * xx + a1 * xy + a2 * xz
+        ay = a0 * yx + a1 * yy + a2 * yz
+        az = a0 * zx + a1 * zy + a2 * zz
+        alpha = trial.ctrl.stride.alpha
+        phi0, phi1, phi2 = trial.ctrl.cpg.phi
         sin, cos = math.sin, math.cos
-        o[32:43] = (
+        q_legs, qd_legs = q[LEGS], qd[LEGS]
+        o = q_legs + qd_legs
+        o += (
+            roll,
+            pitch,
+            gx,
+            gy,
+            gz,
+            ax,
+            ay,
+            az,
             fl,
             fr,
             1.0 if fl > 0.0 else 0.0,
             1.0 if fr > 0.0 else 0.0,
-            sin(phi[0]),
-            cos(phi[0]),
-            sin(phi[1]),
-            cos(phi[1]),
-            sin(phi[2]),
-            cos(phi[2]),
-            trial.ctrl.stride.alpha,
+            sin(phi0),
+            cos(phi0),
+            sin(phi1),
+            cos(phi1),
+            sin(phi2),
+            cos(phi2),
+            alpha,
         )
-        if not math.isfinite(o.sum()):  # after a physics blow-up
-            o = np.nan_to_num(o, nan=0.0)
-        np.maximum(o, self._low, out=o)
-        np.minimum(o, self._high, out=o)
-        return o.astype(np.float32)
+        # clipping to the bounds changes nothing almost always: check the entries
+        # that can leave them (roll, pitch, sin, cos and the contact flags cannot)
+        if not (
+            math.isfinite(sum(o))
+            and -_ANGLE <= min(q_legs)
+            and max(q_legs) <= _ANGLE
+            and -_RATE <= min(qd_legs)
+            and max(qd_legs) <= _RATE
+            and -_GYRO <= gx <= _GYRO
+            and -_GYRO <= gy <= _GYRO
+            and -_GYRO <= gz <= _GYRO
+            and -_ACCEL <= ax <= _ACCEL
+            and -_ACCEL <= ay <= _ACCEL
+            and -_ACCEL <= az <= _ACCEL
+            and 0.0 <= fl <= _FORCE
+            and 0.0 <= fr <= _FORCE
+            and 0.0 <= alpha <= self._alpha_high
+        ):
+            # NaN (a physics blow-up) to 0, then clipped (max/min pick as
+            # np.maximum/np.minimum do: the same bits)
+            o = [
+                0.0 if v != v else min(max(v, lo), hi)
+                for v, lo, hi in zip(o, self._low, self._high, strict=True)
+            ]
+        o += self._gait_list
+        # fromiter: the same float32 rounding as np.array(o, dtype=np.float32),
+        # without its shape and type discovery
+        return np.fromiter(o, dtype=np.float32, count=_OBS_DIM)

@@ -43,6 +43,41 @@ def pd_velocity(
     return np.minimum(np.maximum(u, -max_speed), max_speed)
 
 
+def pd_velocity_list(
+    q_target: list[float],
+    q_target_prev: list[float] | None,
+    q: list[float],
+    qd: list[float],
+    p_gain: list[float],
+    d_gain: list[float],
+    dt: float,
+    max_speed: float = MAX_JOINT_SPEED,
+) -> list[float]:
+    """:func:`pd_velocity` on Python floats, the target rate from the last targets.
+
+    The per-cycle path of the controller: on 22 values a list comprehension is
+    cheaper than numpy's per-call overhead, and the same IEEE operations in the
+    same order give the same bits. The clip is written as conditional
+    expressions (a third of the cost of ``min(max(u, -m), m)``); it picks as
+    ``np.minimum(np.maximum(u, -m), m)`` does, a NaN included.
+
+    :param q_target_prev: the last cycle's targets (rad), or None: a target rate of 0.
+    :param dt: control cycle (s); ``dq*/dt = (q_target - q_target_prev) / dt``.
+    The other parameters are :func:`pd_velocity`'s, one float per joint.
+    """
+    hi = max_speed
+    lo = -hi
+    if q_target_prev is None:
+        return [
+            lo if (u := p * (t - x) + d * (0.0 - v)) < lo else (hi if u > hi else u)
+            for t, x, v, p, d in zip(q_target, q, qd, p_gain, d_gain, strict=True)
+        ]
+    return [
+        lo if (u := p * (t - x) + d * ((t - t0) / dt - v)) < lo else (hi if u > hi else u)
+        for t, t0, x, v, p, d in zip(q_target, q_target_prev, q, qd, p_gain, d_gain, strict=True)
+    ]
+
+
 def leg_gains(params_pd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Expand the paper's 8 gains to per-joint gains of one leg.
 

@@ -1,10 +1,10 @@
 """The SimSpark Nao in PyBullet: load once, reset by restoring a saved state, batched I/O.
 
 One :class:`NaoSim` owns one PyBullet client (``DIRECT`` unless ``gui``).
-Per 20 ms control cycle the env calls :meth:`NaoSim.read` (one batched
-``getJointStates``, one ``getContactPoints``, base pose and velocity) and
-:meth:`NaoSim.command` (one ``setJointMotorControlArray``), then
-:meth:`NaoSim.advance` (the physics substeps).
+Per 20 ms control cycle the env calls :meth:`NaoSim.joint_lists` (one batched
+``getJointStates``), :meth:`NaoSim.contacts` (``getContactPoints``),
+:meth:`NaoSim.base` (base pose and velocity) and :meth:`NaoSim.command` (one
+``setJointMotorControlArray``), then :meth:`NaoSim.advance` (the physics substeps).
 
 PyBullet behaviours handled here (``docs/reference/pybullet_notes.md``):
 
@@ -322,10 +322,13 @@ class NaoSim:
 
     def joint_states(self) -> tuple[np.ndarray, np.ndarray]:
         """Joint angles (rad) and rates (rad/s), one batched call."""
+        q, qd = self.joint_lists()
+        return np.array(q), np.array(qd)
+
+    def joint_lists(self) -> tuple[list[float], list[float]]:
+        """:meth:`joint_states` as lists: the per-cycle read (the controller works on floats)."""
         states = p.getJointStates(self.robot, self.joint_ids, physicsClientId=self.cid)
-        q = np.fromiter((s[0] for s in states), float, len(states))
-        qd = np.fromiter((s[1] for s in states), float, len(states))
-        return q, qd
+        return [s[0] for s in states], [s[1] for s in states]
 
     def contacts(self) -> tuple[float, float, bool]:
         """Normal force (N) on the left and right foot; whether any other link touches ground."""
@@ -350,13 +353,13 @@ class NaoSim:
         lin, ang = p.getBaseVelocity(self.robot, physicsClientId=c)
         return pos, orn, lin, ang
 
-    def command(self, velocity: np.ndarray) -> None:
+    def command(self, velocity: np.ndarray | list[float]) -> None:
         """Send all joint angular velocity commands (rad/s), one batched call."""
         p.setJointMotorControlArray(
             self.robot,
             self.joint_ids,
             p.VELOCITY_CONTROL,
-            targetVelocities=velocity.tolist(),
+            targetVelocities=velocity if type(velocity) is list else velocity.tolist(),
             forces=self._torque_list,
             physicsClientId=self.cid,
         )

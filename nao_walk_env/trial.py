@@ -26,8 +26,6 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numpy as np
-
 from nao_walk_env.controller import CPGController
 from nao_walk_env.fitness import reward_terms
 from nao_walk_env.heading import rotation_rate
@@ -97,19 +95,22 @@ class Trial:
         self._sensors: tuple | None = None
         self._issued = [0.0, 0.0, 0.0, 0.0]  # running sums of the increments, TERM_NAMES
 
-    def sensors(self) -> tuple[np.ndarray, np.ndarray, float, float, bool]:
-        """``(q, qd, left force, right force, other contact)`` now, read once per cycle."""
+    def sensors(self) -> tuple[list[float], list[float], float, float, bool]:
+        """``(q, qd, left force, right force, other contact)`` now, read once per cycle.
+
+        ``q`` and ``qd`` are lists in :data:`nao_walk_env.joints.JOINT_NAMES` order.
+        """
         if self._sensors is None:
-            q, qd = self.sim.joint_states()
+            q, qd = self.sim.joint_lists()
             fl, fr, other = self.sim.contacts()
             self._sensors = (q, qd, fl, fr, other)
         return self._sensors
 
-    def cycle(self, residual: np.ndarray | None = None) -> dict[str, float]:
+    def cycle(self, residual: list[float] | None = None) -> dict[str, float]:
         """One control cycle; returns the increments of the signed reward terms.
 
         :param residual: the controller's residual inputs in physical units
-            (:data:`nao_walk_env.controller.RESIDUAL_NAMES`), or None.
+            (:data:`nao_walk_env.controller.RESIDUAL_NAMES`, a list of floats), or None.
         :return: ``{"reward_forward", "reward_drift", "reward_gyro",
             "reward_fall"}`` increments of this cycle. Each term's increments are
             the term's total now minus the increments issued before, so their
@@ -123,9 +124,9 @@ class Trial:
         ctrl = self.ctrl
         if ctrl.uses_torso:
             torso = (self.axes[0], self.axes[1], self.gyro)
-            u = ctrl.step(q, qd, (fl > 0.0, fr > 0.0), residual, torso)
+            u = ctrl.step_list(q, qd, (fl > 0.0, fr > 0.0), residual, torso)
         else:
-            u = ctrl.step(q, qd, (fl > 0.0, fr > 0.0), residual)
+            u = ctrl.step_list(q, qd, (fl > 0.0, fr > 0.0), residual)
         sim.command(u)
         if self.pushes and self.pushes[0][0] == k:
             sim.push(self.pushes.pop(0)[1])  # acts during the first substep only
@@ -158,22 +159,21 @@ class Trial:
         if cycles >= self.n_cycles:
             self.done = True
         # accelerometer: the torso's acceleration over the last cycle plus gravity
-        acc = [(b - a) / dt for a, b in zip(self.lin_prev, self.lin_now, strict=True)]
-        acc[2] += GRAVITY
-        self.accel_world = acc
+        (a0, a1, a2), (b0, b1, b2) = self.lin_prev, lin
+        self.accel_world = [(b0 - a0) / dt, (b1 - a1) / dt, (b2 - a2) / dt + GRAVITY]
         # the increments of reward_terms(...) (inlined: this runs every cycle)
-        issued = self._issued
-        inc = {
-            "reward_forward": float(pos[0] - self.x0) - issued[0],
-            "reward_drift": -self.c1 * abs(float(pos[1] - self.y0)) - issued[1],
-            "reward_gyro": -self.c2 * float(self.gyro_int) - issued[2],
-            "reward_fall": (-self.fall_penalty if self.fell else 0.0) - issued[3],
+        i0, i1, i2, i3 = self._issued
+        forward = (pos[0] - self.x0) - i0
+        drift = -self.c1 * abs(pos[1] - self.y0) - i1
+        gyro = -self.c2 * self.gyro_int - i2
+        fall = (-self.fall_penalty if self.fell else 0.0) - i3
+        self._issued = [i0 + forward, i1 + drift, i2 + gyro, i3 + fall]
+        return {
+            "reward_forward": forward,
+            "reward_drift": drift,
+            "reward_gyro": gyro,
+            "reward_fall": fall,
         }
-        issued[0] += inc["reward_forward"]
-        issued[1] += inc["reward_drift"]
-        issued[2] += inc["reward_gyro"]
-        issued[3] += inc["reward_fall"]
-        return inc
 
     def terms(self) -> dict[str, float]:
         """The signed reward terms of the trial so far (NaoWalk-v0's reward at the end)."""

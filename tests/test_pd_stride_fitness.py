@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from nao_walk_env.fitness import paper_fitness, reward_terms
-from nao_walk_env.pd import MAX_JOINT_SPEED, leg_gains, pd_velocity
+from nao_walk_env.pd import MAX_JOINT_SPEED, leg_gains, pd_velocity, pd_velocity_list
 from nao_walk_env.stride import StrideRule
 
 
@@ -20,6 +20,25 @@ def test_pd_law_and_clip():
     assert u[0] == pytest.approx(1.0)
     assert u[1] == pytest.approx(0.1)
     assert u[2] == MAX_JOINT_SPEED == 6.1395
+
+
+def test_pd_on_floats_is_the_numpy_law_bit_for_bit():
+    rng = np.random.default_rng(0)
+    n, dt = 22, 0.02
+    for k in range(200):
+        t, t0, q, qd = rng.normal(0.0, 0.5 if k % 2 else 5.0, (4, n))
+        t[:3], q[:3] = 0.0, [0.0, -0.0, 0.0]  # zero errors and their signs
+        qd[3], t[4] = np.nan, np.inf  # a blow-up propagates as in numpy
+        p, d = rng.uniform(0.0, 60.0, n), rng.uniform(0.0, 0.5, n)
+        d[:10] = 0.0  # the upper body's
+        lists = (t.tolist(), q.tolist(), qd.tolist(), p.tolist(), d.tolist())
+        for prev in (None, t0):
+            rate = np.zeros(n) if prev is None else (t - prev) / dt
+            with np.errstate(invalid="ignore"):  # 0 * inf
+                ref = pd_velocity(t, q, rate, qd, p, d)
+            tl, ql, qdl, pl, dl = lists
+            got = pd_velocity_list(tl, None if prev is None else prev.tolist(), ql, qdl, pl, dl, dt)
+            assert np.array(got).tobytes() == ref.tobytes()
 
 
 def test_pd_converges_on_a_velocity_joint():

@@ -7,6 +7,7 @@ import warnings
 
 import gymnasium as gym
 import numpy as np
+import pybullet as p
 import pytest
 
 import nao_walk_env
@@ -207,6 +208,88 @@ def test_bad_actions_raise_value_error_and_clipping_is_reported():
     assert e.step(big)[4]["action_clipped"] is True
     assert e.step(ZERO)[4]["action_clipped"] is False
     e.close()
+
+
+def test_the_action_check_accepts_what_it_did_and_rejects_the_rest():
+    e = gym.make("NaoWalkResidual-v0", trial_seconds=0.1)
+    results = []
+    for action in (ZERO, ZERO.astype(np.float64), ZERO.tolist(), np.zeros(13, dtype=int)):
+        e.reset(seed=0)
+        results.append([e.step(action)[1] for _ in range(3)])
+    assert results[0] == results[1] == results[2] == results[3]
+    e.reset(seed=0)
+    for bad in (np.full(13, np.inf, dtype=np.float32), ["a"] * 13, None):
+        with pytest.raises(ValueError):
+            e.step(bad)
+    huge = np.full(13, 1e308)  # its sum overflows, yet every entry is finite
+    assert e.step(huge)[4]["action_clipped"] is True
+    e.close()
+
+
+def _pybullet_observation(env):
+    """The observation by PyBullet's rotation calls and numpy (the code before it ran on floats)."""
+    u = env.unwrapped
+    trial = u.trial
+    q, qd, fl, fr, _ = trial.sensors()
+    _, orn, _, ang = trial.base
+    rot = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
+    phases = [f(v) for v in trial.ctrl.cpg.phi for f in (math.sin, math.cos)]
+    o = np.concatenate(
+        [
+            np.asarray(q)[10:22],
+            np.asarray(qd)[10:22],
+            p.getEulerFromQuaternion(orn)[:2],
+            (np.array([ang, trial.accel_world]) @ rot).ravel(),  # world to torso frame
+            [fl, fr, float(fl > 0.0), float(fr > 0.0)],
+            phases,
+            [trial.ctrl.stride.alpha],
+            u.base_gait,
+        ]
+    )
+    o = np.nan_to_num(o, nan=0.0)
+    space = env.observation_space
+    return np.clip(o, space.low.astype(np.float64), space.high.astype(np.float64)).astype(
+        np.float32
+    )
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"trial_seconds": 2.0, "terrain": "rough", "push_impulse": 2.0, "push_count": 2},
+        # a physics blow-up: joint rates, gyro and accelerometer beyond their bounds
+        {
+            "trial_seconds": 5.0,
+            "control_dt": 0.1,
+            "physics_substeps": 1,
+            "solver_iterations": 1,
+            "torque_limit": 1e3,
+            "base_gait": np.ones(17),
+        },
+    ],
+)
+def test_observation_matches_the_pybullet_formulas(kw):
+    # roll and pitch are p.getEulerFromQuaternion's formula (the same bits); the
+    # torso-frame gyro and accelerometer are dot products, where numpy's matrix
+    # product may round differently in float64: equal in float32 to 1 ulp
+    e = gym.make("NaoWalkResidual-v0", **kw)
+    rng = np.random.default_rng(3)
+    obs, _ = e.reset(seed=1)
+    observations, references = [obs], [_pybullet_observation(e)]
+    while True:
+        obs, _, term, trunc, _ = e.step(rng.uniform(-1, 1, N_RESIDUALS).astype(np.float32))
+        observations.append(obs)
+        references.append(_pybullet_observation(e))
+        if term or trunc:
+            break
+    e.close()
+    obs, ref = np.array(observations), np.array(references)
+    assert obs.dtype == np.float32
+    np.testing.assert_array_max_ulp(obs, ref, maxulp=1)
+    assert np.mean(obs == ref) > 0.999
+    if "base_gait" in kw:  # the clipping path ran
+        at_bounds = (obs == e.observation_space.high) | (obs == e.observation_space.low)
+        assert at_bounds[:, 12:32].any()
 
 
 def test_gymnasium_and_sb3_check_env_at_default_kwargs_without_warnings():
