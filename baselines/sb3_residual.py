@@ -169,12 +169,22 @@ def prepare_residual_config(
             raise ValueError(f"paired_seeds must be true or false, got {paired!r}")
         if int(opts.get("n_eval_episodes", 1)) != 1:
             raise ValueError("paired_seeds needs n_eval_episodes 1")
+    from nao_walk_env.gaits import resolve_gait
+
+    ekw = dict(env_kwargs or {}) if isinstance(env_kwargs, Mapping) else env_kwargs
+    base_name = None
+    if isinstance(ekw, dict):
+        # record the base gait as its vector: the run (and its saved policy) walks
+        # the same base gait when the named gaits of nao_walk_env.GAITS change
+        base = ekw.get("base_gait", "default")
+        base_name = base if isinstance(base, str) else None
+        ekw["base_gait"] = [float(v) for v in resolve_gait(base)]
     return build_sb3_config(
         ALGOS,
         algo,
         budget,
         seed,
-        env_kwargs,
+        ekw,
         opts,
         model_cls=_model_class,
         env_id=env_id,
@@ -185,6 +195,7 @@ def prepare_residual_config(
         budget_rule="a positive integer",
         obs_scale=[float(v) for v in OBS_SCALE],
         paired_seeds=paired,
+        base_gait_name=base_name,
     )
 
 

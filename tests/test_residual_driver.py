@@ -15,6 +15,8 @@ import numpy as np
 import pytest
 from conftest import REPO, cli_env, error_lines, read_holdout, read_trials
 
+import nao_walk_env
+
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("sb3_contrib")
 
@@ -107,9 +109,14 @@ def test_run_folder_on_budget_with_held_out_seeds(runs, algo):
     }
     # config.json: an optimize run's keys, plus the algorithm and the observation scales
     ref = prepare_config("random", None, BUDGET, SEED, ENV, holdout=HOLDOUT, holdout_every=EVERY)
-    assert set(cfg) == set(ref) | {"algo", "obs_scale", "paired_seeds"}
+    assert set(cfg) == set(ref) | {"algo", "obs_scale", "paired_seeds", "base_gait_name"}
     for key in SHARED:
-        assert cfg[key] == ref[key], key
+        if key != "env_kwargs":
+            assert cfg[key] == ref[key], key
+    # the base gait is recorded as its vector (the run outlives changes of GAITS)
+    base = cfg["env_kwargs"].pop("base_gait")
+    assert cfg["env_kwargs"] == ref["env_kwargs"] and cfg["base_gait_name"] == "default"
+    assert base == [float(v) for v in nao_walk_env.DEFAULT_ACTION]
     assert cfg["env_id"] == "nao_walk_env:NaoWalkResidual-v0"
     assert cfg["optimizer"] == f"sb3-{algo}" and cfg["algo"] == algo
     assert cfg["obs_scale"] == [float(v) for v in OBS_SCALE] and len(cfg["obs_scale"]) == 60
@@ -453,7 +460,9 @@ def test_tiny_residual_comparison(tmp_path, capsys):
         assert [e["reset_seed"] for e in final["per_episode"]] == holdout_seeds(0, 2), d
         variant = d.split("@")[1].split("/")[0]
         run_cfg = json.loads((run / "config.json").read_text())
+        base = run_cfg["env_kwargs"].pop("base_gait")
         assert run_cfg["env_kwargs"] == {"trial_seconds": 0.2, **variants[variant]}, d
+        assert base == [float(v) for v in nao_walk_env.DEFAULT_ACTION], d
     report = (out / "report.md").read_text()
     for e in ("ars@flat", "ars@rough", "ppo@flat", "ppo@rough"):
         assert f"`{e}`" in report

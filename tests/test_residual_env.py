@@ -101,7 +101,7 @@ def test_spaces_and_start_observation():
     assert np.array_equal(obs[43:], np.float32(nao_walk_env.DEFAULT_ACTION))
     assert "physics" in info
     e.close()
-    assert list(nao_walk_env.GAITS) == ["default"]
+    assert "default" in nao_walk_env.GAITS
     assert np.array_equal(nao_walk_env.GAITS["default"], nao_walk_env.DEFAULT_ACTION)
     assert len(nao_walk_env.RESIDUAL_NAMES) == len(nao_walk_env.RESIDUAL_SCALES) == 13
 
