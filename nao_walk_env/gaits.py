@@ -24,7 +24,10 @@ from nao_walk_env.params import N_PARAMS, PARAM_NAMES, encode, from_dict
 #:   30 s, drift under 1 m), 18/20 with pushes, 0.31 m/s;
 #: - ``fast``: the fastest that never falls on flat ground, 0.52 m/s;
 #: - ``rough``: the best on a 1 cm rough floor, a new floor per reset (short
-#:   steps, 0.16 m/s); its search started from ``docs/results/rough/start.json``.
+#:   steps, 0.16 m/s); its search started from ``docs/results/rough/start.json``;
+#: - ``rough-ext``: a rough-floor gait for the three controller extensions
+#:   (beyond the paper; :data:`GAIT_ENV_KWARGS`): linear stance, heading and
+#:   ankle feedback, searched from the rough search's midpoint.
 GAIT_PARAMS: dict[str, dict[str, float]] = {
     # docs/results/default/: cma, 1600 episodes, K = 4
     "default": {
@@ -86,6 +89,26 @@ GAIT_PARAMS: dict[str, dict[str, float]] = {
         "stride": 0.01701877775788307,
         "alpha_max": 0.04319623112678528,
     },
+    # docs/results/rough-ext/: cma, 960 episodes, K = 4
+    "rough-ext": {
+        "omega": 15.400467905750016,
+        "K12": -2.1933001279830933,
+        "K23": -9.99868392944336,
+        "H": 0.22267992269247772,
+        "h": 0.023816522508859635,
+        "gamma": 0.2648438006639481,
+        "p_gain1": 37.48107448220253,
+        "d_gain1": 0.006277203559875488,
+        "p_gain2": 35.39029659330845,
+        "d_gain2": 0.21831519156694412,
+        "p_gain3": 22.765006870031357,
+        "d_gain3": 0.05016608536243439,
+        "p_gain4": 49.12863650918007,
+        "d_gain4": 0.0770099014043808,
+        "roll": 0.06351315677165985,
+        "stride": 0.016884740695357323,
+        "alpha_max": 0.051745283603668216,
+    },
 }
 
 #: The default gait's parameters (the ``default`` entry).
@@ -99,7 +122,9 @@ GAITS: dict[str, np.ndarray] = {name: encode(from_dict(p)) for name, p in GAIT_P
 
 #: The env kwargs a named gait needs beyond the paper's controller (a gait
 #: found with a controller extension on); absent names need none.
-GAIT_ENV_KWARGS: dict[str, dict[str, Any]] = {}
+GAIT_ENV_KWARGS: dict[str, dict[str, Any]] = {
+    "rough-ext": {"stance_profile": "linear", "heading_gain": 0.5, "ankle_gain": 0.5},
+}
 
 
 
