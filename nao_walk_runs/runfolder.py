@@ -398,8 +398,9 @@ def read_status(folder: Path) -> dict[str, Any]:
     return st if st is not None else {"complete": False, "episodes": 0, "wall_time_s": 0.0}
 
 
-#: Files of a finished run kept by :func:`export_run` besides the gzipped trial log.
-EXPORT_FILES = (CONFIG, STATUS, HOLDOUT, BEST, SUMMARY, CURVE)
+#: Files of a finished run kept by :func:`export_run` besides the gzipped trial log
+#: (a trained policy's weights and their description too, when the run has them).
+EXPORT_FILES = (CONFIG, STATUS, HOLDOUT, BEST, SUMMARY, CURVE, "policy.pt", "policy.json")
 
 
 def export_run(src: Path, dest: Path) -> list[str]:
