@@ -24,6 +24,7 @@ import statistics
 import time
 
 import gymnasium as gym
+import numpy as np
 import pybullet as p
 
 import nao_walk_env
@@ -44,8 +45,12 @@ class _Clock:
         self.cpu += time.thread_time() - self._c
 
 
-def run(repeats: int, seed: int, env_kwargs: dict) -> dict[str, float]:
-    """Time ``repeats`` env trials and raw replays; medians in seconds."""
+def run(repeats: int, seed: int, env_kwargs: dict, action=None) -> dict[str, float]:
+    """Time ``repeats`` env trials and raw replays; medians in seconds.
+
+    :param action: the gait (normalized 17-vector); default ``DEFAULT_ACTION``.
+    """
+    action = nao_walk_env.DEFAULT_ACTION if action is None else action
     env = gym.make("NaoWalk-v0", **env_kwargs).unwrapped
     sim = env.sim
     recorded: list[list[float]] = []
@@ -61,7 +66,7 @@ def run(repeats: int, seed: int, env_kwargs: dict) -> dict[str, float]:
         sim.command = recording_command
         env.reset(seed=seed)
         with _Clock() as t_env:
-            _, _, _, _, info = env.step(nao_walk_env.DEFAULT_ACTION)
+            _, _, _, _, info = env.step(action)
         sim.command = send
 
         # raw replay of the same commands from the same start state
@@ -92,10 +97,14 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--trial-seconds", type=float, default=10.0)
+    ap.add_argument("--gait", default="default", help="a gait name (GAITS) or a best.json")
     args = ap.parse_args()
-    r = run(args.repeats, args.seed, {"trial_seconds": args.trial_seconds})
+    from nao_walk_runs.cli import _load_best
+
+    x = np.asarray(_load_best(args.gait)["normalized"], dtype=np.float32)
+    r = run(args.repeats, args.seed, {"trial_seconds": args.trial_seconds}, x)
     n = r["cycles"]
-    print(f"trial of DEFAULT_ACTION: {r['sim_s']:.2f} s simulated, {n} control cycles, "
+    print(f"trial of {args.gait}: {r['sim_s']:.2f} s simulated, {n} control cycles, "
           f"median of {args.repeats} repeats")  # fmt: skip
     print(f"{'':22s}{'cpu ms':>10s}{'wall ms':>10s}")
     rows = (("env trial", "env"), ("raw replay", "raw"), ("stepSimulation only", "step"))
