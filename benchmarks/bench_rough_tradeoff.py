@@ -20,7 +20,7 @@ import numpy as np
 
 from nao_walk_env.params import PARAM_INDEX, decode, encode
 from nao_walk_runs.cli import _load_best
-from nao_walk_runs.conditions import CONTROLLER_KEYS, gait_card
+from nao_walk_runs.conditions import controller_kwargs, gait_card
 
 GRID = (0.02, 0.03, 0.04, 0.05, 0.06, 0.08, 0.10, 0.12)
 
@@ -35,7 +35,7 @@ def main() -> None:
     ap.add_argument("--json", help="also write the rows here")
     args = ap.parse_args()
     best = _load_best(args.gait)
-    kw = {k: v for k, v in (best.get("env_kwargs") or {}).items() if k in CONTROLLER_KEYS}
+    kw = controller_kwargs(best.get("env_kwargs"))
     phys = decode(np.asarray(best["normalized"], dtype=np.float32))
     i = PARAM_INDEX["alpha_max"]
     print(f"gait {args.gait} (alpha_max {phys[i]:.4f} m), {args.episodes} held-out seeds")

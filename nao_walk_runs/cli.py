@@ -479,7 +479,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 def cmd_card(args: argparse.Namespace) -> int:
     """``nao-walk card GAIT|best.json ...``: each gait under every test condition."""
     from .atomic import atomic_write_json, atomic_write_text
-    from .conditions import CONTROLLER_KEYS, card_rows, check_conditions, gait_card
+    from .conditions import card_rows, check_conditions, controller_kwargs, gait_card
 
     if args.episodes < 1:
         raise CliError("--episodes must be >= 1")
@@ -493,7 +493,7 @@ def cmd_card(args: argparse.Namespace) -> int:
     for g in args.gaits:  # check every input before the first episode
         best = _load_best(g)
         # a run's best.json carries its training distribution: keep the controller only
-        kw = {k: v for k, v in (best.get("env_kwargs") or {}).items() if k in CONTROLLER_KEYS}
+        kw = controller_kwargs(best.get("env_kwargs"))
         _check_env(kw)
         gaits.append((g, np.asarray(best["normalized"]), kw))
     out: dict[str, Any] = {"episodes": args.episodes, "seed": args.seed, "gaits": {}}

@@ -43,7 +43,7 @@ from typing import Any
 
 from .atomic import RunError, atomic_write_json
 from .lock import FolderLock
-from .runfolder import HOLDOUT, read_jsonl, read_status
+from .runfolder import CURVE, EXPORT_FILES, HOLDOUT, read_jsonl, read_status
 
 CONFIG = "compare.json"
 EVENTS = "events.jsonl"
@@ -515,15 +515,7 @@ def write_comparison_report(out: Path, cfg: Mapping[str, Any]) -> dict[str, Any]
 
 
 #: Files of a run folder kept by :func:`export_comparison` (small: no trial log).
-EXPORT_RUN_FILES = (
-    "config.json",
-    "status.json",
-    "holdout.jsonl",
-    "best.json",
-    "summary.md",
-    "policy.pt",
-    "policy.json",
-)
+EXPORT_RUN_FILES = tuple(n for n in EXPORT_FILES if n != CURVE)
 
 
 def export_comparison(out: Path, dest: Path) -> list[str]:

@@ -31,6 +31,11 @@ CONTROLLER_KEYS = frozenset(
     {"stance_profile", "heading_gain", "ankle_gain", "stride_update", "touch_feedback"}
 )
 
+def controller_kwargs(env_kwargs: Mapping[str, Any] | None) -> dict[str, Any]:
+    """The :data:`CONTROLLER_KEYS` entries of a run's env kwargs (its gait's controller)."""
+    return {k: v for k, v in (env_kwargs or {}).items() if k in CONTROLLER_KEYS}
+
+
 #: name -> (env kwargs, what it tests). The rows of issue 7's targets table.
 CONDITIONS: dict[str, tuple[dict[str, Any], str]] = {
     "flat": ({}, "flat floor, reset noise 0.01 rad"),

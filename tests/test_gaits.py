@@ -12,7 +12,7 @@ from conftest import REPO
 import nao_walk_env
 from nao_walk_env.gaits import GAIT_ENV_KWARGS, GAIT_PARAMS, GAITS, resolve_gait
 from nao_walk_env.params import PARAM_NAMES
-from nao_walk_runs.conditions import CONTROLLER_KEYS
+from nao_walk_runs.conditions import controller_kwargs
 from optimizers.registry import default_registry
 
 RESULTS = REPO / "docs" / "results"
@@ -39,8 +39,7 @@ def test_each_gait_is_its_runs_recommendation(name):
         np.float32(GAITS[name]), np.float32(best["normalized"]), err_msg=name
     )
     # a gait found with a controller extension keeps it
-    ctrl = {k: v for k, v in cfg["env_kwargs"].items() if k in CONTROLLER_KEYS}
-    assert GAIT_ENV_KWARGS.get(name, {}) == ctrl
+    assert GAIT_ENV_KWARGS.get(name, {}) == controller_kwargs(cfg["env_kwargs"])
     for f in ("summary.md", "curve.png", "holdout.jsonl", "trials.jsonl.gz"):
         assert (folder / f).is_file(), f
 
