@@ -299,16 +299,36 @@ class SB3Run:
                 f"{rec['distance_mean_m']:.2f} m"
             )
 
-    def train(self, model: Any, total_timesteps: int, callback: Any = None) -> None:
+    def restore(self, records: list[dict[str, Any]], holdout: list[dict[str, Any]]) -> None:
+        """Take back the trials and held-out evaluations of a resumed run (already on disk).
+
+        :param records: the trial records kept, in order.
+        :param holdout: the held-out records kept, in order.
+        """
+        self.records, self.holdout = list(records), list(holdout)
+        self.best_trial = None
+        for rec in self.records:  # the same rule as log_trial: the first of the best
+            if self.best_trial is None or rec["fitness"] > self.best_trial["fitness"]:
+                self.best_trial = rec
+        if self.pbar is not None:
+            self.pbar.update(self.episodes)
+
+    def train(
+        self, model: Any, total_timesteps: int, callback: Any = None, resumed: bool = False
+    ) -> None:
         """``model.learn`` until the budget is spent, then the final held-out evaluation.
 
         :param model: the SB3 model (its env wrapper raises :class:`BudgetSpent`, or
             ``callback`` stops it, at the budget).
-        :param total_timesteps: an upper bound on the steps of the budget.
+        :param total_timesteps: an upper bound on the steps of the budget (counted from
+            the model's ``num_timesteps`` when ``resumed``).
         :param callback: an SB3 callback, or None.
+        :param resumed: the model continues a run (its step count is kept).
         """
         try:
-            model.learn(total_timesteps=total_timesteps, callback=callback)
+            model.learn(
+                total_timesteps=total_timesteps, callback=callback, reset_num_timesteps=not resumed
+            )
         except BudgetSpent:
             pass  # the unfinished iteration is dropped: the policy of the last update stays
         self.evaluate(final=True)
@@ -362,6 +382,7 @@ def parse_cli(
     budget: int,
     *,
     seeds_per_candidate: bool,
+    resume: bool = False,
 ) -> argparse.Namespace:
     """Parse the command line of a driver.
 
@@ -371,6 +392,7 @@ def parse_cli(
     :param algo: the default algorithm.
     :param budget: the default budget (episodes).
     :param seeds_per_candidate: offer ``--seeds-per-candidate``.
+    :param resume: offer ``--resume DIR`` (then ``--out`` or ``--resume``).
     """
     ap = argparse.ArgumentParser(description=description)
     ap.add_argument("--algo", default=algo, help=f"one of {', '.join(algos)}")
@@ -384,7 +406,14 @@ def parse_cli(
     ap.add_argument("--holdout-every", type=int, default=None, help="held-out period (episodes)")
     ap.add_argument("--holdout-seed", type=int, default=0, help="held-out seed (0)")
     ap.add_argument("--no-progress", action="store_true")
-    ap.add_argument("--out", required=True, help="new run folder")
+    if resume:
+        where = ap.add_mutually_exclusive_group(required=True)
+        where.add_argument("--out", help="new run folder")
+        where.add_argument(
+            "--resume", metavar="DIR", help="continue the killed run in DIR (its own settings)"
+        )
+    else:
+        ap.add_argument("--out", required=True, help="new run folder")
     return ap.parse_args(argv)
 
 

@@ -21,9 +21,11 @@ than workers remain. A run's results do not depend on where it ran.
 
 Resume (``--resume DIR``, also after ``kill -9``): complete runs are kept;
 unfinished ask/tell runs resume from their folders (no finished episode is
-lost); an unfinished SB3 run starts again from scratch (SB3's own checkpoints
-are pickles, which this project does not write), which reproduces the same
-trials.
+lost); an unfinished ARS run on the residual env resumes from its
+``checkpoint.pt`` (it walks again at most the episodes of one unfinished
+update, identically); any other unfinished SB3 run starts again from scratch
+(SB3's own checkpoints are pickles, which this project does not write), which
+reproduces the same trials.
 
 Entries: ``--optimizers a,b,c`` runs each optimizer under every variant;
 ``name@variant`` restricts one optimizer to one variant. Variants are named
@@ -264,8 +266,13 @@ def run_one(out_dir: str, run: Mapping[str, Any]) -> dict[str, Any]:
     d = Path(out_dir) / run["dir"]
     if read_status(d).get("complete") if (d / "config.json").exists() else False:
         return {"dir": run["dir"], "skipped": True, "wall_s": 0.0, "cpu_s": 0.0}
+    ars_resume = (
+        run["kind"] == "sb3-residual"
+        and run["config"].get("algo") == "ars"
+        and (d / "config.json").exists()
+    )
     if run["kind"] in ("sb3", "sb3-residual"):
-        if d.exists() and any(p.name != ".lock" for p in d.iterdir()):
+        if not ars_resume and d.exists() and any(p.name != ".lock" for p in d.iterdir()):
             # SB3 runs restart from scratch (no pickled checkpoints): lock, then clear
             with FolderLock(d):
                 for p in d.iterdir():
@@ -278,7 +285,8 @@ def run_one(out_dir: str, run: Mapping[str, Any]) -> dict[str, Any]:
         else:
             from baselines.sb3_residual import run_residual_config
 
-            run_residual_config(d, run["config"], progress=False)
+            # ARS runs resume from their checkpoint (baselines.sb3_residual)
+            run_residual_config(d, run["config"], progress=False, resume=ars_resume)
     else:
         from .driver import run_optimization
 
