@@ -136,17 +136,40 @@ def _model_class(algo: str) -> Any:
     return model_class(algo, ALGOS, "RL baselines")
 
 
-def make_env(env_id: str, env_kwargs: Mapping[str, Any], **extra: Any) -> Any:
-    """The residual env with the fixed observation scaling of the policies."""
+#: What a policy sees: names -> indices of ``NaoWalkResidual-v0``'s 60 observations.
+#: ``all``: everything (the default). ``imu-phase``: the torso's roll, pitch, gyro
+#: and accelerometer, the foot contacts and the three oscillator phases (sin, cos),
+#: 16 entries: the inputs of Rahme et al. 2020's ARS policies (IMU and the gait
+#: generator's phase), plus the contacts the CPG's phase reset uses.
+OBSERVATIONS: dict[str, tuple[int, ...]] = {
+    "all": tuple(range(60)),
+    "imu-phase": (24, 25, 26, 27, 28, 29, 30, 31, 34, 35, 36, 37, 38, 39, 40, 41),
+}
+
+
+def make_env(
+    env_id: str, env_kwargs: Mapping[str, Any], observation: str = "all", **extra: Any
+) -> Any:
+    """The residual env with the fixed observation scaling of the policies.
+
+    :param observation: a name of :data:`OBSERVATIONS`: the entries the policy sees.
+    :param extra: more env kwargs (over ``env_kwargs``).
+    """
     import gymnasium as gym
     from gymnasium.wrappers import TransformObservation
 
+    if observation not in OBSERVATIONS:
+        raise ValueError(f"unknown observation {observation!r}; known: {', '.join(OBSERVATIONS)}")
     env = gym.make(env_id, **{**dict(env_kwargs), **extra})
+    idx = np.asarray(OBSERVATIONS[observation])
+    scale = OBS_SCALE[idx]
     space = gym.spaces.Box(
-        (env.observation_space.low / OBS_SCALE).astype(np.float32),
-        (env.observation_space.high / OBS_SCALE).astype(np.float32),
+        (env.observation_space.low[idx] / scale).astype(np.float32),
+        (env.observation_space.high[idx] / scale).astype(np.float32),
     )
-    return TransformObservation(env, lambda o: (o / OBS_SCALE).astype(np.float32), space)
+    if observation == "all":
+        return TransformObservation(env, lambda o: (o / OBS_SCALE).astype(np.float32), space)
+    return TransformObservation(env, lambda o: (o[idx] / scale).astype(np.float32), space)
 
 
 def episode_info(info: Mapping[str, Any]) -> dict[str, Any]:
@@ -192,6 +215,13 @@ def prepare_residual_config(
             raise ValueError(f"paired_seeds must be true or false, got {paired!r}")
         if int(opts.get("n_eval_episodes", 1)) != 1:
             raise ValueError("paired_seeds needs n_eval_episodes 1")
+    observation = "all"
+    if isinstance(opts, dict) and "observation" in opts:
+        observation = opts.pop("observation")
+        if not isinstance(observation, str) or observation not in OBSERVATIONS:
+            raise ValueError(
+                f"observation must be one of {', '.join(OBSERVATIONS)}, got {observation!r}"
+            )
     from nao_walk_env.gaits import resolve_gait
 
     ekw = dict(env_kwargs or {}) if isinstance(env_kwargs, Mapping) else env_kwargs
@@ -219,7 +249,13 @@ def prepare_residual_config(
         obs_scale=[float(v) for v in OBS_SCALE],
         paired_seeds=paired,
         base_gait_name=base_name,
+        observation=observation,
     )
+
+
+def observation(meta: Mapping[str, Any]) -> str:
+    """The observation set of a run's config or ``policy.json`` (``all`` before it was one)."""
+    return str(meta.get("observation", "all"))
 
 
 def policy_act(model: Any) -> Callable[[np.ndarray], np.ndarray]:
@@ -254,6 +290,7 @@ def _save_policy(model: Any, folder: Path, cfg: Mapping[str, Any]) -> None:
             "env_kwargs": cfg["env_kwargs"],
             "options": cfg["options"],
             "obs_scale": cfg["obs_scale"],
+            "observation": cfg.get("observation", "all"),
             "weights": POLICY,
         },
     )
@@ -275,7 +312,7 @@ def load_policy(folder: Path) -> tuple[dict[str, Any], Callable[[np.ndarray], np
         if not isinstance(meta, dict):
             raise ValueError(f"{POLICY_JSON} is not a JSON object")
         algo = meta["algo"]
-        env = make_env(meta["env_id"], meta["env_kwargs"], trial_seconds=0.02)
+        env = make_env(meta["env_id"], meta["env_kwargs"], observation(meta), trial_seconds=0.02)
         opts = copy.deepcopy(dict(meta["options"]))
         model = _model_class(algo)(opts.pop("policy", "MlpPolicy"), env, device="cpu", **opts)
         state = torch.load(folder / meta["weights"], weights_only=True, map_location="cpu")
@@ -415,7 +452,7 @@ def run_residual_config(
     run = SB3Run(
         cfg,
         episodes_per_trial=1,
-        make_eval_env=lambda: make_env(cfg["env_id"], cfg["env_kwargs"]),
+        make_eval_env=lambda: make_env(cfg["env_id"], cfg["env_kwargs"], observation(cfg)),
         walk=walk,
         save_policy=lambda: _save_policy(model, run.run_folder.dir, cfg),
         progress=progress,
@@ -456,7 +493,7 @@ def run_residual_config(
         block, j = divmod(trial, 2 * n_pair)
         return block * n_pair + j % n_pair
 
-    env = EpisodeLogger(make_env(cfg["env_id"], cfg["env_kwargs"]))
+    env = EpisodeLogger(make_env(cfg["env_id"], cfg["env_kwargs"], observation(cfg)))
     opts = copy.deepcopy(dict(cfg["options"]))  # SB3 edits policy_kwargs in place
     policy = opts.pop("policy", "MlpPolicy")
     try:  # bad option values (a policy name, n_steps=0...) fail before any file

@@ -308,10 +308,10 @@ def _rollout(
     import gymnasium as gym
 
     if policy is not None:
-        from baselines.sb3_residual import make_env, run_episodes
+        from baselines.sb3_residual import make_env, observation, run_episodes
 
         meta, act = policy
-        env = make_env(meta["env_id"], env_kwargs, render_mode=render_mode)
+        env = make_env(meta["env_id"], env_kwargs, observation(meta), render_mode=render_mode)
         ((reward, info),) = run_episodes(act, env, [seed])
     else:
         env = gym.make("nao_walk_env:NaoWalk-v0", render_mode=render_mode, **env_kwargs)
@@ -525,7 +525,7 @@ def _print_eval(res: dict[str, Any], env_kwargs: dict[str, Any]) -> None:
 
 def _evaluate_policy(args: argparse.Namespace, folder: Path) -> int:
     """``nao-walk evaluate RUN`` for a trained per-cycle policy (serial, in this process)."""
-    from baselines.sb3_residual import make_env, run_episodes
+    from baselines.sb3_residual import make_env, observation, run_episodes
 
     from .evaluation import holdout_seeds, report
 
@@ -533,7 +533,7 @@ def _evaluate_policy(args: argparse.Namespace, folder: Path) -> int:
     env_kwargs = dict(meta["env_kwargs"])
     env_kwargs.update(_env_kwargs(args.env_kwargs))
     try:
-        env = make_env(meta["env_id"], env_kwargs)
+        env = make_env(meta["env_id"], env_kwargs, observation(meta))
     except (TypeError, ValueError) as exc:
         raise CliError(f"bad env kwargs {json.dumps(env_kwargs)}: {exc}") from exc
     seeds = holdout_seeds(args.seed, args.episodes)

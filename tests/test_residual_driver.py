@@ -109,7 +109,14 @@ def test_run_folder_on_budget_with_held_out_seeds(runs, algo):
     }
     # config.json: an optimize run's keys, plus the algorithm and the observation scales
     ref = prepare_config("random", None, BUDGET, SEED, ENV, holdout=HOLDOUT, holdout_every=EVERY)
-    assert set(cfg) == set(ref) | {"algo", "obs_scale", "paired_seeds", "base_gait_name"}
+    assert set(cfg) == set(ref) | {
+        "algo",
+        "obs_scale",
+        "paired_seeds",
+        "base_gait_name",
+        "observation",
+    }
+    assert cfg["observation"] == "all" and meta["observation"] == "all"
     for key in SHARED:
         if key != "env_kwargs":
             assert cfg[key] == ref[key], key
@@ -249,6 +256,8 @@ BAD = [
     ("sac", {}, {"paired_seeds": True}, {}),  # an ARS option
     ("ars", {}, {"paired_seeds": 1}, {}),
     ("ars", {}, {"paired_seeds": True, "n_eval_episodes": 2}, {}),
+    ("ars", {}, {"observation": "eyes"}, {}),  # not an observation set
+    ("ppo", {}, {"observation": ["imu-phase"]}, {}),
 ]
 
 
@@ -466,3 +475,37 @@ def test_tiny_residual_comparison(tmp_path, capsys):
     report = (out / "report.md").read_text()
     for e in ("ars@flat", "ars@rough", "ppo@flat", "ppo@rough"):
         assert f"`{e}`" in report
+
+
+def test_imu_phase_observation_end_to_end(tmp_path, capsys):
+    """A policy on the 16 IMU, contact and phase entries: its config, its 16-input weights,
+    the same episodes when reloaded, and nao-walk evaluate on its run folder."""
+    import torch
+
+    from baselines.sb3_residual import OBSERVATIONS
+
+    out = tmp_path / "imu"
+    opts = {**TINY["ars"], "delta_std": 0.5, "observation": "imu-phase"}  # moves the weights
+    cfg = prepare_residual_config("ars", 8, SEED, ENV, opts, holdout=HOLDOUT)
+    assert cfg["observation"] == "imu-phase" and "observation" not in cfg["options"]
+    run_residual_config(out, cfg, progress=False)
+    meta, act = load_policy(out)
+    assert meta["observation"] == "imu-phase"
+    (w, *_) = [v for k, v in torch.load(out / "policy.pt", weights_only=True).items()
+               if k.endswith("weight")]  # fmt: skip
+    assert tuple(w.shape) == (13, 16) and torch.any(w != 0)
+    # the observation is the full one's entries, scaled alike
+    part, full = make_env(meta["env_id"], ENV, "imu-phase"), make_env(meta["env_id"], ENV)
+    try:
+        o16, _ = part.reset(seed=7)
+        o60, _ = full.reset(seed=7)
+        assert o16.shape == (16,) == part.observation_space.shape
+        assert np.array_equal(o16, o60[list(OBSERVATIONS["imu-phase"])])
+        res = run_episodes(act, part, holdout_seeds(0, HOLDOUT))
+    finally:
+        part.close()
+        full.close()
+    assert [r for r, _ in res] == _rewards(read_holdout(out)[-1])
+    js = tmp_path / "ev.json"
+    assert cli(["evaluate", str(out), "--episodes", str(HOLDOUT), "--json", str(js)]) == 0
+    assert [e["reward"] for e in json.loads(js.read_text())["per_episode"]] == [r for r, _ in res]
