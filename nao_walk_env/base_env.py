@@ -100,6 +100,7 @@ class NaoWalkBase(gym.Env):
         terrain: str = "flat",
         terrain_amplitude: float = 0.02,
         terrain_seed: int | None = None,
+        rough_fraction: float = 1.0,
         push_impulse: float = 0.0,
         push_count: int = 0,
         randomize_friction: tuple[float, float] | None = None,
@@ -156,13 +157,26 @@ class NaoWalkBase(gym.Env):
             isinstance(terrain_seed, bool) or not isinstance(terrain_seed, (int, np.integer))
         ):
             raise ValueError(f"terrain_seed must be None or an int, got {terrain_seed!r}")
+        if not (
+            isinstance(rough_fraction, (int, float))
+            and not isinstance(rough_fraction, bool)
+            and 0.0 <= rough_fraction <= 1.0
+        ):
+            raise ValueError(f"rough_fraction must be a number in [0, 1], got {rough_fraction!r}")
+        if rough_fraction < 1.0 and (terrain != "rough" or terrain_seed is not None):
+            raise ValueError(
+                "rough_fraction < 1 mixes flat resets into the per-reset rough floors: "
+                "it needs terrain='rough' and terrain_seed=None"
+            )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"unknown render_mode {render_mode!r}: expected one of "
                 f"{self.metadata['render_modes']}"
             )
-        if render_mode == "human" and sys.platform.startswith("linux") and not (
-            os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+        if (
+            render_mode == "human"
+            and sys.platform.startswith("linux")
+            and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
         ):
             # PyBullet's GUI would kill the whole process without a display
             raise RuntimeError("render_mode='human' needs a display (DISPLAY is not set)")
@@ -179,6 +193,7 @@ class NaoWalkBase(gym.Env):
         self.reset_noise = float(reset_noise)
         self.terrain = terrain
         self.terrain_seed = None if terrain_seed is None else int(terrain_seed)
+        self.rough_fraction = float(rough_fraction)
         self.push_impulse = float(push_impulse)
         self.push_count = int(push_count)
         self.randomize_friction = _check_range("randomize_friction", randomize_friction)
@@ -200,6 +215,7 @@ class NaoWalkBase(gym.Env):
             terrain=terrain,
             terrain_amplitude=float(terrain_amplitude),
             terrain_seed=self.terrain_seed,
+            flat_resets=self.rough_fraction < 1.0,
             gui=render_mode == "human",
         )
         self.trial = Trial(
@@ -268,10 +284,18 @@ class NaoWalkBase(gym.Env):
             if sim.n_floors:
                 # drawn last, so the other draws match a fixed floor's
                 floor = int(rng.integers(sim.n_floors))
-                dx, dy = sim.set_floor(floor)
                 physics["terrain_seed"] = None
-                physics["terrain_floor"] = floor
-                physics["terrain_offset_m"] = (float(dx), float(dy))
+                # a mixed env's rough resets walk the floors of the all-rough env's seeds
+                rough = self.rough_fraction >= 1.0 or bool(rng.uniform() < self.rough_fraction)
+                if rough:
+                    dx, dy = sim.set_floor(floor)
+                    physics["terrain_floor"] = floor
+                    physics["terrain_offset_m"] = (float(dx), float(dy))
+                else:
+                    sim.set_flat_floor()
+                    physics["terrain_floor"] = None
+                if self.rough_fraction < 1.0:
+                    physics["terrain_rough"] = rough
             else:
                 physics["terrain_seed"] = self.terrain_seed
         self._physics = physics

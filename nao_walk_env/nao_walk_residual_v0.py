@@ -116,6 +116,7 @@ shorter trials itself; for trials longer than 10 s pass
 | ``terrain`` | "flat" | | ``"flat"`` or ``"rough"`` (heightfield) |
 | ``terrain_amplitude`` | 0.02 | m | height range of the rough terrain (0.05 m cells) |
 | ``terrain_seed`` | None | | None: a new rough floor per reset; an int: one fixed floor |
+| ``rough_fraction`` | 1.0 | 1 | share of resets on a rough floor, the others flat (**) |
 | ``push_impulse`` | 0.0 | N s | size of each push (horizontal, random direction) |
 | ``push_count`` | 0 | 1 | pushes per trial, at uniform random times after 1 s |
 | ``randomize_friction`` | None | 1 | ``(low, high)`` friction drawn per reset |
@@ -135,8 +136,12 @@ controller, bit for bit): :mod:`nao_walk_env.stance_profile`,
 :mod:`nao_walk_env.heading`, :mod:`nao_walk_env.ankle`; measured in
 BENCHMARKS.md, "Controller extensions (beyond the paper)".
 
-The rough terrain and the per-reset floors are described in
-:mod:`nao_walk_env.nao_walk_v0` ("Rough terrain").
+(**) Only with the per-reset rough floors (``terrain="rough"``,
+``terrain_seed=None``): see "Rough terrain".
+
+The rough terrain, the per-reset floors and their mix with flat ground
+(``rough_fraction``) are described in :mod:`nao_walk_env.nao_walk_v0`
+("Rough terrain").
 
 ## Version history
 

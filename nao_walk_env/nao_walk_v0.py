@@ -68,6 +68,7 @@ than the feet touching the ground, or a physics blow-up (non-finite or
 | ``terrain`` | "flat" | | ``"flat"`` or ``"rough"`` (heightfield) |
 | ``terrain_amplitude`` | 0.02 | m | height range of the rough terrain (0.05 m cells) |
 | ``terrain_seed`` | None | | None: a new rough floor per reset; an int: one fixed floor |
+| ``rough_fraction`` | 1.0 | 1 | share of resets on a rough floor, the others flat (**) |
 | ``push_impulse`` | 0.0 | N s | size of each push (horizontal, random direction) |
 | ``push_count`` | 0 | 1 | pushes per trial, at uniform random times after 1 s |
 | ``randomize_friction`` | None | 1 | ``(low, high)`` friction drawn per reset |
@@ -87,6 +88,9 @@ controller, bit for bit): :mod:`nao_walk_env.stance_profile`,
 :mod:`nao_walk_env.heading`, :mod:`nao_walk_env.ankle`; measured in
 BENCHMARKS.md, "Controller extensions (beyond the paper)".
 
+(**) Only with the per-reset rough floors (``terrain="rough"``,
+``terrain_seed=None``): see "Rough terrain".
+
 ## Rough terrain
 
 ``terrain="rough"`` is a heightfield of i.i.d. uniform heights in
@@ -101,6 +105,17 @@ on a flat 0.3 m x 0.3 m pad at the floor's top height. The same seed gives the
 same floor and a bit-identical trial. ``info["physics"]`` reports
 ``terrain_seed`` (the int, or None) and, for per-reset floors,
 ``terrain_floor`` (index) and ``terrain_offset_m``.
+
+``rough_fraction`` below 1 mixes flat ground into the per-reset floors (for
+policies trained on both, as in domain randomization): each reset walks the
+rough floor of the all-rough env's same seed with probability
+``rough_fraction`` (drawn from the reset seed after the floor; the trial is
+then bit for bit the all-rough env's) and otherwise the flat env's plane,
+raised to the pad's height, with the field and pad moved away. A flat reset
+is flat ground like ``terrain="flat"``'s, not its bit-identical trial (the
+robot settled on the pad, 1 ``terrain_amplitude`` higher). ``info["physics"]``
+then also reports ``terrain_rough`` (bool); ``terrain_floor`` is None on a
+flat reset.
 
 ## Version history
 

@@ -55,6 +55,10 @@ TERRAIN_COVER = ((-2.5, 7.5), (-3.0, 3.0))
 TERRAIN_PAD_HALF = 0.15
 #: Seed of the precomputed field of per-reset floors.
 TERRAIN_FIELD_SEED = 20261215
+#: Where a ground that is not walked on is parked (m): far from any robot.
+_AWAY = [1000.0, 1000.0, -10.0]
+#: Where the flat resets' plane is parked (m): an infinite plane, below everything.
+_BELOW = [0.0, 0.0, -10.0]
 
 
 def urdf_path() -> Path:
@@ -87,6 +91,8 @@ class NaoSim:
         256 x 256 field from ``default_rng(seed)``; None a precomputed field of
         :data:`TERRAIN_FIELD_CELLS` cells with a flat start pad, shifted to one of
         :attr:`n_floors` floors by :meth:`set_floor` (cheap, at every reset).
+    :param flat_resets: with the per-reset field, also build a flat floor level with
+        its start pad, for resets on flat ground (:meth:`set_flat_floor`).
     :param gui: open the PyBullet GUI instead of ``DIRECT``.
     """
 
@@ -100,6 +106,7 @@ class NaoSim:
         terrain: str = "flat",
         terrain_amplitude: float = 0.02,
         terrain_seed: int | None = 0,
+        flat_resets: bool = False,
         gui: bool = False,
     ) -> None:
         self.time_step = float(time_step)
@@ -119,7 +126,12 @@ class NaoSim:
         self.n_floors = 0  # per-reset floors (terrain_seed=None): how many offsets
         self.floor = None  # the current one's index
         self.grounds: tuple[int, ...] = ()
+        self._flat_floor: int | None = None
         self.ground = self._make_ground(terrain, terrain_amplitude, terrain_seed)
+        if flat_resets:
+            if not self.n_floors:
+                raise ValueError("flat_resets needs the per-reset rough field (terrain_seed=None)")
+            self._make_flat_floor()
         if not self.grounds:
             self.grounds = (self.ground,)
         flags = (
@@ -214,6 +226,31 @@ class NaoSim:
         self._field = ground
         self.set_floor(0)
         return ground
+
+    def _make_flat_floor(self) -> None:
+        """The flat env's plane, parked below everything until :meth:`set_flat_floor`."""
+        c = self.cid
+        p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=c)
+        self._flat_floor = p.loadURDF("plane.urdf", _BELOW, physicsClientId=c)
+        self.grounds = (*self.grounds, self._flat_floor)
+
+    def set_flat_floor(self) -> None:
+        """Walk this reset on flat ground (after :meth:`restore`).
+
+        The rough field and its start pad are moved out of reach and the flat
+        env's plane raised to the pad's height, where the settled robot stands;
+        :meth:`restore` brings the saved places back (the plane parked below),
+        so the next :meth:`set_floor` is rough again.
+        """
+        if self._flat_floor is None:
+            raise RuntimeError("set_flat_floor needs NaoSim(flat_resets=True)")
+        c = self.cid
+        for body in self.grounds[:2]:  # the field and the pad
+            p.resetBasePositionAndOrientation(body, _AWAY, [0, 0, 0, 1], physicsClientId=c)
+        p.resetBasePositionAndOrientation(
+            self._flat_floor, [0, 0, self.ground_z], [0, 0, 0, 1], physicsClientId=c
+        )
+        self.floor = None
 
     def set_floor(self, index: int) -> tuple[float, float]:
         """Shift the per-reset field to floor ``index`` (after :meth:`restore`); its offset (m).
@@ -367,9 +404,7 @@ class NaoSim:
     def push(self, force: tuple[float, float, float]) -> None:
         """Apply ``force`` (N, world frame) at the torso centre for the next physics step."""
         pos, _ = p.getBasePositionAndOrientation(self.robot, physicsClientId=self.cid)
-        p.applyExternalForce(
-            self.robot, -1, force, pos, p.WORLD_FRAME, physicsClientId=self.cid
-        )
+        p.applyExternalForce(self.robot, -1, force, pos, p.WORLD_FRAME, physicsClientId=self.cid)
 
     def advance(self, substeps: int | None = None) -> None:
         """Run the physics substeps of one control cycle."""

@@ -483,3 +483,58 @@ def test_int_terrain_seed_keeps_one_floor():
     assert i1["physics"]["terrain_seed"] == i2["physics"]["terrain_seed"] == 3
     with pytest.raises(ValueError, match="terrain_seed"):
         gym.make("NaoWalk-v0", terrain="rough", terrain_seed=1.5)
+
+
+@pytest.mark.slow
+def test_rough_fraction_mixes_flat_resets_into_the_rough_floors():
+    kw = {"terrain": "rough", "terrain_amplitude": 0.01}  # whole 10 s trials
+    mixed = gym.make("NaoWalk-v0", rough_fraction=0.5, **kw)
+    rough = gym.make("NaoWalk-v0", **kw)
+    flat = gym.make("NaoWalk-v0")
+    kinds = []
+    try:
+        for seed in range(10):
+            mixed.reset(seed=seed)
+            h = _floor_heights(mixed)
+            got = mixed.step(nao_walk_env.DEFAULT_ACTION)
+            ph = got[4]["physics"]
+            kinds.append(ph["terrain_rough"])
+            if ph["terrain_rough"]:
+                # the all-rough env's floor of this seed, bit for bit
+                _, ir = rough.reset(seed=seed)
+                assert ph["terrain_floor"] == ir["physics"]["terrain_floor"]
+                assert np.array_equal(h, _floor_heights(rough))
+                ref = rough.step(nao_walk_env.DEFAULT_ACTION)
+                assert got[1] == ref[1] and np.array_equal(got[0], ref[0])
+                assert h.max() - h.min() > 0.005
+            else:
+                # flat ground at the pad's height, walked like the flat env's
+                assert ph["terrain_floor"] is None and "terrain_offset_m" not in ph
+                assert np.allclose(h, 0.01)
+                flat.reset(seed=seed)
+                ref = flat.step(nao_walk_env.DEFAULT_ACTION)
+                assert not got[4]["fell"] and not ref[4]["fell"]
+                d, dref = got[4]["forward_distance_m"], ref[4]["forward_distance_m"]
+                assert abs(d - dref) < 0.05 * dref, (d, dref)  # the flat env's 3.1 m
+        assert 2 <= sum(kinds) <= 8  # about half rough
+        # the same seed gives the same kind of floor and trial again
+        mixed.reset(seed=0)
+        again = mixed.step(nao_walk_env.DEFAULT_ACTION)
+        mixed.reset(seed=0)
+        assert mixed.step(nao_walk_env.DEFAULT_ACTION)[1] == again[1]
+    finally:
+        for e in (mixed, rough, flat):
+            e.close()
+    # 0 is all flat resets
+    e = gym.make("NaoWalk-v0", rough_fraction=0.0, **kw)
+    assert not any(e.reset(seed=s)[1]["physics"]["terrain_rough"] for s in range(5))
+    e.close()
+    for bad in (
+        {"rough_fraction": 1.5, **kw},
+        {"rough_fraction": -0.1, **kw},
+        {"rough_fraction": True, **kw},
+        {"rough_fraction": 0.5},  # flat terrain
+        {"rough_fraction": 0.5, **kw, "terrain_seed": 3},  # one fixed floor
+    ):
+        with pytest.raises(ValueError, match="rough_fraction"):
+            gym.make("NaoWalk-v0", **bad)

@@ -115,6 +115,13 @@ def test_zero_action_reproduces_it_on_rough_ground_with_pushes():
     _check_zero_action_is_the_base_trial(kw, seed=4, residual_scale=0.5)
 
 
+@pytest.mark.parametrize("seed", [3, 0])  # seed 3 a rough reset, seed 0 a flat one
+def test_zero_action_reproduces_it_on_a_mix_of_flat_and_rough_floors(seed):
+    kw = {"trial_seconds": 1.0, "terrain": "rough", "rough_fraction": 0.5}
+    _, _, info1 = _check_zero_action_is_the_base_trial(kw, seed=seed)
+    assert info1["physics"]["terrain_rough"] is (seed == 3)
+
+
 @pytest.mark.slow
 def test_zero_action_reproduces_the_full_default_trial():
     rewards, _, info1 = _check_zero_action_is_the_base_trial({}, seed=0)
