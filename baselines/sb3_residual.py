@@ -15,14 +15,11 @@ weights are saved as ``policy.pt`` (a torch state dict, loaded with
 Observations are scaled by fixed constants (:data:`OBS_SCALE`, no running
 statistics to save), so the policy file is all a user needs.
 
-ARS runs resume (``--resume DIR``, also after ``kill -9``): at the start of
-every update ARS's whole state (the policy's weight vector, the torch random
-state its directions are drawn from, its step and update counts, the trials
-so far) goes to ``checkpoint.pt``, a torch file of tensors and numbers
-(loaded with ``weights_only=True``), written atomically. A resumed run drops
-the trials and held-out evaluations of the unfinished update (at most
-``2 n_delta`` episodes) and walks them again: the same episodes, bit for bit,
-so the run folder ends as an uninterrupted run's. SAC and PPO runs do not
+ARS runs resume (``--resume DIR``, also after ``kill -9``) from the
+``checkpoint.pt`` written at the start of every update
+(:mod:`baselines.ars_checkpoint`): a resumed run walks again the episodes of
+the unfinished update (at most ``2 n_delta``), bit for bit, so the run folder
+ends as an uninterrupted run's. SAC and PPO runs do not
 resume (their replay buffer or rollout would need SB3's pickled checkpoints):
 started again, they reproduce their trials from the first.
 
@@ -41,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from baselines.ars_checkpoint import CHECKPOINT_PT, checkpointer, read_checkpoint, restore
 from baselines.common import (
     POLICY,
     BudgetSpent,
@@ -54,25 +52,14 @@ from baselines.common import (
     save_weights,
 )
 from baselines.common import check_options as check_options  # re-exported: moved there
-from nao_walk_runs.atomic import RunError, atomic_write_bytes, atomic_write_json
+from nao_walk_runs.atomic import RunError, atomic_write_json
 from nao_walk_runs.driver import check_env_kwargs
 from nao_walk_runs.evaluation import report
-from nao_walk_runs.runfolder import HOLDOUT, TRIALS, RunFolder, best_record, trial_record
+from nao_walk_runs.runfolder import RunFolder, best_record, trial_record
 from nao_walk_runs.task import WalkTask, train_seed
 
 ENV_ID = "nao_walk_env:NaoWalkResidual-v0"
 POLICY_JSON = "policy.json"
-#: ARS's resume state (see the module docstring); removed when the run completes.
-CHECKPOINT_PT = "checkpoint.pt"
-#: What ``checkpoint.pt`` holds: name -> type.
-_CHECKPOINT_KEYS = {
-    "weights": "tensor",
-    "rng": "tensor",
-    "trials": int,
-    "num_timesteps": int,
-    "n_updates": int,
-    "elapsed_s": float,
-}
 
 #: Settings for budgets of a few hundred episodes on 2 cores. Small initial
 #: action noise: the zero action is the base gait, so exploration starts near it.
@@ -332,73 +319,6 @@ def load_policy(folder: Path) -> tuple[dict[str, Any], Callable[[np.ndarray], np
     return meta, policy_act(model)
 
 
-def read_checkpoint(folder: Path) -> dict[str, Any] | None:
-    """ARS's resume state in ``folder`` (None if there is none yet).
-
-    :raises RunError: a corrupt or foreign ``checkpoint.pt``.
-    """
-    import pickle
-
-    import torch
-
-    path = Path(folder) / CHECKPOINT_PT
-    if not path.exists():
-        return None
-    try:
-        state = torch.load(path, weights_only=True, map_location="cpu")
-        if not isinstance(state, dict) or set(state) != set(_CHECKPOINT_KEYS):
-            raise ValueError(f"expected the entries {', '.join(_CHECKPOINT_KEYS)}")
-        for key, kind in _CHECKPOINT_KEYS.items():
-            v = state[key]
-            ok = isinstance(v, torch.Tensor) if kind == "tensor" else type(v) is kind
-            if not ok:
-                raise ValueError(f"{key} is not a {getattr(kind, '__name__', kind)}")
-    except (OSError, ValueError, RuntimeError, EOFError, pickle.UnpicklingError) as exc:
-        msg = " ".join(str(exc).split())
-        raise RunError(
-            f"{path}: not a checkpoint of this driver: {type(exc).__name__}: {msg}"
-        ) from exc
-    return state
-
-
-def _checkpointer(run: SB3Run, rng: Any) -> Any:
-    """The SB3 callback that writes ``checkpoint.pt`` at the start of each ARS update.
-
-    ARS draws an update's directions before it evaluates them, so the state
-    written at the start of update ``u`` holds the random state read at the
-    start of update ``u - 1`` (after its draw; nothing else draws from torch's
-    generator), or ``rng`` (the state before the first draw) for the first.
-    """
-    import io
-
-    import torch
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    class Checkpoint(BaseCallback):
-        def _on_training_start(self) -> None:
-            self.rng = rng
-
-        def _on_rollout_start(self) -> None:
-            m = self.model
-            state = {
-                "weights": m.weights.detach().clone(),
-                "rng": self.rng,
-                "trials": run.trials,
-                "num_timesteps": int(m.num_timesteps),
-                "n_updates": int(m._n_updates),
-                "elapsed_s": float(time.time() - run.t0),
-            }
-            buf = io.BytesIO()
-            torch.save(state, buf)
-            atomic_write_bytes(run.run_folder.dir / CHECKPOINT_PT, buf.getvalue())
-            self.rng = torch.get_rng_state()  # after this update's draw: the next one's start
-
-        def _on_step(self) -> bool:
-            return True
-
-    return Checkpoint()
-
-
 def resume_residual(out: Path, progress: bool = True) -> dict:
     """Continue the killed ARS run in ``out`` with its own settings (see the module docstring).
 
@@ -507,8 +427,8 @@ def run_residual_config(
     callback = None
     if algo == "ars":
         if resume:
-            _restore(run, model, ckpt)
-        callback = _checkpointer(run, torch.get_rng_state())
+            restore(run, model, ckpt)
+        callback = checkpointer(run, torch.get_rng_state())
     # an upper bound on the steps of the budget (the env's cycle count, with its control_dt)
     kw = cfg["env_kwargs"]
     dt = float(kw.get("control_dt", 0.02))
@@ -532,38 +452,6 @@ def run_residual_config(
     done = run.finish(best, extra, wall)
     (Path(out) / CHECKPOINT_PT).unlink(missing_ok=True)  # a complete run does not resume
     return done
-
-
-def _restore(run: SB3Run, model: Any, ckpt: dict[str, Any] | None) -> None:
-    """Put a resumed ARS run back at the start of its checkpoint's update.
-
-    Drops from ``trials.jsonl`` and ``holdout.jsonl`` what came after the
-    checkpoint (the unfinished update's episodes, walked again identically).
-    """
-    import torch
-
-    folder = run.run_folder
-    records, _ = folder.load_trials()
-    n = 0 if ckpt is None else ckpt["trials"]
-    if len(records) < n:
-        raise RunError(
-            f"{folder.dir}: the checkpoint counts {n} trials, trials.jsonl holds {len(records)}"
-        )
-    keep = records[:n]
-    hold = [h for h in folder.load_holdout() if int(h["at_trials"]) <= n]
-    folder.rewrite(TRIALS, keep)
-    folder.rewrite(HOLDOUT, hold)
-    run.restore(keep, hold)
-    if ckpt is None:  # killed before the first update: a fresh start
-        return
-    if ckpt["weights"].shape != model.weights.shape:
-        raise RunError(f"{folder.dir}: the checkpoint's policy does not fit this run's")
-    run.t0 = time.time() - ckpt["elapsed_s"]
-    model.weights = ckpt["weights"].clone()
-    model.policy.load_from_vector(model.weights.cpu())
-    model.num_timesteps = ckpt["num_timesteps"]
-    model._n_updates = ckpt["n_updates"]
-    torch.set_rng_state(ckpt["rng"])
 
 
 def _base_gait(env_kwargs: Mapping[str, Any]) -> np.ndarray:

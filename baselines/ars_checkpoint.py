@@ -1,0 +1,132 @@
+"""ARS's resume state for the per-cycle driver (:mod:`baselines.sb3_residual`).
+
+At the start of every ARS update :func:`checkpointer` writes ``checkpoint.pt``
+atomically: the policy's weight vector, the torch random state the update's
+directions are drawn from, the step and update counts, the trials so far and
+the run's elapsed time, as tensors and numbers (a torch file loaded with
+``weights_only=True``; never a pickle). :func:`restore` puts a resumed run back
+at the start of that update: the trials and held-out evaluations logged after
+it are dropped and walked again, identically (a zero-state ARS draws from
+torch's generator only for its directions, and its episodes are deterministic).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+from baselines.common import SB3Run
+from nao_walk_runs.atomic import RunError, atomic_write_bytes
+from nao_walk_runs.runfolder import HOLDOUT, TRIALS
+
+#: ARS's resume state in a run folder; removed when the run completes.
+CHECKPOINT_PT = "checkpoint.pt"
+#: What ``checkpoint.pt`` holds: name -> type.
+_CHECKPOINT_KEYS = {
+    "weights": "tensor",
+    "rng": "tensor",
+    "trials": int,
+    "num_timesteps": int,
+    "n_updates": int,
+    "elapsed_s": float,
+}
+
+
+def read_checkpoint(folder: Path) -> dict[str, Any] | None:
+    """ARS's resume state in ``folder`` (None if there is none yet).
+
+    :raises RunError: a corrupt or foreign ``checkpoint.pt``.
+    """
+    import pickle
+
+    import torch
+
+    path = Path(folder) / CHECKPOINT_PT
+    if not path.exists():
+        return None
+    try:
+        state = torch.load(path, weights_only=True, map_location="cpu")
+        if not isinstance(state, dict) or set(state) != set(_CHECKPOINT_KEYS):
+            raise ValueError(f"expected the entries {', '.join(_CHECKPOINT_KEYS)}")
+        for key, kind in _CHECKPOINT_KEYS.items():
+            v = state[key]
+            ok = isinstance(v, torch.Tensor) if kind == "tensor" else type(v) is kind
+            if not ok:
+                raise ValueError(f"{key} is not a {getattr(kind, '__name__', kind)}")
+    except (OSError, ValueError, RuntimeError, EOFError, pickle.UnpicklingError) as exc:
+        msg = " ".join(str(exc).split())
+        raise RunError(
+            f"{path}: not a checkpoint of this driver: {type(exc).__name__}: {msg}"
+        ) from exc
+    return state
+
+
+def checkpointer(run: SB3Run, rng: Any) -> Any:
+    """The SB3 callback that writes ``checkpoint.pt`` at the start of each ARS update.
+
+    ARS draws an update's directions before it evaluates them, so the state
+    written at the start of update ``u`` holds the random state read at the
+    start of update ``u - 1`` (after its draw; nothing else draws from torch's
+    generator), or ``rng`` (the state before the first draw) for the first.
+    """
+    import io
+
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Checkpoint(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.rng = rng
+
+        def _on_rollout_start(self) -> None:
+            m = self.model
+            state = {
+                "weights": m.weights.detach().clone(),
+                "rng": self.rng,
+                "trials": run.trials,
+                "num_timesteps": int(m.num_timesteps),
+                "n_updates": int(m._n_updates),
+                "elapsed_s": float(time.time() - run.t0),
+            }
+            buf = io.BytesIO()
+            torch.save(state, buf)
+            atomic_write_bytes(run.run_folder.dir / CHECKPOINT_PT, buf.getvalue())
+            self.rng = torch.get_rng_state()  # after this update's draw: the next one's start
+
+        def _on_step(self) -> bool:
+            return True
+
+    return Checkpoint()
+
+
+def restore(run: SB3Run, model: Any, ckpt: dict[str, Any] | None) -> None:
+    """Put a resumed ARS run back at the start of its checkpoint's update.
+
+    Drops from ``trials.jsonl`` and ``holdout.jsonl`` what came after the
+    checkpoint (the unfinished update's episodes, walked again identically).
+    """
+    import torch
+
+    folder = run.run_folder
+    records, _ = folder.load_trials()
+    n = 0 if ckpt is None else ckpt["trials"]
+    if len(records) < n:
+        raise RunError(
+            f"{folder.dir}: the checkpoint counts {n} trials, trials.jsonl holds {len(records)}"
+        )
+    keep = records[:n]
+    hold = [h for h in folder.load_holdout() if int(h["at_trials"]) <= n]
+    folder.rewrite(TRIALS, keep)
+    folder.rewrite(HOLDOUT, hold)
+    run.restore(keep, hold)
+    if ckpt is None:  # killed before the first update: a fresh start
+        return
+    if ckpt["weights"].shape != model.weights.shape:
+        raise RunError(f"{folder.dir}: the checkpoint's policy does not fit this run's")
+    run.t0 = time.time() - ckpt["elapsed_s"]
+    model.weights = ckpt["weights"].clone()
+    model.policy.load_from_vector(model.weights.cpu())
+    model.num_timesteps = ckpt["num_timesteps"]
+    model._n_updates = ckpt["n_updates"]
+    torch.set_rng_state(ckpt["rng"])
