@@ -6,8 +6,13 @@ directions are drawn from, the step and update counts, the trials so far and
 the run's elapsed time, as tensors and numbers (a torch file loaded with
 ``weights_only=True``; never a pickle). :func:`restore` puts a resumed run back
 at the start of that update: the trials and held-out evaluations logged after
-it are dropped and walked again, identically (a zero-state ARS draws from
-torch's generator only for its directions, and its episodes are deterministic).
+it are dropped and walked again, identically (ARS draws from torch's
+generator only for its directions, and its episodes are deterministic).
+
+A complete run keeps its last checkpoint (the start of the update its budget
+cut short), so it can be extended to a larger budget: ARS's updates do not
+depend on the budget (constant step size and noise), so the extended run is
+the run that would have had the larger budget from the start.
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ from baselines.common import SB3Run
 from nao_walk_runs.atomic import RunError, atomic_write_bytes
 from nao_walk_runs.runfolder import HOLDOUT, TRIALS
 
-#: ARS's resume state in a run folder; removed when the run completes.
+#: ARS's resume state in a run folder (kept when the run completes: it can be extended).
 CHECKPOINT_PT = "checkpoint.pt"
 #: What ``checkpoint.pt`` holds: name -> type.
 _CHECKPOINT_KEYS = {
@@ -116,7 +121,8 @@ def restore(run: SB3Run, model: Any, ckpt: dict[str, Any] | None) -> None:
             f"{folder.dir}: the checkpoint counts {n} trials, trials.jsonl holds {len(records)}"
         )
     keep = records[:n]
-    hold = [h for h in folder.load_holdout() if int(h["at_trials"]) <= n]
+    # a "final" evaluation closes a run: the resumed one (maybe on a larger budget) makes its own
+    hold = [h for h in folder.load_holdout() if int(h["at_trials"]) <= n and h["due"] != "final"]
     folder.rewrite(TRIALS, keep)
     folder.rewrite(HOLDOUT, hold)
     run.restore(keep, hold)

@@ -396,7 +396,13 @@ def parse_cli(
     """
     ap = argparse.ArgumentParser(description=description)
     ap.add_argument("--algo", default=algo, help=f"one of {', '.join(algos)}")
-    ap.add_argument("--budget", type=int, default=budget, help=f"training episodes ({budget})")
+    if resume:  # None: the run's own budget on --resume, ``budget`` for a new run
+        ap.add_argument(
+            "--budget", type=int, default=None,
+            help=f"training episodes ({budget}); with --resume, a larger one extends the run",
+        )  # fmt: skip
+    else:
+        ap.add_argument("--budget", type=int, default=budget, help=f"training episodes ({budget})")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--env-kwargs", default=None, help="env kwargs: JSON object or preset name")
     ap.add_argument("--options", default=None, help="algorithm settings (JSON object)")

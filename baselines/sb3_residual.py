@@ -19,12 +19,14 @@ ARS runs resume (``--resume DIR``, also after ``kill -9``) from the
 ``checkpoint.pt`` written at the start of every update
 (:mod:`baselines.ars_checkpoint`): a resumed run walks again the episodes of
 the unfinished update (at most ``2 n_delta``), bit for bit, so the run folder
-ends as an uninterrupted run's. SAC and PPO runs do not
+ends as an uninterrupted run's. ``--resume DIR --budget N`` extends a killed or
+complete ARS run to a larger budget: the run it would have been with that
+budget from the start. SAC and PPO runs do not
 resume (their replay buffer or rollout would need SB3's pickled checkpoints):
 started again, they reproduce their trials from the first.
 
     python -m baselines.sb3_residual --algo ars --budget 200 --env-kwargs rough --out runs/ars
-    python -m baselines.sb3_residual --resume runs/ars
+    python -m baselines.sb3_residual --resume runs/ars [--budget 400]
 """
 
 from __future__ import annotations
@@ -55,11 +57,13 @@ from baselines.common import check_options as check_options  # re-exported: move
 from nao_walk_runs.atomic import RunError, atomic_write_json
 from nao_walk_runs.driver import check_env_kwargs
 from nao_walk_runs.evaluation import report
-from nao_walk_runs.runfolder import RunFolder, best_record, trial_record
+from nao_walk_runs.runfolder import CONFIG, STATUS, RunFolder, best_record, trial_record
 from nao_walk_runs.task import WalkTask, train_seed
 
 ENV_ID = "nao_walk_env:NaoWalkResidual-v0"
 POLICY_JSON = "policy.json"
+#: Training episodes of a command-line run without ``--budget``.
+DEFAULT_BUDGET = 200
 
 #: Settings for budgets of a few hundred episodes on 2 cores. Small initial
 #: action noise: the zero action is the base gait, so exploration starts near it.
@@ -319,27 +323,37 @@ def load_policy(folder: Path) -> tuple[dict[str, Any], Callable[[np.ndarray], np
     return meta, policy_act(model)
 
 
-def resume_residual(out: Path, progress: bool = True) -> dict:
+def resume_residual(out: Path, progress: bool = True, budget: int | None = None) -> dict:
     """Continue the killed ARS run in ``out`` with its own settings (see the module docstring).
 
-    :return: the ``best.json`` content (a complete run's own, unchanged).
-    :raises RunError: not a run folder of this driver, a finished or non-ARS run's
-        folder without its files, a corrupt checkpoint.
+    :param budget: a larger budget (episodes): extend the run, killed or complete, to the
+        run it would have been with that budget (:mod:`baselines.ars_checkpoint`).
+    :return: the ``best.json`` content (a complete run's own, unchanged, if not extended).
+    :raises RunError: not a run folder of this driver, a non-ARS run, a smaller budget,
+        a complete run without its checkpoint, a corrupt checkpoint.
     """
     from nao_walk_runs.runfolder import read_config, read_status
+    from nao_walk_runs.task import is_count
 
     out = Path(out)
     cfg = read_config(out)
     if cfg.get("env_id") != ENV_ID or "algo" not in cfg:
         raise RunError(f"{out} is not a run of this driver (python -m baselines.sb3_residual)")
-    if read_status(out).get("complete"):
-        best = json.loads((out / "best.json").read_text(encoding="utf-8"))
-        return best
+    old = int(cfg["budget"])
+    if budget is not None and (not is_count(budget) or budget < old):
+        raise RunError(f"{out}: a resumed run's budget can only grow, from {old}; got {budget!r}")
+    complete = bool(read_status(out).get("complete"))
+    if complete and budget in (None, old):
+        return json.loads((out / "best.json").read_text(encoding="utf-8"))
     if cfg["algo"] != "ars":
         raise RunError(
             f"{out}: {cfg['algo']} runs do not resume (only ARS's); start it again with "
             "the same settings, which reproduces its trials"
         )
+    if complete and read_checkpoint(out) is None:
+        raise RunError(f"{out}: the complete run has no {CHECKPOINT_PT} to extend it from")
+    if budget is not None and budget != old:
+        cfg = {**cfg, "budget": int(budget)}
     return run_residual_config(out, cfg, progress=progress, resume=True)
 
 
@@ -427,6 +441,12 @@ def run_residual_config(
     callback = None
     if algo == "ars":
         if resume:
+            folder = run.run_folder
+            extended = folder.read_config()["budget"]
+            if extended != budget:  # a larger budget: the run is no longer complete
+                folder.event({"event": "budget", "from": extended, "to": budget})
+                (folder.dir / STATUS).unlink(missing_ok=True)
+                atomic_write_json(folder.dir / CONFIG, dict(cfg))
             restore(run, model, ckpt)
         callback = checkpointer(run, torch.get_rng_state())
     # an upper bound on the steps of the budget (the env's cycle count, with its control_dt)
@@ -449,9 +469,7 @@ def run_residual_config(
         "wall time in total (s)": round(wall, 1),
         "policy": f"{POLICY} ({POLICY_JSON})",
     }
-    done = run.finish(best, extra, wall)
-    (Path(out) / CHECKPOINT_PT).unlink(missing_ok=True)  # a complete run does not resume
-    return done
+    return run.finish(best, extra, wall)
 
 
 def _base_gait(env_kwargs: Mapping[str, Any]) -> np.ndarray:
@@ -463,11 +481,17 @@ def _base_gait(env_kwargs: Mapping[str, Any]) -> np.ndarray:
 def main(argv: list[str] | None = None) -> int:
     """Command line: ``python -m baselines.sb3_residual --algo ars --budget 200 --out DIR``."""
     desc = "RL on NaoWalkResidual-v0 into a run folder"
-    args = parse_cli(argv, desc, ALGOS, "ars", 200, seeds_per_candidate=False, resume=True)
+    args = parse_cli(
+        argv, desc, ALGOS, "ars", DEFAULT_BUDGET, seeds_per_candidate=False, resume=True
+    )
 
     def run() -> dict[str, Any]:
         if args.resume:
-            return resume_residual(Path(args.resume), progress=not args.no_progress)
+            return resume_residual(
+                Path(args.resume), progress=not args.no_progress, budget=args.budget
+            )
+        if args.budget is None:
+            args.budget = DEFAULT_BUDGET
         env_kwargs, opts = cli_inputs(args)
         cfg = prepare_residual_config(
             args.algo, args.budget, args.seed, env_kwargs, opts, **holdout_args(args)

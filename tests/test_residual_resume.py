@@ -1,4 +1,5 @@
-"""ARS runs of the per-cycle driver resume after a kill at any point, bit for bit.
+"""ARS runs of the per-cycle driver resume after a kill at any point, and extend to a larger
+budget, bit for bit.
 
 A run is killed (``os._exit``, no clean-up, as ``kill -9``) right after a given
 trial was logged, in a child process; ``--resume`` then finishes it, and its
@@ -75,7 +76,7 @@ def _same_run(a, b) -> None:
     pb = torch.load(b / "policy.pt", weights_only=True)
     assert pa.keys() == pb.keys() and all(torch.equal(pa[k], pb[k]) for k in pa)
     assert read_best(a) == read_best(b)
-    assert not (b / CHECKPOINT_PT).exists()  # a complete run keeps no checkpoint
+    assert (b / CHECKPOINT_PT).exists()  # a complete run can still be extended
 
 
 @pytest.fixture(scope="module")
@@ -200,3 +201,42 @@ def test_comparison_resumes_an_unfinished_ars_run(reference, tmp_path, monkeypat
     assert not res["skipped"]
     assert walked == list(range(start, BUDGET))
     _same_run(reference, d)
+
+
+@pytest.mark.slow
+def test_a_run_extended_to_a_larger_budget_is_the_longer_run(reference, tmp_path, capsys):
+    """Budget 8 run to the end, then ``--resume --budget 14``: the run of budget 14 (also when
+    the shorter run was killed on the way); a smaller budget is refused and changes nothing."""
+    short = {**_cfg(), "budget": 8}  # 8: a whole number of updates, with a final evaluation
+    out = tmp_path / "run"
+    run_residual_config(out, short, progress=False)
+    assert json.loads((out / "status.json").read_text())["complete"]
+    before = {n: (out / n).read_bytes() for n in FILES}
+    for bad in (7, 0, "9"):
+        with pytest.raises(RunError, match="can only grow"):
+            resume_residual(out, progress=False, budget=bad)
+    assert before == {n: (out / n).read_bytes() for n in FILES}
+    assert resume_residual(out, progress=False, budget=8) == json.loads(
+        (out / "best.json").read_text()
+    )  # its own budget: nothing to do
+    resume_residual(out, progress=False, budget=BUDGET)
+    _same_run(reference, out)
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["budget"] == BUDGET
+    events = [json.loads(x) for x in (out / "events.jsonl").read_text().splitlines()]
+    assert {"event": "budget", "from": 8, "to": BUDGET}.items() <= events[-1].items()
+    # the command line, on a run killed before its end
+    r = subprocess.run(
+        [sys.executable, "-c", KILLER, str(tmp_path / "k2"), json.dumps(short), "6"],
+        capture_output=True, text=True, timeout=300, env=cli_env(), cwd=REPO,
+    )  # fmt: skip
+    assert r.returncode == 9, r.stderr
+    assert main(["--resume", str(tmp_path / "k2"), "--budget", str(BUDGET), "--no-progress"]) == 0
+    _same_run(reference, tmp_path / "k2")
+    capsys.readouterr()
+    # a PPO run does not resume, extended or not
+    ppo = prepare_residual_config("ppo", 4, SEED, ENV, {"n_steps": 8, "batch_size": 8}, holdout=0)
+    (tmp_path / "ppo").mkdir()
+    (tmp_path / "ppo" / "config.json").write_text(json.dumps(ppo))
+    assert main(["--resume", str(tmp_path / "ppo"), "--budget", "9", "--no-progress"]) == 2
+    assert "do not resume" in capsys.readouterr().err
