@@ -509,3 +509,26 @@ def test_imu_phase_observation_end_to_end(tmp_path, capsys):
     js = tmp_path / "ev.json"
     assert cli(["evaluate", str(out), "--episodes", str(HOLDOUT), "--json", str(js)]) == 0
     assert [e["reward"] for e in json.loads(js.read_text())["per_episode"]] == [r for r, _ in res]
+
+
+@pytest.mark.parametrize(
+    ("run", "figures", "override"),
+    [
+        ("ars_imu_fallpen", "rough.json", {}),
+        ("ars_mixed_imu_fallpen", "flat.json", {"terrain": "flat", "rough_fraction": 1.0}),
+        ("ppo_imu_fallpen", "flat.json", {"terrain": "flat"}),
+    ],
+)
+def test_shipped_policies_walk_their_recorded_episodes(run, figures, override):
+    """The policies of docs/results/rl-ars-variants load (weights only) and walk the first
+    held-out episodes of their recorded figures again, reward for reward."""
+    folder = REPO / "docs" / "results" / "rl-ars-variants" / run
+    meta, act = load_policy(folder)
+    rec = json.loads((folder / figures).read_text())
+    env = make_env(meta["env_id"], {**meta["env_kwargs"], **override}, meta["observation"])
+    try:
+        seeds = [e["reset_seed"] for e in rec["per_episode"][:2]]
+        res = run_episodes(act, env, seeds)
+    finally:
+        env.close()
+    assert [r for r, _ in res] == [e["reward"] for e in rec["per_episode"][:2]]
