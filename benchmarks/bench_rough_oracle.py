@@ -139,6 +139,7 @@ def main() -> None:
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--floors", type=int, default=6, help="held-out floors (6)")
+    ap.add_argument("--first", type=int, default=0, help="index of the first held-out floor (0)")
     ap.add_argument("--holdout-seed", type=int, default=0, help="held-out seed (0)")
     ap.add_argument("--budget", type=int, default=400, help="episodes per floor (400)")
     ap.add_argument("--knots", type=int, default=11, help="schedule knots per channel (11)")
@@ -162,7 +163,7 @@ def main() -> None:
             "channels": args.channels.split(","), "knots": args.knots,
             "budget": args.budget, "sigma0": args.sigma0, "search_seed": args.seed + i,
         }
-        for i in range(args.floors)
+        for i in range(args.first, args.first + args.floors)
     ]  # fmt: skip
     print(f"oracle schedules: {len(jobs[0]['channels'])} channels x {args.knots} knots, "
           f"{args.budget} episodes per floor, base gait {args.base_gait}, residual_scale "
