@@ -246,8 +246,7 @@ class SB3Run:
         """
         self.run_folder.log_trial(rec)
         self.records.append(rec)
-        if self.best_trial is None or rec["fitness"] > self.best_trial["fitness"]:
-            self.best_trial = rec
+        self._keep_best(rec)
         if self.pbar is not None:
             self.pbar.update(self.k)
 
@@ -299,6 +298,11 @@ class SB3Run:
                 f"{rec['distance_mean_m']:.2f} m"
             )
 
+    def _keep_best(self, rec: dict[str, Any]) -> None:
+        """Keep ``rec`` as the best trial if it beats it (the first of equals stays)."""
+        if self.best_trial is None or rec["fitness"] > self.best_trial["fitness"]:
+            self.best_trial = rec
+
     def restore(self, records: list[dict[str, Any]], holdout: list[dict[str, Any]]) -> None:
         """Take back the trials and held-out evaluations of a resumed run (already on disk).
 
@@ -307,9 +311,8 @@ class SB3Run:
         """
         self.records, self.holdout = list(records), list(holdout)
         self.best_trial = None
-        for rec in self.records:  # the same rule as log_trial: the first of the best
-            if self.best_trial is None or rec["fitness"] > self.best_trial["fitness"]:
-                self.best_trial = rec
+        for rec in self.records:
+            self._keep_best(rec)
         if self.pbar is not None:
             self.pbar.update(self.episodes)
 
