@@ -96,6 +96,9 @@ class NaoWalkBase(gym.Env):
         stance_profile: str = "cosine",
         heading_gain: float = 0.0,
         ankle_gain: float = 0.0,
+        reflex_threshold: float = 0.0,
+        reflex_stride: float = 0.03,
+        reflex_tau: float = 0.6,
         reset_noise: float = 0.01,
         terrain: str = "flat",
         terrain_amplitude: float = 0.02,
@@ -139,6 +142,8 @@ class NaoWalkBase(gym.Env):
             "fall_tilt": fall_tilt,
             "heading_gain": heading_gain,
             "ankle_gain": ankle_gain,
+            "reflex_threshold": reflex_threshold,
+            "reflex_stride": reflex_stride,
         }
         for name, v in nonneg.items():
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
@@ -190,6 +195,12 @@ class NaoWalkBase(gym.Env):
         # controller extensions beyond the paper (off by default)
         self.stance_profile = stance_profile
         self.heading_gain, self.ankle_gain = float(heading_gain), float(ankle_gain)
+        if not (
+            isinstance(reflex_tau, (int, float)) and math.isfinite(reflex_tau) and reflex_tau > 0
+        ):
+            raise ValueError(f"reflex_tau must be a positive number, got {reflex_tau!r}")
+        self.reflex_threshold = float(reflex_threshold)
+        self.reflex_stride, self.reflex_tau = float(reflex_stride), float(reflex_tau)
         self.reset_noise = float(reset_noise)
         self.terrain = terrain
         self.terrain_seed = None if terrain_seed is None else int(terrain_seed)
@@ -315,6 +326,9 @@ class NaoWalkBase(gym.Env):
             stance_profile=self.stance_profile,
             heading_gain=self.heading_gain,
             ankle_gain=self.ankle_gain,
+            reflex_threshold=self.reflex_threshold,
+            reflex_stride=self.reflex_stride,
+            reflex_tau=self.reflex_tau,
         )
         self.trial.reset(ctrl, self._pushes)
 

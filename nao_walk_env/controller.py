@@ -13,9 +13,10 @@ for bit.
 
 Optional extensions beyond the paper, each off by default (then the paper's
 controller, bit for bit): ``stance_profile`` (:mod:`nao_walk_env.stance_profile`),
-``heading_gain`` (:mod:`nao_walk_env.heading`) and ``ankle_gain``
-(:mod:`nao_walk_env.ankle`). The two feedbacks read the torso's IMU, passed
-to :meth:`CPGController.step` as ``torso``.
+``heading_gain`` (:mod:`nao_walk_env.heading`), ``ankle_gain``
+(:mod:`nao_walk_env.ankle`) and ``reflex_threshold``
+(:mod:`nao_walk_env.stride_reflex`). The three feedbacks read the torso's
+IMU, passed to :meth:`CPGController.step` as ``torso``.
 """
 
 from __future__ import annotations
@@ -47,6 +48,7 @@ from nao_walk_env.params import PARAM_INDEX
 from nao_walk_env.pd import MAX_JOINT_SPEED, leg_gains, pd_velocity_list
 from nao_walk_env.stance_profile import foot_target_fn
 from nao_walk_env.stride import StrideRule
+from nao_walk_env.stride_reflex import StrideReflex
 
 #: Gain holding head and arms (1/s): not evolved by the paper.
 UPPER_BODY_GAIN = 20.0
@@ -102,6 +104,10 @@ class CPGController:
         integrated gyro yaw rate), :mod:`nao_walk_env.heading`; 0 is off.
     :param ankle_gain: rad of support-ankle correction per rad of torso tilt,
         :mod:`nao_walk_env.ankle`; 0 is off.
+    :param reflex_threshold: yaw-rate energy (rad^2/s^2) at which the stride
+        reflex caps the stride at ``reflex_stride`` (m) for the rest of the
+        trial, its moving average over ``reflex_tau`` (s),
+        :mod:`nao_walk_env.stride_reflex`; 0 is off.
     """
 
     def __init__(
@@ -117,6 +123,9 @@ class CPGController:
         stance_profile: str = "cosine",
         heading_gain: float = 0.0,
         ankle_gain: float = 0.0,
+        reflex_threshold: float = 0.0,
+        reflex_stride: float = 0.03,
+        reflex_tau: float = 0.6,
     ) -> None:
         p = np.asarray(params, dtype=np.float64)
         self.params = p
@@ -150,8 +159,17 @@ class CPGController:
         if not (math.isfinite(ankle_gain) and ankle_gain >= 0.0):
             raise ValueError(f"ankle_gain must be >= 0, got {ankle_gain!r}")
         self.ankle_gain = float(ankle_gain)
+        if not (math.isfinite(reflex_threshold) and reflex_threshold >= 0.0):
+            raise ValueError(f"reflex_threshold must be >= 0, got {reflex_threshold!r}")
+        self.reflex = (
+            StrideReflex(reflex_threshold, reflex_stride, reflex_tau, self.dt)
+            if reflex_threshold > 0.0
+            else None
+        )
         #: whether :meth:`step` needs the torso IMU (``torso``)
-        self.uses_torso = self.heading is not None or self.ankle_gain > 0.0
+        self.uses_torso = (
+            self.heading is not None or self.ankle_gain > 0.0 or self.reflex is not None
+        )
         self.tilt = (0.0, 0.0)  # (roll, pitch) of the torso, rad, when ankle_gain > 0
         self.reset()
 
@@ -166,6 +184,8 @@ class CPGController:
         self.q_target_prev: list[float] | None = None
         if self.heading is not None:
             self.heading.reset()
+        if self.reflex is not None:
+            self.reflex.reset()
         self.tilt = (0.0, 0.0)
 
     def _feedback(self, left: list[float], right: list[float], gamma: float) -> None:
@@ -274,11 +294,15 @@ class CPGController:
         """:meth:`step` on floats, the commands as a list (the per-cycle path of the trial)."""
         if self.uses_torso:
             if torso is None:
-                raise ValueError("heading/ankle feedback needs the torso IMU (torso=...)")
+                raise ValueError("heading/ankle/reflex feedback needs the torso IMU (torso=...)")
             ax, az, gyro = torso
             self.tilt = roll, pitch = torso_tilt(ax, az)
             if self.heading is not None:
                 self.heading.update(heading_rate(gyro, roll, pitch))
+            # the reflex acts before this cycle's touchdowns, which then count up
+            # to the capped alpha_max
+            if self.reflex is not None and self.reflex.update(gyro[2]):
+                self.stride.cap(self.reflex.stride)
         new_contact = self.detect_contacts(contact)
         if residual is None:
             self.cpg.step(self.dt)  # eq. (1)

@@ -112,6 +112,9 @@ shorter trials itself; for trials longer than 10 s pass
 | ``stance_profile`` | "cosine" | | ``"cosine"``: eq. (3); ``"linear"``: uniform support speed (*) |
 | ``heading_gain`` | 0.0 | rad/rad | hip yaw-pitch per rad of gyro-integrated heading (*) |
 | ``ankle_gain`` | 0.0 | rad/rad | support-ankle correction per rad of torso tilt (*) |
+| ``reflex_threshold`` | 0.0 | rad^2/s^2 | yaw-rate energy firing the stride reflex; 0: off (*) |
+| ``reflex_stride`` | 0.03 | m | stride cap once the reflex fired (*) |
+| ``reflex_tau`` | 0.6 | s | time constant of the reflex's yaw-rate energy (*) |
 | ``reset_noise`` | 0.01 | rad | joint angle noise at reset (uniform half-width) |
 | ``terrain`` | "flat" | | ``"flat"`` or ``"rough"`` (heightfield) |
 | ``terrain_amplitude`` | 0.02 | m | height range of the rough terrain (0.05 m cells) |
@@ -133,8 +136,12 @@ shorter trials itself; for trials longer than 10 s pass
 
 (*) Controller extensions beyond the paper, off by default (then the paper's
 controller, bit for bit): :mod:`nao_walk_env.stance_profile`,
-:mod:`nao_walk_env.heading`, :mod:`nao_walk_env.ankle`; measured in
-BENCHMARKS.md, "Controller extensions (beyond the paper)".
+:mod:`nao_walk_env.heading`, :mod:`nao_walk_env.ankle`,
+:mod:`nao_walk_env.stride_reflex`; measured in BENCHMARKS.md, "Controller
+extensions (beyond the paper)" and "A stride reflex". With the reflex on,
+the trial's summary in ``info`` also holds ``reflex_fired``,
+``reflex_time_s`` (when it fired; 0.0 if it did not) and
+``reflex_peak_energy`` (the largest yaw-rate energy of the trial, rad^2/s^2).
 
 (**) Only with the per-reset rough floors (``terrain="rough"``,
 ``terrain_seed=None``): see "Rough terrain".

@@ -46,3 +46,13 @@ class StrideRule:
                 nxt = self.alpha + self.stride
                 self.alpha = nxt if nxt < self.alpha_max else self.alpha_max
         return self.alpha
+
+    def cap(self, alpha_cap: float) -> None:
+        """Cap the stride and its maximum at ``alpha_cap`` (m) from now on.
+
+        Not in the paper: the stride reflex (:mod:`nao_walk_env.stride_reflex`).
+        """
+        if alpha_cap < self.alpha_max:
+            self.alpha_max = alpha_cap
+        if alpha_cap < self.alpha:
+            self.alpha = alpha_cap

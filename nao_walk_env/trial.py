@@ -192,7 +192,7 @@ class Trial:
         ctrl = self.ctrl
         sim_time = self.cycles * self.dt
         forward = float(self.pos[0] - self.x0)
-        return {
+        out: dict[str, Any] = {
             "forward_distance_m": forward,
             "sideways_drift_m": float(self.pos[1] - self.y0),
             "gyro_roll_integral_rad": float(self.gyro_int),
@@ -208,3 +208,10 @@ class Trial:
             "mean_forward_speed_mps": forward / sim_time if sim_time > 0 else 0.0,
             "final_stride_m": float(ctrl.stride.alpha),
         }
+        if ctrl.reflex is not None:
+            # the stride reflex (an extension): whether and when it capped the stride
+            fired = ctrl.reflex.fired_time_s
+            out["reflex_fired"] = fired is not None
+            out["reflex_time_s"] = 0.0 if fired is None else float(fired)
+            out["reflex_peak_energy"] = float(ctrl.reflex.peak)
+        return out

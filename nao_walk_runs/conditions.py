@@ -28,7 +28,16 @@ _PHYSICS: dict[str, Any] = {
 #: a gait keeps in every condition; all other kwargs of a run (its training
 #: distribution) are replaced by the condition's.
 CONTROLLER_KEYS = frozenset(
-    {"stance_profile", "heading_gain", "ankle_gain", "stride_update", "touch_feedback"}
+    {
+        "stance_profile",
+        "heading_gain",
+        "ankle_gain",
+        "reflex_threshold",
+        "reflex_stride",
+        "reflex_tau",
+        "stride_update",
+        "touch_feedback",
+    }
 )
 
 def controller_kwargs(env_kwargs: Mapping[str, Any] | None) -> dict[str, Any]:

@@ -1,0 +1,89 @@
+"""A stride reflex: shorten the stride when the walk turns unsteady (NOT in the paper).
+
+An optional controller extension (keyword ``reflex_threshold``), beyond the
+paper. The paper's stride rule, eq. (7), lengthens the stride at every
+touchdown up to ``alpha_max`` and never shortens it. On a rough floor the
+default gait's 8 cm stride falls on almost every floor, while a 3 cm stride
+crosses most of them (BENCHMARKS.md, "Stride against survival"); on flat
+ground the long stride is twice as fast. Flat and rough ground look alike to
+the robot for the first second or so (the stride is still short), and then
+the rough floor shakes the torso about its vertical axis much more: the
+reflex senses that with the gyro and, from then on, caps the stride.
+
+The sensed quantity is the *yaw-rate energy*, an exponential moving average
+of the squared torso-frame z rate ``g_z`` (the gyro of
+:func:`nao_walk_env.heading.rotation_rate`, the mean over the last cycle)::
+
+    e_t = e_{t-1} + (dt / tau) (g_z,t^2 - e_{t-1}),    e_0 = 0       (rad^2/s^2)
+
+The reflex *fires* at the first cycle with ``e_t > threshold`` and stays on
+for the rest of the trial (a latch: a gait that is shortened because the
+floor is rough stays short, instead of lengthening again as soon as the short
+stride has calmed the torso). While on, the stride rule's ``alpha`` and
+``alpha_max`` are capped at ``stride`` (:meth:`StrideRule.cap`), at once.
+
+Why the yaw rate: on the default gait the pitch and roll rates are dominated
+by the gait's own rhythm on either floor, while the yaw rate stays small on
+flat ground; over 12 flat and 12 rough 1 cm training episodes its energy
+(``tau`` 0.6 s) separated the floors from 1.5-3 s on, 1-5 s before the
+rough-floor falls (BENCHMARKS.md, "A stride reflex").
+
+Units: rad/s, s, m.
+"""
+
+from __future__ import annotations
+
+import math
+
+
+class StrideReflex:
+    """Latched yaw-rate-energy detector; see the module docstring.
+
+    :param threshold: energy ``e`` (rad^2/s^2) above which the reflex fires (> 0).
+    :param stride: stride cap (m) once fired (>= 0).
+    :param tau: time constant of the moving average (s, > 0; below ``dt`` it
+        is ``dt``: the last cycle's square).
+    :param dt: control cycle (s).
+    """
+
+    def __init__(self, threshold: float, stride: float, tau: float, dt: float) -> None:
+        for name, v, low, kind in (
+            ("reflex_threshold", threshold, 0.0, "positive"),
+            ("reflex_stride", stride, None, "non-negative"),
+            ("reflex_tau", tau, 0.0, "positive"),
+        ):
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            if not (ok and (v >= 0.0 if low is None else v > low)):
+                raise ValueError(f"{name} must be a {kind} number, got {v!r}")
+        self.threshold = float(threshold)
+        self.stride = float(stride)
+        self.tau = float(tau)
+        self.dt = float(dt)
+        self._k = min(1.0, self.dt / self.tau)
+        self.reset()
+
+    def reset(self) -> None:
+        """Start of a trial: no energy, not fired."""
+        self.energy = 0.0
+        #: the largest energy so far (rad^2/s^2): what a threshold must stay above on flat ground
+        self.peak = 0.0
+        self.fired = False
+        self.cycles = 0
+        #: the cycle count at which the reflex fired (None: not yet)
+        self.fired_cycle: int | None = None
+
+    def update(self, yaw_rate: float) -> bool:
+        """One cycle's torso-frame z rate (rad/s) in; whether the reflex is on."""
+        self.cycles += 1
+        self.energy = e = self.energy + self._k * (yaw_rate * yaw_rate - self.energy)
+        if e > self.peak:
+            self.peak = e
+        if not self.fired and self.energy > self.threshold:
+            self.fired = True
+            self.fired_cycle = self.cycles
+        return self.fired
+
+    @property
+    def fired_time_s(self) -> float | None:
+        """Trial time (s) at the end of the cycle in which the reflex fired, or None."""
+        return None if self.fired_cycle is None else self.fired_cycle * self.dt

@@ -1,0 +1,173 @@
+"""The stride reflex (an extension beyond the paper): its math alone, the glue, and walking."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import nao_walk_env
+from nao_walk_env.controller import CPGController
+from nao_walk_env.joints import JOINT_NAMES
+from nao_walk_env.params import decode
+from nao_walk_env.stride import StrideRule
+from nao_walk_env.stride_reflex import StrideReflex
+
+#: The reflex of BENCHMARKS.md, "A stride reflex".
+REFLEX = {"reflex_threshold": 1.2, "reflex_stride": 0.03, "reflex_tau": 0.6}
+ROUGH = {"terrain": "rough", "terrain_amplitude": 0.01}
+#: train_seed(99, 0): a training floor (not a held-out one) where the open loop falls at 7.3 s.
+SEED = 693025846
+
+
+def test_energy_is_the_moving_average_of_the_squared_yaw_rate():
+    r = StrideReflex(threshold=100.0, stride=0.03, tau=0.6, dt=0.02)
+    k = 0.02 / 0.6
+    for n in range(1, 40):
+        r.update(2.0)
+        # constant input: e_n = g^2 (1 - (1 - k)^n)
+        assert r.energy == pytest.approx(4.0 * (1.0 - (1.0 - k) ** n), rel=1e-12)
+    assert not r.fired and r.fired_time_s is None
+    # tau below dt: the last cycle's square
+    fast = StrideReflex(threshold=100.0, stride=0.03, tau=0.001, dt=0.02)
+    fast.update(3.0)
+    fast.update(-1.0)
+    assert fast.energy == 1.0
+
+
+def test_fires_at_the_first_cycle_above_the_threshold_and_latches():
+    r = StrideReflex(threshold=0.5, stride=0.03, tau=0.02, dt=0.02)  # k = 1
+    assert r.update(0.7) is False  # 0.49
+    assert r.update(0.8) is True  # 0.64 > 0.5: fired in the 2nd cycle
+    assert r.fired_cycle == 2 and r.fired_time_s == pytest.approx(0.04)
+    assert r.update(0.0) is True  # stays on when the torso calms down
+    assert r.fired_cycle == 2 and r.energy == 0.0 and r.peak == pytest.approx(0.64)
+    r.reset()
+    assert not r.fired and r.energy == 0.0 and r.peak == 0.0 and r.fired_time_s is None
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"threshold": 0.0},
+        {"threshold": -1.0},
+        {"threshold": math.nan},
+        {"stride": -0.01},
+        {"tau": 0.0},
+        {"tau": math.inf},
+    ],
+)
+def test_bad_reflex_settings_raise(kw):
+    args = {"threshold": 1.0, "stride": 0.03, "tau": 0.6, "dt": 0.02, **kw}
+    with pytest.raises(ValueError, match="reflex_"):
+        StrideReflex(**args)
+
+
+def test_stride_cap_holds_against_later_touchdowns():
+    s = StrideRule(stride=0.01, alpha_max=0.08)
+    s.touchdown(5)
+    assert s.alpha == pytest.approx(0.05)
+    s.cap(0.03)
+    assert s.alpha == 0.03 and s.alpha_max == 0.03
+    s.touchdown(10)
+    assert s.alpha == 0.03
+    s.cap(0.06)  # a cap never lengthens
+    assert s.alpha == 0.03 and s.alpha_max == 0.03
+
+
+def _ctrl(**kw) -> CPGController:
+    n = len(JOINT_NAMES)
+    return CPGController(
+        decode(nao_walk_env.DEFAULT_ACTION), 0.02, np.full(n, -3.0), np.full(n, 3.0), **kw
+    )
+
+
+def test_controller_caps_the_stride_once_the_yaw_rate_shakes():
+    ctrl = _ctrl(**REFLEX)
+    assert ctrl.uses_torso and _ctrl().reflex is None
+    q = np.zeros(len(JOINT_NAMES))
+    with pytest.raises(ValueError, match="torso"):
+        ctrl.step(q, q, (True, True))
+    ax, az = (1.0, 0.0, 0.0), (0.0, 0.0, 1.0)
+    ctrl.stride.alpha = 0.07
+    calm = (0.0, 0.0, 0.5)  # energy tends to 0.25 < 1.2
+    for _ in range(100):
+        ctrl.step(q, q, (True, True), torso=(ax, az, calm))
+    assert not ctrl.reflex.fired and ctrl.stride.alpha == 0.07
+    shaky = (0.0, 0.0, 2.0)  # energy tends to 4
+    n = 0
+    while not ctrl.reflex.fired:
+        ctrl.step(q, q, (True, True), torso=(ax, az, shaky))
+        n += 1
+    assert 0 < n < 50
+    assert ctrl.stride.alpha == 0.03 and ctrl.stride.alpha_max == 0.03
+    ctrl.reset()
+    assert not ctrl.reflex.fired and ctrl.stride.alpha == 0.0
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"reflex_threshold": -1.0},
+        {"reflex_threshold": math.nan},
+        {"reflex_threshold": 1.0, "reflex_stride": -0.01},
+        {"reflex_tau": 0.0},
+        {"reflex_tau": "0.6"},
+    ],
+)
+def test_bad_reflex_keywords_fail_at_construction(kw):
+    for env_id in ("NaoWalk-v0", "NaoWalkResidual-v0"):
+        with pytest.raises(ValueError, match="reflex_"):
+            gym.make(env_id, **kw)
+
+
+def _trial(**kw):
+    e = gym.make("NaoWalk-v0", **kw)
+    e.reset(seed=SEED)
+    out = e.step(nao_walk_env.DEFAULT_ACTION)
+    e.close()
+    return out
+
+
+def test_a_reflex_that_never_fires_is_the_paper_controller_bit_for_bit():
+    r0, info0 = _trial(trial_seconds=2.0, **ROUGH)[1::3]
+    r1, info1 = _trial(trial_seconds=2.0, **ROUGH, reflex_threshold=1e6)[1::3]
+    assert r0 == r1
+    assert info1.pop("reflex_fired") is False and info1.pop("reflex_time_s") == 0.0
+    assert 0.0 < info1.pop("reflex_peak_energy") < 1e6
+    assert info0 == info1
+
+
+def test_residual_env_zero_action_walks_the_reflex_trial_bit_for_bit():
+    kw = {"trial_seconds": 4.0, **ROUGH, **REFLEX}
+    r1, info1 = _trial(**kw)[1::3]
+    assert info1["reflex_fired"]  # within the 4 s on this floor
+    e = gym.make("NaoWalkResidual-v0", **kw)
+    e.reset(seed=SEED)
+    zero = np.zeros(e.action_space.shape, np.float32)
+    done, total = False, 0.0
+    while not done:
+        _, r, term, trunc, info = e.step(zero)
+        total += r
+        done = term or trunc
+    e.close()
+    for k in ("forward_distance_m", "fell", "final_stride_m", "reflex_fired", "reflex_time_s"):
+        assert info[k] == info1[k], k
+    assert info["trial_reward"] == r1
+    assert total == pytest.approx(r1, abs=1e-12)
+
+
+@pytest.mark.slow
+def test_the_reflex_crosses_a_rough_floor_the_open_loop_falls_on_and_keeps_the_flat_gait():
+    open_loop = _trial(**ROUGH)[4]
+    assert open_loop["fell"] and open_loop["fall_time_s"] > 5.0
+    reflex = _trial(**ROUGH, **REFLEX)[4]
+    assert not reflex["fell"]
+    assert reflex["reflex_fired"] and 1.0 < reflex["reflex_time_s"] < 3.0
+    assert reflex["final_stride_m"] == 0.03
+    # flat ground, the same reset: the reflex stays off and the trial is the open loop's
+    flat0, flat1 = _trial()[1::3], _trial(**REFLEX)[1::3]
+    assert flat1[1]["reflex_fired"] is False
+    assert flat0[0] == flat1[0] and flat0[1]["forward_distance_m"] > 2.9
