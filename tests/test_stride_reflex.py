@@ -171,3 +171,29 @@ def test_the_reflex_crosses_a_rough_floor_the_open_loop_falls_on_and_keeps_the_f
     flat0, flat1 = _trial()[1::3], _trial(**REFLEX)[1::3]
     assert flat1[1]["reflex_fired"] is False
     assert flat0[0] == flat1[0] and flat0[1]["forward_distance_m"] > 2.9
+
+
+def test_replay_beside_walks_the_open_loop_with_its_own_controller(tmp_path, capsys):
+    """``--beside default`` of a reflex episode is the plain open loop on the same reset."""
+    import json
+
+    from nao_walk_runs.cli import main as cli
+
+    kw = {"reflex_threshold": 0.01, "reflex_stride": 0.0}
+    gif = tmp_path / "out.gif"
+    rc = cli(["replay", "default", "--gif", str(gif), "--beside", "default", "--seed", "3",
+              "--env-kwargs", json.dumps({"trial_seconds": 1.0, **kw})])  # fmt: skip
+    assert rc == 0, capsys.readouterr().err
+    out = capsys.readouterr().out
+    left = next(line for line in out.splitlines() if line.startswith("default (left):"))
+    right = out.splitlines()[-1]
+
+    def distance(**extra):
+        e = gym.make("NaoWalk-v0", trial_seconds=1.0, **extra)
+        e.reset(seed=3)
+        d = e.step(nao_walk_env.DEFAULT_ACTION)[4]["forward_distance_m"]
+        e.close()
+        return f"distance {d:.3f} m"
+
+    assert distance() != distance(**kw)  # the reflex (fired at once, stride 0) walks apart
+    assert distance() in left and distance(**kw) in right
