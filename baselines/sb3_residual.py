@@ -250,8 +250,14 @@ def observation(meta: Mapping[str, Any]) -> str:
 
 
 def policy_act(model: Any) -> Callable[[np.ndarray], np.ndarray]:
-    """The deterministic policy of a model (scaled observation -> action)."""
-    return lambda obs: model.predict(obs, deterministic=True)[0]
+    """The deterministic policy of a model (scaled observation -> action), the same on any CPU.
+
+    :func:`baselines.exact_policy.exact_act`: torch's float32 products differ
+    between CPUs in their last bits, and a walk amplifies any difference.
+    """
+    from baselines.exact_policy import exact_act
+
+    return exact_act(model)
 
 
 def run_episodes(

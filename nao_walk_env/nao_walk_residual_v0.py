@@ -101,6 +101,7 @@ shorter trials itself; for trials longer than 10 s pass
 |---|---|---|---|
 | ``residual_scale`` | 1.0 | 1 | multiplies every channel's scale (0 makes the policy powerless) |
 | ``base_gait`` | "default" | | a name of :data:`nao_walk_env.GAITS` or a normalized 17-vector |
+| ``residual_after_reflex`` | False | | the action acts only after the stride reflex fired (***) |
 | ``trial_seconds`` | 10.0 | s | simulated length of a trial (episode) |
 | ``control_dt`` | 0.02 | s | control cycle = env step (SimSpark: 20 ms) |
 | ``physics_substeps`` | 4 | 1 | physics steps per cycle (time step ``control_dt / substeps``) |
@@ -146,6 +147,12 @@ the trial's summary in ``info`` also holds ``reflex_fired``,
 (**) Only with the per-reset rough floors (``terrain="rough"``,
 ``terrain_seed=None``): see "Rough terrain".
 
+(***) Needs ``reflex_threshold`` > 0. Until the reflex fires, every cycle is
+the base gait's (the action is checked, then ignored), so wherever the reflex
+does not fire (on flat ground, by design) the episode is the base gait's trial
+bit for bit whatever the policy does: a policy trained this way is a
+rough-floor specialist that the reflex switches on.
+
 The rough terrain, the per-reset floors and their mix with flat ground
 (``rough_fraction``) are described in :mod:`nao_walk_env.nao_walk_v0`
 ("Rough terrain").
@@ -189,11 +196,17 @@ class NaoWalkResidualEnv(NaoWalkBase):
 
     :param residual_scale: multiplies :data:`RESIDUAL_SCALES` (>= 0).
     :param base_gait: a name of :data:`nao_walk_env.GAITS` or a normalized 17-vector.
+    :param residual_after_reflex: the action acts only once the stride reflex
+        has fired (from the next cycle on); before, the base gait's cycle.
     :param kwargs: the keywords of ``NaoWalk-v0`` (module docstring).
     """
 
     def __init__(
-        self, residual_scale: float = 1.0, base_gait: Any = "default", **kwargs: Any
+        self,
+        residual_scale: float = 1.0,
+        base_gait: Any = "default",
+        residual_after_reflex: bool = False,
+        **kwargs: Any,
     ) -> None:
         if not (
             isinstance(residual_scale, (int, float))
@@ -204,6 +217,13 @@ class NaoWalkResidualEnv(NaoWalkBase):
             raise ValueError(
                 f"residual_scale must be a non-negative number, got {residual_scale!r}"
             )
+        if not isinstance(residual_after_reflex, bool):
+            raise ValueError(
+                f"residual_after_reflex must be True or False, got {residual_after_reflex!r}"
+            )
+        if residual_after_reflex and not kwargs.get("reflex_threshold"):
+            raise ValueError("residual_after_reflex needs the stride reflex (reflex_threshold > 0)")
+        self.residual_after_reflex = residual_after_reflex
         self.residual_scale = float(residual_scale)
         self.base_gait = resolve_gait(base_gait)
         self._params = decode(self.base_gait)
@@ -272,7 +292,11 @@ class NaoWalkResidualEnv(NaoWalkBase):
         if clipped:
             a = [min(max(v, -1.0), 1.0) for v in a]
         trial = self.trial
-        info: dict[str, Any] = trial.cycle(list(map(mul, a, self._scales)))
+        if self.residual_after_reflex and not trial.ctrl.reflex.fired:
+            # gated: the base gait until the reflex has fired (None: the same bits as zeros)
+            info: dict[str, Any] = trial.cycle(None)
+        else:
+            info = trial.cycle(list(map(mul, a, self._scales)))
         reward = float(sum(info.values()))
         info["action_clipped"] = clipped
         if self.render_mode is not None:

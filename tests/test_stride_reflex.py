@@ -197,3 +197,40 @@ def test_replay_beside_walks_the_open_loop_with_its_own_controller(tmp_path, cap
 
     assert distance() != distance(**kw)  # the reflex (fired at once, stride 0) walks apart
     assert distance() in left and distance(**kw) in right
+
+
+def _residual_episode(seed, policy, **kw):
+    e = gym.make("NaoWalkResidual-v0", **kw)
+    e.reset(seed=seed)
+    done, total, n = False, 0.0, 0
+    while not done:
+        _, r, term, trunc, info = e.step(policy(n))
+        total, n = total + r, n + 1
+        done = term or trunc
+    e.close()
+    return total, info
+
+
+def test_a_gated_policy_acts_only_after_the_reflex_fired():
+    rng = np.random.default_rng(0)
+    noise = rng.uniform(-1, 1, (500, 13)).astype(np.float32)
+    zero = np.zeros(13, np.float32)
+    kw = {"trial_seconds": 4.0, **ROUGH, **REFLEX, "residual_scale": 0.5}
+    r0, i0 = _residual_episode(SEED, lambda n: zero, **kw)
+    assert i0["reflex_fired"]
+    # gated, the policy's noise changes nothing up to the firing cycle, then acts
+    r1, i1 = _residual_episode(SEED, lambda n: noise[n], residual_after_reflex=True, **kw)
+    assert i1["reflex_time_s"] == i0["reflex_time_s"]
+    assert i1["forward_distance_m"] != i0["forward_distance_m"]
+    # where the reflex never fires, any policy walks the base gait's trial bit for bit
+    calm = {"trial_seconds": 2.0, **REFLEX, "reflex_threshold": 1e6}
+    rz, iz = _residual_episode(SEED, lambda n: zero, **calm)
+    rg, ig = _residual_episode(SEED, lambda n: noise[n], residual_after_reflex=True, **calm)
+    assert rz == rg and iz["forward_distance_m"] == ig["forward_distance_m"]
+    assert iz["trial_reward"] == ig["trial_reward"]
+    ru, iu = _residual_episode(SEED, lambda n: noise[n], **calm)  # not gated: it acts
+    assert iu["forward_distance_m"] != iz["forward_distance_m"]
+    with pytest.raises(ValueError, match="reflex"):
+        gym.make("NaoWalkResidual-v0", residual_after_reflex=True)
+    with pytest.raises(ValueError, match="residual_after_reflex"):
+        gym.make("NaoWalkResidual-v0", residual_after_reflex=1, **REFLEX)
