@@ -514,15 +514,20 @@ def test_imu_phase_observation_end_to_end(tmp_path, capsys):
 @pytest.mark.parametrize(
     ("run", "figures", "override"),
     [
-        ("ars_imu_fallpen", "rough.json", {}),
-        ("ars_mixed_imu_fallpen", "flat.json", {"terrain": "flat", "rough_fraction": 1.0}),
-        ("ppo_imu_fallpen", "flat.json", {"terrain": "flat"}),
+        ("rl-ars-variants/ars_imu_fallpen", "rough.json", {}),
+        (
+            "rl-ars-variants/ars_mixed_imu_fallpen",
+            "flat.json",
+            {"terrain": "flat", "rough_fraction": 1.0},
+        ),
+        ("rl-ars-variants/ppo_imu_fallpen", "flat.json", {"terrain": "flat"}),
+        ("rl-reflex/ars_reflex", "rough_seed1.json", {}),
     ],
 )
 def test_shipped_policies_walk_their_recorded_episodes(run, figures, override):
-    """The policies of docs/results/rl-ars-variants load (weights only) and walk the first
+    """The policies of docs/results/rl-* load (weights only) and walk the first
     held-out episodes of their recorded figures again, reward for reward."""
-    folder = REPO / "docs" / "results" / "rl-ars-variants" / run
+    folder = REPO / "docs" / "results" / run
     meta, act = load_policy(folder)
     rec = json.loads((folder / figures).read_text())
     env = make_env(meta["env_id"], {**meta["env_kwargs"], **override}, meta["observation"])
