@@ -522,6 +522,12 @@ def test_imu_phase_observation_end_to_end(tmp_path, capsys):
         ),
         ("rl-ars-variants/ppo_imu_fallpen", "flat.json", {"terrain": "flat"}),
         ("rl-reflex/ars_reflex", "rough_seed1.json", {}),
+        (
+            "rl-reflex/ars_reflex16_mixed",
+            "flat_seed0.json",
+            {"terrain": "flat", "rough_fraction": 1.0},
+        ),
+        ("rl-reflex/ars_gated", "rough_seed0.json", {}),
     ],
 )
 def test_shipped_policies_walk_their_recorded_episodes(run, figures, override):
