@@ -30,13 +30,14 @@ class StrideRule:
         if stride < 0.0 or alpha_max < 0.0:
             raise ValueError("stride and alpha_max must be >= 0")
         self.stride = float(stride)
-        self.alpha_max = float(alpha_max)
+        self.alpha_max = self._alpha_max0 = float(alpha_max)
         self.enabled = bool(enabled)
         self.alpha0 = min(float(alpha0), self.alpha_max)
         self.alpha = self.alpha0 if self.enabled else self.alpha_max
 
     def reset(self) -> None:
-        """Back to the stride before the first touchdown."""
+        """Back to the stride before the first touchdown (and no :meth:`cap`)."""
+        self.alpha_max = self._alpha_max0
         self.alpha = self.alpha0 if self.enabled else self.alpha_max
 
     def touchdown(self, n: int = 1) -> float:

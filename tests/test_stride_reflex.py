@@ -75,6 +75,8 @@ def test_stride_cap_holds_against_later_touchdowns():
     assert s.alpha == 0.03
     s.cap(0.06)  # a cap never lengthens
     assert s.alpha == 0.03 and s.alpha_max == 0.03
+    s.reset()  # a new trial: the paper's rule again
+    assert s.alpha == 0.0 and s.alpha_max == 0.08
 
 
 def _ctrl(**kw) -> CPGController:
@@ -105,6 +107,7 @@ def test_controller_caps_the_stride_once_the_yaw_rate_shakes():
     assert ctrl.stride.alpha == 0.03 and ctrl.stride.alpha_max == 0.03
     ctrl.reset()
     assert not ctrl.reflex.fired and ctrl.stride.alpha == 0.0
+    assert ctrl.stride.alpha_max == _ctrl().stride.alpha_max
 
 
 @pytest.mark.parametrize(
