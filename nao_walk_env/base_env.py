@@ -126,6 +126,7 @@ class NaoWalkBase(gym.Env):
             "friction": friction,
             "render_width": render_width,
             "render_height": render_height,
+            "reflex_tau": reflex_tau,
         }
         for name, v in positive.items():
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -195,10 +196,6 @@ class NaoWalkBase(gym.Env):
         # controller extensions beyond the paper (off by default)
         self.stance_profile = stance_profile
         self.heading_gain, self.ankle_gain = float(heading_gain), float(ankle_gain)
-        if not (
-            isinstance(reflex_tau, (int, float)) and math.isfinite(reflex_tau) and reflex_tau > 0
-        ):
-            raise ValueError(f"reflex_tau must be a positive number, got {reflex_tau!r}")
         self.reflex_threshold = float(reflex_threshold)
         self.reflex_stride, self.reflex_tau = float(reflex_stride), float(reflex_tau)
         self.reset_noise = float(reset_noise)
