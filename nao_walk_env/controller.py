@@ -26,6 +26,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from nao_walk_env import cycle_kernel
 from nao_walk_env.ankle import ankle_correction, torso_tilt
 from nao_walk_env.cpg import PhaseOscillators
 from nao_walk_env.heading import (
@@ -171,6 +172,15 @@ class CPGController:
             self.heading is not None or self.ankle_gain > 0.0 or self.reflex is not None
         )
         self.tilt = (0.0, 0.0)  # (roll, pitch) of the torso, rad, when ankle_gain > 0
+        # compiled (the same bits): the targets of eq. (3)'s cosine profile
+        # without the torso feedbacks, and every controller's PD
+        kernel = cycle_kernel.KERNEL
+        self._targets_c = (
+            kernel.targets
+            if kernel is not None and stance_profile == "cosine" and not self.uses_torso
+            else None
+        )
+        self._pd = pd_velocity_list if kernel is None else kernel.pd
         self.reset()
 
     def reset(self) -> None:
@@ -214,6 +224,19 @@ class CPGController:
 
     def target_list(self, residual: list[float] | None = None) -> list[float]:
         """:meth:`targets` as a list of floats (the per-cycle path)."""
+        if self._targets_c is not None:
+            return self._targets_c(
+                self.cpg.phi,
+                self.stride.alpha,
+                self.H,
+                self.h,
+                self.gamma,
+                self.roll,
+                residual,
+                self._upper_targets,
+                self._leg_low,
+                self._leg_high,
+            )
         phi_roll, phi_l, phi_r = self.cpg.phi
         if residual is None:
             sway = self.roll * math.sin(phi_roll)
@@ -281,7 +304,9 @@ class CPGController:
             :func:`nao_walk_env.heading.rotation_rate`). Needed when
             :attr:`uses_torso` (heading or ankle feedback), ignored otherwise.
         """
-        return np.array(self.step_list(q, qd, contact, _as_list(residual), torso))
+        return np.array(
+            self.step_list(_as_list(q), _as_list(qd), contact, _as_list(residual), torso)
+        )
 
     def step_list(
         self,
@@ -325,9 +350,7 @@ class CPGController:
                     self.other_contacts[leg] += 1  # a scuff in swing or a bounce in support
         q_target = self.target_list(residual)
         prev, self.q_target_prev = self.q_target_prev, q_target
-        return pd_velocity_list(
-            q_target, prev, q, qd, self._p_list, self._d_list, self.dt, self.max_speed
-        )
+        return self._pd(q_target, prev, q, qd, self._p_list, self._d_list, self.dt, self.max_speed)
 
 
 def _as_list(residual: Sequence[float] | np.ndarray | None) -> list[float] | None:

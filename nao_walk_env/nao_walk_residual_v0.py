@@ -172,6 +172,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from nao_walk_env import cycle_kernel
 from nao_walk_env.base_env import NaoWalkBase, validate_action_list
 from nao_walk_env.controller import N_RESIDUALS, RESIDUAL_NAMES, RESIDUAL_SCALES
 from nao_walk_env.gaits import resolve_gait
@@ -267,6 +268,8 @@ class NaoWalkResidualEnv(NaoWalkBase):
         self._low, self._high = low[:_N_VARYING].tolist(), high[:_N_VARYING].tolist()
         self._alpha_high = self._high[-1]
         self._gait_list = self.base_gait.tolist()  # constant and inside its bounds
+        kernel = cycle_kernel.KERNEL
+        self._observation_c = None if kernel is None else kernel.observation
         self._running = False
 
     # -- Gymnasium API -----------------------------------------------------------------
@@ -320,6 +323,27 @@ class NaoWalkResidualEnv(NaoWalkBase):
     def _observation(self) -> np.ndarray:
         trial = self.trial
         q, qd, fl, fr, _ = trial.sensors()
+        if self._observation_c is not None:  # compiled: the same bits as below
+            ctrl = trial.ctrl
+            base = trial.base
+            return np.frombuffer(
+                self._observation_c(
+                    q,
+                    qd,
+                    fl,
+                    fr,
+                    base[1],
+                    base[3],
+                    trial.axes,
+                    trial.accel_world,
+                    ctrl.stride.alpha,
+                    ctrl.cpg.phi,
+                    self._low,
+                    self._high,
+                    self._gait_list,
+                ),
+                dtype=np.float32,
+            )
         _, (x, y, z, w), _, (wx, wy, wz) = trial.base
         # roll, pitch: p.getEulerFromQuaternion's formula, the same bits without the call
         roll = math.atan2(2 * (y * z + w * x), w * w - x * x - y * y + z * z)

@@ -1,4 +1,4 @@
-"""A plain (non-editable) install carries its URDF and works without the source tree."""
+"""A plain (non-editable) install carries its URDF and compiled module and works alone."""
 
 from __future__ import annotations
 
@@ -26,6 +26,12 @@ def test_plain_install_finds_its_urdf(tmp_path):
         "e = gym.make('NaoWalk-v0', trial_seconds=0.1); e.reset(seed=0);"
         "print(e.step(nao_walk_env.DEFAULT_ACTION)[4]['sim_time_s'])"
     )
+    if not os.environ.get("NAO_WALK_PURE_PYTHON"):
+        # the compiled per-cycle module is built and installed with the package
+        code += (
+            ";import nao_walk_env.cycle_kernel as k;"
+            f"assert k.KERNEL is not None and k.KERNEL.__file__.startswith({str(target)!r})"
+        )
     env = {**os.environ, "PYTHONPATH": str(target)}
     # run from an empty folder, so the source tree cannot be imported
     out = subprocess.run(

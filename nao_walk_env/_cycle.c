@@ -1,0 +1,414 @@
+/* The controller's per-cycle arithmetic, compiled: the same IEEE operations in
+ * the same order as the Python it replaces, so the same bits.
+ *
+ *   targets(...)  ==  CPGController.target_list for the paper's cosine stance
+ *                     profile without the torso feedbacks (trajectory.foot_target,
+ *                     joints.leg_angles, ik.leg_ik, the joint-limit clip)
+ *   pd(...)       ==  pd.pd_velocity_list
+ *   observation(...) == NaoWalkResidualEnv._observation (as float32 bytes)
+ *
+ * Optional: nao_walk_env.controller falls back to the Python when this module
+ * is not built (NAO_WALK_PURE_PYTHON=1 forces that), and
+ * tests/test_cycle_kernel.py compares the two bit for bit. Why it exists:
+ * BENCHMARKS.md, "Residual env against raw physics".
+ *
+ * Bit-identity notes. sin, cos, atan2, acos and fmod are the C library's, which
+ * CPython's math module calls for finite arguments. math.hypot is CPython's own
+ * algorithm, not the C library's hypot: it is called through the math module.
+ * Build without floating-point contraction (-ffp-contract=off, setup.py): a
+ * fused multiply-add rounds once where Python rounds twice.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+
+/* ik.py's constants, computed at import from the same expressions */
+static double L1, L2, THIGH_OFFSET, REACH_MAX, REACH_MIN;
+static double L1_SQ, L2_SQ, TWO_L1, L1_SQ_PLUS_L2_SQ, TWO_L1_L2, ANKLE_TO_SOLE;
+static const double PI = 3.141592653589793;
+static PyObject *py_hypot; /* math.hypot */
+
+/* math.hypot(x, y) of CPython; -1 and an exception on failure */
+static int hypot_py(double x, double y, double *out)
+{
+    PyObject *a = PyFloat_FromDouble(x), *b = PyFloat_FromDouble(y), *r = NULL;
+    if (a && b) {
+        PyObject *args[2] = {a, b};
+        r = PyObject_Vectorcall(py_hypot, args, 2, NULL);
+    }
+    Py_XDECREF(a);
+    Py_XDECREF(b);
+    if (!r)
+        return -1;
+    *out = PyFloat_AsDouble(r);
+    Py_DECREF(r);
+    return 0;
+}
+
+/* ik._sagittal_ik: hip pitch and knee putting the ankle at (x, z) */
+static int sagittal_ik(double x, double z, double *hip_pitch, double *knee)
+{
+    double d;
+    if (hypot_py(x, z, &d) < 0)
+        return -1;
+    if (d > REACH_MAX)
+        d = REACH_MAX;
+    else if (d < REACH_MIN)
+        d = REACH_MIN;
+    double psi = (x != 0.0 || z != 0.0) ? atan2(x, -z) : 0.0;
+    double cos_knee = (L1_SQ_PLUS_L2_SQ - d * d) / TWO_L1_L2;
+    double cos_hip = (L1_SQ + d * d - L2_SQ) / (TWO_L1 * d);
+    if (!(-1.0 < cos_knee && cos_knee < 1.0))
+        cos_knee = cos_knee < 1.0 ? -1.0 : 1.0;
+    if (!(-1.0 < cos_hip && cos_hip < 1.0))
+        cos_hip = cos_hip < 1.0 ? -1.0 : 1.0;
+    double beta = acos(cos_knee);
+    double a = acos(cos_hip);
+    *hip_pitch = psi + a - THIGH_OFFSET;
+    *knee = THIGH_OFFSET - (PI - beta);
+    return 0;
+}
+
+/* joints.leg_angles (with ik.leg_ik at y = 0): one leg's 6 targets into out */
+static int leg_angles(double x, double z, double sway, double lean, double *out)
+{
+    double za = z + ANKLE_TO_SOLE;
+    double c = cos(lean), s = sin(lean);
+    double xt = c * x - s * za, zt = s * x + c * za;
+    /* leg_ik(xt, 0.0, zt, foot_pitch=lean) */
+    double y = 0.0;
+    double hip_roll = (y != 0.0 || zt != 0.0) ? atan2(y, -zt) : 0.0;
+    double down, hip_pitch, knee;
+    if (hypot_py(y, zt, &down) < 0)
+        return -1;
+    if (sagittal_ik(xt, -down, &hip_pitch, &knee) < 0)
+        return -1;
+    double ankle_pitch = lean - hip_pitch - knee;
+    hip_roll -= sway;
+    out[0] = 0.0;
+    out[1] = hip_roll;
+    out[2] = hip_pitch;
+    out[3] = knee;
+    out[4] = ankle_pitch;
+    out[5] = -hip_roll;
+    return 0;
+}
+
+/* trajectory.foot_target, eq. (3)-(6) */
+static void foot_target(double phi, double alpha, double H, double h, double *x, double *z)
+{
+    phi = fmod(phi, 2.0 * PI);
+    if (phi < 0.0)
+        phi += 2.0 * PI;
+    *x = 0.5 * alpha * cos(phi);
+    if (phi < PI)
+        *z = -H;
+    else
+        *z = -H - h * sin(phi);
+}
+
+/* a list of n floats into buf; -1 and a TypeError otherwise */
+static int floats(PyObject *seq, double *buf, Py_ssize_t n, const char *name)
+{
+    if (!PyList_Check(seq) || PyList_GET_SIZE(seq) != n) {
+        PyErr_Format(PyExc_TypeError, "%s must be a list of %zd floats", name, n);
+        return -1;
+    }
+    for (Py_ssize_t i = 0; i < n; i++) {
+        PyObject *v = PyList_GET_ITEM(seq, i);
+        buf[i] = PyFloat_Check(v) ? PyFloat_AS_DOUBLE(v) : PyFloat_AsDouble(v);
+        if (buf[i] == -1.0 && PyErr_Occurred())
+            return -1;
+    }
+    return 0;
+}
+
+static PyObject *list_of(const double *v, Py_ssize_t n)
+{
+    PyObject *out = PyList_New(n);
+    if (!out)
+        return NULL;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        PyObject *f = PyFloat_FromDouble(v[i]);
+        if (!f) {
+            Py_DECREF(out);
+            return NULL;
+        }
+        PyList_SET_ITEM(out, i, f);
+    }
+    return out;
+}
+
+#define N_UPPER 10
+#define N_LEGS 12
+#define N_RES 13
+
+PyDoc_STRVAR(targets_doc,
+"targets(phi, alpha, H, h, gamma, roll, residual, upper, leg_low, leg_high) -> list\n\n"
+"CPGController.target_list (cosine stance, no torso feedback): the 22 joint\n"
+"targets (rad). phi: [roll, left, right] phases; residual: None or 13 floats.");
+
+static PyObject *targets(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 10) {
+        PyErr_SetString(PyExc_TypeError, "targets() takes 10 arguments");
+        return NULL;
+    }
+    double phi[3], low[N_LEGS], high[N_LEGS], res[N_RES], legs[N_LEGS];
+    double sc[5];
+    if (floats(args[0], phi, 3, "phi") < 0)
+        return NULL;
+    for (int i = 0; i < 5; i++) {
+        sc[i] = PyFloat_AsDouble(args[1 + i]);
+        if (sc[i] == -1.0 && PyErr_Occurred())
+            return NULL;
+    }
+    double alpha = sc[0], H = sc[1], h = sc[2], gamma = sc[3], roll = sc[4];
+    PyObject *upper = args[7];
+    if (!PyList_Check(upper) || PyList_GET_SIZE(upper) != N_UPPER) {
+        PyErr_SetString(PyExc_TypeError, "upper must be a list of 10 floats");
+        return NULL;
+    }
+    if (floats(args[8], low, N_LEGS, "leg_low") < 0 || floats(args[9], high, N_LEGS, "leg_high") < 0)
+        return NULL;
+    double sway, xl, zl, xr, zr;
+    if (args[6] == Py_None) {
+        sway = roll * sin(phi[0]);
+        foot_target(phi[1], alpha, H, h, &xl, &zl);
+        foot_target(phi[2], alpha, H, h, &xr, &zr);
+        if (leg_angles(xl, zl, sway, gamma, legs) < 0 ||
+            leg_angles(xr, zr, sway, gamma, legs + 6) < 0)
+            return NULL;
+    } else {
+        if (floats(args[6], res, N_RES, "residual") < 0)
+            return NULL;
+        /* (_, d_alpha, d_h, d_gamma, d_roll, dxl, dzl, dxr, dzr, apl, arl, apr, arr) */
+        sway = (roll + res[4]) * sin(phi[0]);
+        double a = alpha + res[1];
+        a = a > 0.0 ? a : 0.0; /* max(0.0, a): 0.0 unless a is larger (NaN too) */
+        double hh = h + res[2];
+        hh = hh > 0.0 ? hh : 0.0;
+        double g = gamma + res[3];
+        foot_target(phi[1], a, H, hh, &xl, &zl);
+        foot_target(phi[2], a, H, hh, &xr, &zr);
+        if (leg_angles(xl + res[5], zl + res[6], sway, g, legs) < 0 ||
+            leg_angles(xr + res[7], zr + res[8], sway, g, legs + 6) < 0)
+            return NULL;
+        legs[4] += res[9];
+        legs[5] += res[10];
+        legs[10] += res[11];
+        legs[11] += res[12];
+    }
+    PyObject *out = PyList_New(N_UPPER + N_LEGS);
+    if (!out)
+        return NULL;
+    for (int i = 0; i < N_UPPER; i++) {
+        PyObject *v = PyList_GET_ITEM(upper, i);
+        Py_INCREF(v);
+        PyList_SET_ITEM(out, i, v);
+    }
+    for (int i = 0; i < N_LEGS; i++) {
+        double v = legs[i], lo = low[i], hi = high[i];
+        v = v < lo ? lo : (v > hi ? hi : v);
+        PyObject *f = PyFloat_FromDouble(v);
+        if (!f) {
+            Py_DECREF(out);
+            return NULL;
+        }
+        PyList_SET_ITEM(out, N_UPPER + i, f);
+    }
+    return out;
+}
+
+#define N_JOINTS 22
+
+PyDoc_STRVAR(pd_doc,
+"pd(q_target, q_target_prev, q, qd, p_gain, d_gain, dt, max_speed) -> list\n\n"
+"pd.pd_velocity_list on 22 joints: the joint velocity commands (rad/s).");
+
+static PyObject *pd(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 8) {
+        PyErr_SetString(PyExc_TypeError, "pd() takes 8 arguments");
+        return NULL;
+    }
+    double t[N_JOINTS], t0[N_JOINTS], x[N_JOINTS], v[N_JOINTS], p[N_JOINTS], d[N_JOINTS];
+    double u[N_JOINTS];
+    int have_prev = args[1] != Py_None;
+    if (floats(args[0], t, N_JOINTS, "q_target") < 0 ||
+        (have_prev && floats(args[1], t0, N_JOINTS, "q_target_prev") < 0) ||
+        floats(args[2], x, N_JOINTS, "q") < 0 || floats(args[3], v, N_JOINTS, "qd") < 0 ||
+        floats(args[4], p, N_JOINTS, "p_gain") < 0 || floats(args[5], d, N_JOINTS, "d_gain") < 0)
+        return NULL;
+    double dt = PyFloat_AsDouble(args[6]);
+    if (dt == -1.0 && PyErr_Occurred())
+        return NULL;
+    double hi = PyFloat_AsDouble(args[7]);
+    if (hi == -1.0 && PyErr_Occurred())
+        return NULL;
+    double lo = -hi;
+    for (int i = 0; i < N_JOINTS; i++) {
+        double w = have_prev ? p[i] * (t[i] - x[i]) + d[i] * ((t[i] - t0[i]) / dt - v[i])
+                             : p[i] * (t[i] - x[i]) + d[i] * (0.0 - v[i]);
+        u[i] = w < lo ? lo : (w > hi ? hi : w);
+    }
+    return list_of(u, N_JOINTS);
+}
+
+
+/* a list or tuple of n floats into buf */
+static int seq_floats(PyObject *seq, double *buf, Py_ssize_t n, const char *name)
+{
+    if (!(PyList_Check(seq) || PyTuple_Check(seq)) || PySequence_Fast_GET_SIZE(seq) != n) {
+        PyErr_Format(PyExc_TypeError, "%s must be a list or tuple of %zd floats", name, n);
+        return -1;
+    }
+    PyObject **items = PySequence_Fast_ITEMS(seq);
+    for (Py_ssize_t i = 0; i < n; i++) {
+        buf[i] = PyFloat_Check(items[i]) ? PyFloat_AS_DOUBLE(items[i]) : PyFloat_AsDouble(items[i]);
+        if (buf[i] == -1.0 && PyErr_Occurred())
+            return -1;
+    }
+    return 0;
+}
+
+#define N_VARYING 43
+#define N_GAIT 17
+/* p.getEulerFromQuaternion's pitch at +-90 degrees (its constant, not pi / 2) */
+static const double PYBULLET_HALF_PI = 0.5 * 3.141592538;
+
+PyDoc_STRVAR(observation_doc,
+"observation(q, qd, fl, fr, orn, ang, axes, accel, alpha, phi, low, high, gait) -> bytearray\n\n"
+"NaoWalkResidualEnv._observation: the 60 entries as float32 bytes (np.frombuffer).");
+
+static PyObject *observation(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 13) {
+        PyErr_SetString(PyExc_TypeError, "observation() takes 13 arguments");
+        return NULL;
+    }
+    double q[N_JOINTS], qd[N_JOINTS], orn[4], ang[3], xa[3], za[3], acc[3], phi[3];
+    double low[N_VARYING], high[N_VARYING], gait[N_GAIT], o[N_VARYING];
+    PyObject *axes = args[6];
+    if (!PyTuple_Check(axes) || PyTuple_GET_SIZE(axes) != 2) {
+        PyErr_SetString(PyExc_TypeError, "axes must be a tuple (x axis, z axis)");
+        return NULL;
+    }
+    double fl = PyFloat_AsDouble(args[2]), fr = PyFloat_AsDouble(args[3]);
+    double alpha = PyFloat_AsDouble(args[8]);
+    if (PyErr_Occurred())
+        return NULL;
+    if (seq_floats(args[0], q, N_JOINTS, "q") < 0 || seq_floats(args[1], qd, N_JOINTS, "qd") < 0 ||
+        seq_floats(args[4], orn, 4, "orn") < 0 || seq_floats(args[5], ang, 3, "ang") < 0 ||
+        seq_floats(PyTuple_GET_ITEM(axes, 0), xa, 3, "x axis") < 0 ||
+        seq_floats(PyTuple_GET_ITEM(axes, 1), za, 3, "z axis") < 0 ||
+        seq_floats(args[7], acc, 3, "accel") < 0 || seq_floats(args[9], phi, 3, "phi") < 0 ||
+        seq_floats(args[10], low, N_VARYING, "low") < 0 ||
+        seq_floats(args[11], high, N_VARYING, "high") < 0 ||
+        seq_floats(args[12], gait, N_GAIT, "gait") < 0)
+        return NULL;
+    double x = orn[0], y = orn[1], z = orn[2], w = orn[3];
+    double wx = ang[0], wy = ang[1], wz = ang[2];
+    /* roll, pitch: p.getEulerFromQuaternion's formula */
+    double roll = atan2(2.0 * (y * z + w * x), w * w - x * x - y * y + z * z);
+    double sarg = -2.0 * (x * z - w * y);
+    double pitch;
+    if (sarg <= -1.0)
+        pitch = -PYBULLET_HALF_PI;
+    else if (sarg >= 1.0)
+        pitch = PYBULLET_HALF_PI;
+    else
+        pitch = asin(sarg);
+    double yx = 2.0 * (x * y - w * z), yy = 1.0 - 2.0 * (x * x + z * z), yz = 2.0 * (y * z + w * x);
+    int k = 0;
+    for (int i = N_UPPER; i < N_JOINTS; i++)
+        o[k++] = q[i];
+    for (int i = N_UPPER; i < N_JOINTS; i++)
+        o[k++] = qd[i];
+    o[k++] = roll;
+    o[k++] = pitch;
+    o[k++] = wx * xa[0] + wy * xa[1] + wz * xa[2];
+    o[k++] = wx * yx + wy * yy + wz * yz;
+    o[k++] = wx * za[0] + wy * za[1] + wz * za[2];
+    o[k++] = acc[0] * xa[0] + acc[1] * xa[1] + acc[2] * xa[2];
+    o[k++] = acc[0] * yx + acc[1] * yy + acc[2] * yz;
+    o[k++] = acc[0] * za[0] + acc[1] * za[1] + acc[2] * za[2];
+    o[k++] = fl;
+    o[k++] = fr;
+    o[k++] = fl > 0.0 ? 1.0 : 0.0;
+    o[k++] = fr > 0.0 ? 1.0 : 0.0;
+    for (int i = 0; i < 3; i++) {
+        o[k++] = sin(phi[i]);
+        o[k++] = cos(phi[i]);
+    }
+    o[k++] = alpha;
+    PyObject *out = PyByteArray_FromStringAndSize(NULL, (N_VARYING + N_GAIT) * sizeof(float));
+    if (!out)
+        return NULL;
+    float *f = (float *)PyByteArray_AS_STRING(out);
+    /* NaN (a physics blow-up) to 0, then clipped as min(max(v, lo), hi) picks:
+       for entries inside their bounds (almost always) the value itself */
+    for (int i = 0; i < N_VARYING; i++) {
+        double v = o[i];
+        if (v != v) {
+            v = 0.0;
+        } else {
+            v = low[i] > v ? low[i] : v;
+            v = high[i] < v ? high[i] : v;
+        }
+        f[i] = (float)v;
+    }
+    for (int i = 0; i < N_GAIT; i++)
+        f[N_VARYING + i] = (float)gait[i];
+    return out;
+}
+
+static PyMethodDef methods[] = {
+    {"targets", (PyCFunction)(void (*)(void))targets, METH_FASTCALL, targets_doc},
+    {"pd", (PyCFunction)(void (*)(void))pd, METH_FASTCALL, pd_doc},
+    {"observation", (PyCFunction)(void (*)(void))observation, METH_FASTCALL, observation_doc},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef moduledef = {
+    PyModuleDef_HEAD_INIT, "_cycle",
+    "The controller's per-cycle arithmetic, compiled (the same bits as the Python).", -1, methods,
+};
+
+/* a float attribute of a module */
+static int get_float(PyObject *mod, const char *name, double *out)
+{
+    PyObject *v = PyObject_GetAttrString(mod, name);
+    if (!v)
+        return -1;
+    *out = PyFloat_AsDouble(v);
+    Py_DECREF(v);
+    return (*out == -1.0 && PyErr_Occurred()) ? -1 : 0;
+}
+
+PyMODINIT_FUNC PyInit__cycle(void)
+{
+    PyObject *math = PyImport_ImportModule("math");
+    if (!math)
+        return NULL;
+    py_hypot = PyObject_GetAttrString(math, "hypot");
+    Py_DECREF(math);
+    if (!py_hypot)
+        return NULL;
+    /* the constants of nao_walk_env.ik, read from it: one source of truth */
+    PyObject *ik = PyImport_ImportModule("nao_walk_env.ik");
+    if (!ik)
+        return NULL;
+    int bad = get_float(ik, "L1", &L1) || get_float(ik, "L2", &L2) ||
+              get_float(ik, "THIGH_OFFSET", &THIGH_OFFSET) ||
+              get_float(ik, "REACH_MAX", &REACH_MAX) || get_float(ik, "REACH_MIN", &REACH_MIN) ||
+              get_float(ik, "_L1_SQ", &L1_SQ) || get_float(ik, "_L2_SQ", &L2_SQ) ||
+              get_float(ik, "_TWO_L1", &TWO_L1) ||
+              get_float(ik, "_L1_SQ_PLUS_L2_SQ", &L1_SQ_PLUS_L2_SQ) ||
+              get_float(ik, "_TWO_L1_L2", &TWO_L1_L2) ||
+              get_float(ik, "ANKLE_TO_SOLE", &ANKLE_TO_SOLE);
+    Py_DECREF(ik);
+    if (bad)
+        return NULL;
+    return PyModule_Create(&moduledef);
+}

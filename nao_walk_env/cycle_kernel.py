@@ -1,0 +1,23 @@
+"""The compiled per-cycle arithmetic, if built: :data:`KERNEL` (``nao_walk_env/_cycle.c``).
+
+It does what the Python of the controller's targets and PD and of the
+residual env's observation does, with the same IEEE operations in the same
+order, so the same bits (``tests/test_cycle_kernel.py``); only faster (BENCHMARKS.md,
+"Residual env against raw physics"). ``setup.py`` builds it when a C compiler
+is at hand; otherwise, or with the environment variable ``NAO_WALK_PURE_PYTHON``
+set, :data:`KERNEL` is None and the Python runs. Read at construction: a
+controller or env built after ``KERNEL`` is set to None runs the Python.
+"""
+
+from __future__ import annotations
+
+import os
+from types import ModuleType
+
+KERNEL: ModuleType | None
+try:
+    if os.environ.get("NAO_WALK_PURE_PYTHON"):
+        raise ImportError("NAO_WALK_PURE_PYTHON is set")
+    from nao_walk_env import _cycle as KERNEL  # noqa: N812
+except ImportError:  # not built (no C compiler at install), or switched off
+    KERNEL = None
