@@ -54,7 +54,7 @@ from baselines.common import (
     save_weights,
 )
 from baselines.common import check_options as check_options  # re-exported: moved there
-from nao_walk_runs.atomic import RunError, atomic_write_json
+from nao_walk_runs.atomic import RunError, atomic_write_bytes, atomic_write_json
 from nao_walk_runs.driver import check_env_kwargs
 from nao_walk_runs.evaluation import report
 from nao_walk_runs.runfolder import CONFIG, STATUS, RunFolder, best_record, trial_record
@@ -62,6 +62,8 @@ from nao_walk_runs.task import WalkTask, train_seed
 
 ENV_ID = "nao_walk_env:NaoWalkResidual-v0"
 POLICY_JSON = "policy.json"
+#: A fine-tuning run's starting weights, copied into its folder (option ``init_policy``).
+INIT_POLICY = "init_policy.pt"
 #: Training episodes of a command-line run without ``--budget``.
 DEFAULT_BUDGET = 200
 
@@ -213,6 +215,9 @@ def prepare_residual_config(
             raise ValueError(
                 f"observation must be one of {', '.join(OBSERVATIONS)}, got {observation!r}"
             )
+    init = None
+    if isinstance(opts, dict) and "init_policy" in opts:
+        init = init_policy_record(opts.pop("init_policy"), algo, observation)
     from nao_walk_env.gaits import resolve_gait
 
     ekw = dict(env_kwargs or {}) if isinstance(env_kwargs, Mapping) else env_kwargs
@@ -241,7 +246,62 @@ def prepare_residual_config(
         paired_seeds=paired,
         base_gait_name=base_name,
         observation=observation,
+        init_policy=init,
     )
+
+
+def init_policy_record(folder: Any, algo: str, obs_set: str) -> dict[str, str]:
+    """Check a saved policy to start training from (option ``init_policy``); its record.
+
+    A fine-tuning run starts from the weights of another run's ``policy.pt``
+    instead of the algorithm's initial ones (ARS's zero policy). The record
+    names the folder and the weights' SHA-256, which the run checks when it
+    loads them; the run folder keeps a copy (``init_policy.pt``).
+
+    :param folder: a folder with ``policy.json`` and its weights.
+    :param algo: this run's algorithm.
+    :param obs_set: this run's observation set (:data:`OBSERVATIONS`).
+    :raises ValueError: not such a folder, another algorithm or observation set.
+    """
+    import hashlib
+
+    if not isinstance(folder, str) or not folder:
+        raise ValueError(f"init_policy must be a policy folder (a path), got {folder!r}")
+    path = Path(folder)
+    try:
+        meta = json.loads((path / POLICY_JSON).read_text(encoding="utf-8"))
+        weights = (path / str(meta["weights"])).read_bytes()
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"init_policy {folder}: not a saved policy ({exc})") from exc
+    if meta.get("algo") != algo or observation(meta) != obs_set:
+        raise ValueError(
+            f"init_policy {folder}: a {meta.get('algo')} policy on the "
+            f"{observation(meta)!r} observation; this run is {algo} on {obs_set!r}"
+        )
+    return {"folder": str(path.resolve()), "weights_sha256": hashlib.sha256(weights).hexdigest()}
+
+
+def _load_init_policy(model: Any, record: Mapping[str, str]) -> bytes:
+    """Load the checked weights of :func:`init_policy_record` into ``model``; return their bytes."""
+    import hashlib
+    import io
+
+    import torch
+
+    folder = Path(record["folder"])
+    meta = json.loads((folder / POLICY_JSON).read_text(encoding="utf-8"))
+    data = (folder / str(meta["weights"])).read_bytes()
+    if hashlib.sha256(data).hexdigest() != record["weights_sha256"]:
+        raise RunError(f"init_policy {folder}: the weights changed since the run was configured")
+    state = torch.load(io.BytesIO(data), weights_only=True, map_location="cpu")
+    try:
+        model.policy.load_state_dict(state)
+        if hasattr(model, "weights"):  # ARS searches its own copy of the policy's vector
+            model.weights = torch.nn.utils.parameters_to_vector(model.policy.parameters()).detach()
+    except RuntimeError as exc:
+        msg = " ".join(str(exc).split())
+        raise ValueError(f"init_policy {folder}: does not fit this run's policy: {msg}") from exc
+    return data
 
 
 def observation(meta: Mapping[str, Any]) -> str:
@@ -438,7 +498,12 @@ def run_residual_config(
     policy = opts.pop("policy", "MlpPolicy")
     try:  # bad option values (a policy name, n_steps=0...) fail before any file
         model = model_cls(policy, env, seed=seed, device="cpu", verbose=0, **opts)
+        init = None
+        if cfg.get("init_policy") and not resume:  # fine-tuning: the other run's weights
+            init = _load_init_policy(model, cfg["init_policy"])
         run.folder = RunFolder.open(Path(out)) if resume else RunFolder.create(Path(out), cfg)
+        if init is not None:
+            atomic_write_bytes(run.run_folder.dir / INIT_POLICY, init)
     except BaseException as exc:
         run.close(env)
         if isinstance(exc, AssertionError | TypeError):

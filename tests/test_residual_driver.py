@@ -115,6 +115,7 @@ def test_run_folder_on_budget_with_held_out_seeds(runs, algo):
         "paired_seeds",
         "base_gait_name",
         "observation",
+        "init_policy",
     }
     assert cfg["observation"] == "all" and meta["observation"] == "all"
     for key in SHARED:
@@ -193,6 +194,49 @@ def test_zero_ars_policy_is_the_open_loop_gait(tmp_path, capsys):
         env.close()
     assert [r for r, _ in fresh] == [r for r, _ in loaded] == [e["reward"] for e in ref]
     capsys.readouterr()
+
+
+def test_ars_init_policy_starts_from_the_saved_weights(tmp_path):
+    """Fine-tuning: a run starts from another run's policy.pt, checked and copied."""
+    import torch
+
+    first = tmp_path / "first"
+    cfg = prepare_residual_config("ars", 12, SEED, ENV, TINY["ars"], holdout=0)
+    run_residual_config(first, cfg, progress=False)
+    saved = torch.load(first / "policy.pt", weights_only=True)
+    assert any(bool(v.abs().sum() > 0) for v in saved.values())  # trained: not the zero policy
+    opts = {**TINY["ars"], "init_policy": str(first)}
+    cfg = prepare_residual_config("ars", 4, SEED, ENV, opts, holdout=0)
+    rec = cfg["init_policy"]
+    assert "init_policy" not in cfg["options"] and rec["folder"] == str(first.resolve())
+    assert len(rec["weights_sha256"]) == 64
+    # the start, through the loader: the saved policy, in ARS's own weight vector too
+    from baselines.sb3_residual import ALGOS, _load_init_policy, _model_class, make_env
+
+    env = make_env(cfg["env_id"], cfg["env_kwargs"])
+    o = {**ALGOS["ars"], **TINY["ars"]}
+    model = _model_class("ars")(o.pop("policy"), env, seed=0, device="cpu", **o)
+    assert float(model.weights.abs().sum()) == 0.0  # ARS's zero policy
+    _load_init_policy(model, rec)
+    vec = torch.nn.utils.parameters_to_vector(model.policy.parameters())
+    assert torch.equal(model.weights, vec) and float(vec.abs().sum()) > 0
+    env.close()
+    second = tmp_path / "second"
+    run_residual_config(second, cfg, progress=False)
+    assert (second / "init_policy.pt").read_bytes() == (first / "policy.pt").read_bytes()
+    # fine-tuned trials differ from a run of the same seed from the zero policy
+    plain = read_trials(first)
+    tuned = read_trials(second)
+    assert [t["value"] for t in plain[:4]] != [t["value"] for t in tuned]
+    # refused: not a policy folder, another algorithm, changed weights
+    with pytest.raises(ValueError, match="not a saved policy"):
+        prepare_residual_config("ars", 4, SEED, ENV, {"init_policy": str(tmp_path)}, holdout=0)
+    with pytest.raises(ValueError, match="a ars policy"):
+        prepare_residual_config("ppo", 4, SEED, ENV, {"init_policy": str(first)}, holdout=0)
+    (first / "policy.pt").write_bytes(b"changed")
+    with pytest.raises(RunError, match="weights changed"):
+        run_residual_config(tmp_path / "third", cfg, progress=False)
+    assert not (tmp_path / "third").exists()
 
 
 def test_ars_paired_seeds_give_each_antithetic_pair_one_floor(tmp_path):
