@@ -189,7 +189,11 @@ _ANGLE, _RATE, _GYRO, _ACCEL, _FORCE = 2.0 * math.pi, 50.0, 100.0, 200.0, 500.0
 _PYBULLET_HALF_PI = 0.5 * 3.141592538
 
 
-__all__ = ["RESIDUAL_NAMES", "RESIDUAL_SCALES", "NaoWalkResidualEnv"]
+__all__ = ["RESIDUAL_ENV_KWARGS", "RESIDUAL_NAMES", "RESIDUAL_SCALES", "NaoWalkResidualEnv"]
+
+#: The keywords of this env beyond ``NaoWalk-v0``'s (dropped where the same
+#: conditions are walked by the one-step env, e.g. ``nao-walk replay --beside``).
+RESIDUAL_ENV_KWARGS = frozenset({"residual_scale", "base_gait", "residual_after_reflex"})
 
 
 class NaoWalkResidualEnv(NaoWalkBase):

@@ -365,7 +365,9 @@ def cmd_replay(args: argparse.Namespace) -> int:
         raise CliError("give --gif PATH, --mp4 PATH or --gui")
     env_kwargs = dict(best.get("env_kwargs") or {})
     env_kwargs.update(_env_kwargs(args.env_kwargs))
-    base_kwargs = {k: v for k, v in env_kwargs.items() if k not in ("base_gait", "residual_scale")}
+    from nao_walk_env.nao_walk_residual_v0 import RESIDUAL_ENV_KWARGS
+
+    base_kwargs = {k: v for k, v in env_kwargs.items() if k not in RESIDUAL_ENV_KWARGS}
     _check_env(base_kwargs)
     seed = args.seed
     if seed is None:
