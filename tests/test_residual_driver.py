@@ -397,6 +397,12 @@ def test_cli_replay_beside_the_open_loop_gait(runs, tmp_path, capsys):
     e.close()
     assert frames.ndim == 4 and frames.shape[1:3] == (h, 2 * w) and len(frames) > 1
     assert [p.name for p in tmp_path.iterdir()] == ["out.gif"]
+    # a policy deployed gated on the reflex: the residual env's own keywords stay
+    # out of the open-loop gait's env beside it
+    gated = {**ENV, "reflex_threshold": 1.6, "reflex_stride": 0.02, "residual_after_reflex": True}
+    rc = cli(["replay", str(runs["ars"]), "--gif", str(gif), "--beside", "default",
+              "--env-kwargs", json.dumps(gated)])  # fmt: skip
+    assert rc == 0, capsys.readouterr().err
 
 
 def _corrupt(name: str, folder):
@@ -572,6 +578,11 @@ def test_imu_phase_observation_end_to_end(tmp_path, capsys):
             {"terrain": "flat", "rough_fraction": 1.0},
         ),
         ("rl-reflex/ars_gated", "rough_seed0.json", {}),
+        (  # ars_reflex deployed otherwise: gated, with the reflex chosen for the open loop
+            "rl-reflex/ars_reflex",
+            "../ars_reflex_gated16/rough_seed0.json",
+            {"residual_after_reflex": True, "reflex_threshold": 1.6, "reflex_stride": 0.02},
+        ),
     ],
 )
 def test_shipped_policies_walk_their_recorded_episodes(run, figures, override):
