@@ -18,7 +18,9 @@ so that a drifting machine speed hits them alike:
    that observes the robot, its ratio the floor of the env's.
 
 Prints env steps per second and the ratio raw / env (medians over repeats),
-in this thread's CPU time and in wall-clock time. With ``--parts``, after
+in this thread's CPU time and in wall-clock time, and the physics substeps of
+each run timed alone: the same work in all three, so their difference is
+what the rest of a cycle (the reads, the env's code) does to the caches. With ``--parts``, after
 those runs, ``--repeats`` more env episodes time each piece of a step in
 place (``perf_counter_ns`` around its calls; medians per step, robust to a
 busy machine's preemptions, unlike differences of whole runs): the wrappers,
@@ -76,6 +78,17 @@ def run(
     # the replays run in PyBullet clients of their own, so that the runs can interleave
     replay_envs = [gym.make("NaoWalkResidual-v0", **env_kwargs) for _ in range(2)]
 
+    # the physics substeps of each run, timed alone: the same work in all three, so
+    # a difference is what the rest of the run's cycle does to the caches
+    physics: dict[str, list[int]] = {"env": [], "raw": [], "reads": []}
+    clock = time.perf_counter_ns
+    advance = sim.advance
+
+    def timed_advance(substeps: int | None = None) -> None:
+        t = clock()
+        advance(substeps)
+        physics["env"].append(clock() - t)
+
     def env_run() -> Iterator[None]:
         env.reset(seed=seed)  # timed, part of the episode
         for k in range(1, n + 1):
@@ -84,6 +97,7 @@ def run(
                 yield
 
     def raw_run(e: gym.Env, reads: bool) -> Iterator[None]:
+        spent = physics["reads" if reads else "raw"]
         e.reset(seed=seed)
         yield  # the reset is not timed: the replay starts from the restored state
         s = e.unwrapped.sim
@@ -100,12 +114,15 @@ def run(
                 robot, ids, p.VELOCITY_CONTROL, targetVelocities=cmd, forces=torque,
                 physicsClientId=cid,
             )  # fmt: skip
+            t = clock()
             for _ in range(substeps):
                 p.stepSimulation(physicsClientId=cid)
+            spent.append(clock() - t)
             if k % segment == 0 and k < n:
                 yield
 
     times: dict[str, list[_Clock]] = {"env": [], "raw": [], "reads": []}
+    sim.advance = timed_advance
     for _ in range(repeats):
         runs = {
             "env": env_run(),
@@ -123,7 +140,10 @@ def run(
                     del runs[key]
         for key, clock in clocks.items():
             times[key].append(clock)
+    del sim.advance  # the class's method again
     out: dict[str, Any] = {"steps": n, "sim_s": info["sim_time_s"]}
+    for key, ts in physics.items():
+        out[f"{key}_physics_us"] = (statistics.median(ts) / 1e3, statistics.mean(ts) / 1e3)
     for key, ts in times.items():
         for kind in ("cpu", "wall"):
             out[f"{key}_{kind}"] = statistics.median(getattr(t, kind) for t in ts)
@@ -223,6 +243,10 @@ def main() -> None:
         print(f"[{kind}] raw / env {raw_t / env_t:.3f}, "
               f"env overhead {(env_t - raw_t) / n * 1e6:.0f} us/step; "
               f"floor raw / (raw + reads) {raw_t / reads_t:.3f}")  # fmt: skip
+    print("physics substeps per step, timed alone (us, median / mean): " + ", ".join(
+        f"{label} {r[key + '_physics_us'][0]:.1f} / {r[key + '_physics_us'][1]:.1f}"
+        for label, key in (("env", "env"), ("raw", "raw"), ("raw + reads", "reads"))
+    ))  # fmt: skip
     print(f"env steps per second {n / r['env_wall']:.0f} (wall), "
           f"{r['sim_s'] / r['env_wall']:.1f} simulated s per wall s")  # fmt: skip
     if args.parts:

@@ -5,6 +5,7 @@
  *                     profile without the torso feedbacks (trajectory.foot_target,
  *                     joints.leg_angles, ik.leg_ik, the joint-limit clip)
  *   pd(...)       ==  pd.pd_velocity_list
+ *   cpg_step(...) ==  PhaseOscillators.step without touches (eq. 1's Euler step)
  *   observation(...) == NaoWalkResidualEnv._observation (as float32 bytes)
  *
  * Optional: nao_walk_env.controller falls back to the Python when this module
@@ -26,6 +27,7 @@
 static double L1, L2, THIGH_OFFSET, REACH_MAX, REACH_MIN;
 static double L1_SQ, L2_SQ, TWO_L1, L1_SQ_PLUS_L2_SQ, TWO_L1_L2, ANKLE_TO_SOLE;
 static const double PI = 3.141592653589793;
+static double TWO_PI; /* cpg.TWO_PI */
 static PyObject *py_hypot; /* math.hypot */
 
 /* math.hypot(x, y) of CPython; -1 and an exception on failure */
@@ -363,9 +365,59 @@ static PyObject *observation(PyObject *self, PyObject *const *args, Py_ssize_t n
     return out;
 }
 
+/* a 3x3 tuple of floats (cpg.py's k and delta) into m */
+static int matrix3(PyObject *t, double m[3][3], const char *name)
+{
+    if (!PyTuple_Check(t) || PyTuple_GET_SIZE(t) != 3) {
+        PyErr_Format(PyExc_TypeError, "%s must be a 3x3 tuple of floats", name);
+        return -1;
+    }
+    for (int i = 0; i < 3; i++)
+        if (seq_floats(PyTuple_GET_ITEM(t, i), m[i], 3, name) < 0)
+            return -1;
+    return 0;
+}
+
+/* cpg.wrap: into [0, 2 pi) */
+static double wrap(double phase)
+{
+    double p = fmod(phase, TWO_PI);
+    if (p < 0.0)
+        p += TWO_PI;
+    return p >= TWO_PI ? 0.0 : p;
+}
+
+PyDoc_STRVAR(cpg_step_doc,
+"cpg_step(phi, omega, k, delta, dt, omega_offset) -> list\n\n"
+"PhaseOscillators.step without touches: the three phases after one Euler step of eq. (1).");
+
+static PyObject *cpg_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError, "cpg_step() takes 6 arguments");
+        return NULL;
+    }
+    double phi[3], k[3][3], d[3][3];
+    if (seq_floats(args[0], phi, 3, "phi") < 0 || matrix3(args[2], k, "k") < 0 ||
+        matrix3(args[3], d, "delta") < 0)
+        return NULL;
+    double omega = PyFloat_AsDouble(args[1]), dt = PyFloat_AsDouble(args[4]);
+    double off = PyFloat_AsDouble(args[5]);
+    if (PyErr_Occurred())
+        return NULL;
+    double p1 = phi[0], p2 = phi[1], p3 = phi[2], w = omega + off;
+    /* PhaseOscillators.derivative, term by term in its order */
+    double d1 = w + k[0][1] * sin(p1 - p2 + d[0][1]) + k[0][2] * sin(p1 - p3 + d[0][2]);
+    double d2 = w + k[1][0] * sin(p2 - p1 + d[1][0]) + k[1][2] * sin(p2 - p3 + d[1][2]);
+    double d3 = w + k[2][0] * sin(p3 - p1 + d[2][0]) + k[2][1] * sin(p3 - p2 + d[2][1]);
+    double out[3] = {wrap(p1 + dt * d1), wrap(p2 + dt * d2), wrap(p3 + dt * d3)};
+    return list_of(out, 3);
+}
+
 static PyMethodDef methods[] = {
     {"targets", (PyCFunction)(void (*)(void))targets, METH_FASTCALL, targets_doc},
     {"pd", (PyCFunction)(void (*)(void))pd, METH_FASTCALL, pd_doc},
+    {"cpg_step", (PyCFunction)(void (*)(void))cpg_step, METH_FASTCALL, cpg_step_doc},
     {"observation", (PyCFunction)(void (*)(void))observation, METH_FASTCALL, observation_doc},
     {NULL, NULL, 0, NULL},
 };
@@ -408,6 +460,7 @@ PyMODINIT_FUNC PyInit__cycle(void)
               get_float(ik, "_TWO_L1_L2", &TWO_L1_L2) ||
               get_float(ik, "ANKLE_TO_SOLE", &ANKLE_TO_SOLE);
     Py_DECREF(ik);
+    TWO_PI = 2.0 * PI;
     if (bad)
         return NULL;
     return PyModule_Create(&moduledef);

@@ -35,6 +35,8 @@ from __future__ import annotations
 
 import math
 
+from nao_walk_env import cycle_kernel
+
 TWO_PI = 2.0 * math.pi
 
 #: Default phase offsets delta_ij (rad), indices 0 = roll, 1 = left, 2 = right.
@@ -93,6 +95,8 @@ class PhaseOscillators:
             (self.k12, self.k23, 0.0),
         )
         self.phi = [0.0, 0.0, math.pi]
+        kernel = cycle_kernel.KERNEL  # compiled eq. (1) step, the same bits (or None)
+        self._step_c = None if kernel is None else kernel.cpg_step
 
     def reset(self, phi: tuple[float, float, float] = (0.0, 0.0, math.pi)) -> None:
         """Set the three phases (rad): roll, left leg, right leg."""
@@ -138,10 +142,13 @@ class PhaseOscillators:
             policy's modulation; 0 changes no bit.
         :return: the new phases ``[roll, left, right]`` (rad, in ``[0, 2 pi)``).
         """
-        p1, p2, p3 = self.phi
-        d1, d2, d3 = self.derivative(self.phi, omega_offset)
-        # unrolled: this runs every 20 ms cycle
-        self.phi = [wrap(p1 + dt * d1), wrap(p2 + dt * d2), wrap(p3 + dt * d3)]
+        if self._step_c is not None:
+            self.phi = self._step_c(self.phi, self.omega, self.k, self.delta, dt, omega_offset)
+        else:
+            p1, p2, p3 = self.phi
+            d1, d2, d3 = self.derivative(self.phi, omega_offset)
+            # unrolled: this runs every 20 ms cycle
+            self.phi = [wrap(p1 + dt * d1), wrap(p2 + dt * d2), wrap(p3 + dt * d3)]
         if touched[0] or touched[1]:
             for leg in (0, 1):
                 if touched[leg] and self.in_touch_window(leg):

@@ -166,3 +166,23 @@ def test_observation_matches_the_python_bit_for_bit() -> None:
         assert env.observation_space.contains(fast)
     fast[0] = 1.0  # a writable array, as numpy's own
     env.close()
+
+
+@needs_kernel
+def test_cpg_step_matches_the_python_bit_for_bit() -> None:
+    """Eq. (1)'s Euler step, random phases, couplings, offsets and edge phases."""
+    from nao_walk_env.cpg import PhaseOscillators
+
+    rng = np.random.default_rng(4)
+    for k in range(3000):
+        fast = PhaseOscillators(*rng.uniform(-12, 16, 3).tolist())
+        assert fast._step_c is kernel.cpg_step
+        slow = PhaseOscillators(fast.omega, fast.k12, fast.k23)
+        slow._step_c = None
+        phi = rng.uniform(-1.0, 2 * math.pi + 1.0, 3).tolist()
+        if k % 5 == 0:
+            phi[int(rng.integers(3))] = float(rng.choice([0.0, -1e-17, 2 * math.pi, 1e3]))
+        fast.phi, slow.phi = list(phi), list(phi)
+        off = 0.0 if k % 2 else float(rng.uniform(-3, 3))
+        dt = float(rng.choice([0.02, 0.005, 0.1]))
+        assert bits(fast.step(dt, omega_offset=off)) == bits(slow.step(dt, omega_offset=off)), k
