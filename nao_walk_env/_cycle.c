@@ -109,16 +109,16 @@ static void foot_target(double phi, double alpha, double H, double h, double *x,
         *z = -H - h * sin(phi);
 }
 
-/* a list of n floats into buf; -1 and a TypeError otherwise */
+/* a list or tuple of n floats into buf; -1 and a TypeError otherwise */
 static int floats(PyObject *seq, double *buf, Py_ssize_t n, const char *name)
 {
-    if (!PyList_Check(seq) || PyList_GET_SIZE(seq) != n) {
-        PyErr_Format(PyExc_TypeError, "%s must be a list of %zd floats", name, n);
+    if (!(PyList_Check(seq) || PyTuple_Check(seq)) || PySequence_Fast_GET_SIZE(seq) != n) {
+        PyErr_Format(PyExc_TypeError, "%s must be a list or tuple of %zd floats", name, n);
         return -1;
     }
+    PyObject **items = PySequence_Fast_ITEMS(seq);
     for (Py_ssize_t i = 0; i < n; i++) {
-        PyObject *v = PyList_GET_ITEM(seq, i);
-        buf[i] = PyFloat_Check(v) ? PyFloat_AS_DOUBLE(v) : PyFloat_AsDouble(v);
+        buf[i] = PyFloat_Check(items[i]) ? PyFloat_AS_DOUBLE(items[i]) : PyFloat_AsDouble(items[i]);
         if (buf[i] == -1.0 && PyErr_Occurred())
             return -1;
     }
@@ -258,22 +258,6 @@ static PyObject *pd(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 }
 
 
-/* a list or tuple of n floats into buf */
-static int seq_floats(PyObject *seq, double *buf, Py_ssize_t n, const char *name)
-{
-    if (!(PyList_Check(seq) || PyTuple_Check(seq)) || PySequence_Fast_GET_SIZE(seq) != n) {
-        PyErr_Format(PyExc_TypeError, "%s must be a list or tuple of %zd floats", name, n);
-        return -1;
-    }
-    PyObject **items = PySequence_Fast_ITEMS(seq);
-    for (Py_ssize_t i = 0; i < n; i++) {
-        buf[i] = PyFloat_Check(items[i]) ? PyFloat_AS_DOUBLE(items[i]) : PyFloat_AsDouble(items[i]);
-        if (buf[i] == -1.0 && PyErr_Occurred())
-            return -1;
-    }
-    return 0;
-}
-
 #define N_VARYING 43
 #define N_GAIT 17
 /* p.getEulerFromQuaternion's pitch at +-90 degrees (its constant, not pi / 2) */
@@ -300,14 +284,14 @@ static PyObject *observation(PyObject *self, PyObject *const *args, Py_ssize_t n
     double alpha = PyFloat_AsDouble(args[8]);
     if (PyErr_Occurred())
         return NULL;
-    if (seq_floats(args[0], q, N_JOINTS, "q") < 0 || seq_floats(args[1], qd, N_JOINTS, "qd") < 0 ||
-        seq_floats(args[4], orn, 4, "orn") < 0 || seq_floats(args[5], ang, 3, "ang") < 0 ||
-        seq_floats(PyTuple_GET_ITEM(axes, 0), xa, 3, "x axis") < 0 ||
-        seq_floats(PyTuple_GET_ITEM(axes, 1), za, 3, "z axis") < 0 ||
-        seq_floats(args[7], acc, 3, "accel") < 0 || seq_floats(args[9], phi, 3, "phi") < 0 ||
-        seq_floats(args[10], low, N_VARYING, "low") < 0 ||
-        seq_floats(args[11], high, N_VARYING, "high") < 0 ||
-        seq_floats(args[12], gait, N_GAIT, "gait") < 0)
+    if (floats(args[0], q, N_JOINTS, "q") < 0 || floats(args[1], qd, N_JOINTS, "qd") < 0 ||
+        floats(args[4], orn, 4, "orn") < 0 || floats(args[5], ang, 3, "ang") < 0 ||
+        floats(PyTuple_GET_ITEM(axes, 0), xa, 3, "x axis") < 0 ||
+        floats(PyTuple_GET_ITEM(axes, 1), za, 3, "z axis") < 0 ||
+        floats(args[7], acc, 3, "accel") < 0 || floats(args[9], phi, 3, "phi") < 0 ||
+        floats(args[10], low, N_VARYING, "low") < 0 ||
+        floats(args[11], high, N_VARYING, "high") < 0 ||
+        floats(args[12], gait, N_GAIT, "gait") < 0)
         return NULL;
     double x = orn[0], y = orn[1], z = orn[2], w = orn[3];
     double wx = ang[0], wy = ang[1], wz = ang[2];
@@ -373,7 +357,7 @@ static int matrix3(PyObject *t, double m[3][3], const char *name)
         return -1;
     }
     for (int i = 0; i < 3; i++)
-        if (seq_floats(PyTuple_GET_ITEM(t, i), m[i], 3, name) < 0)
+        if (floats(PyTuple_GET_ITEM(t, i), m[i], 3, name) < 0)
             return -1;
     return 0;
 }
@@ -398,7 +382,7 @@ static PyObject *cpg_step(PyObject *self, PyObject *const *args, Py_ssize_t narg
         return NULL;
     }
     double phi[3], k[3][3], d[3][3];
-    if (seq_floats(args[0], phi, 3, "phi") < 0 || matrix3(args[2], k, "k") < 0 ||
+    if (floats(args[0], phi, 3, "phi") < 0 || matrix3(args[2], k, "k") < 0 ||
         matrix3(args[3], d, "delta") < 0)
         return NULL;
     double omega = PyFloat_AsDouble(args[1]), dt = PyFloat_AsDouble(args[4]);

@@ -89,7 +89,7 @@ def test_pd_matches_the_python_bit_for_bit() -> None:
 @needs_kernel
 def test_kernel_refuses_bad_arguments() -> None:
     good = [[0.0] * 22, None, [0.0] * 22, [0.0] * 22, [1.0] * 22, [0.1] * 22, 0.02, 6.0]
-    for i, bad in ((0, [0.0] * 21), (2, (0.0,) * 22), (4, ["x"] * 22)):
+    for i, bad in ((0, [0.0] * 21), (2, {0.0}), (4, ["x"] * 22)):
         args = list(good)
         args[i] = bad
         with pytest.raises(TypeError):
