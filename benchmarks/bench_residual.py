@@ -81,13 +81,13 @@ def run(
     # the physics substeps of each run, timed alone: the same work in all three, so
     # a difference is what the rest of the run's cycle does to the caches
     physics: dict[str, list[int]] = {"env": [], "raw": [], "reads": []}
-    clock = time.perf_counter_ns
+    ns = time.perf_counter_ns
     advance = sim.advance
 
     def timed_advance(substeps: int | None = None) -> None:
-        t = clock()
+        t = ns()
         advance(substeps)
-        physics["env"].append(clock() - t)
+        physics["env"].append(ns() - t)
 
     def env_run() -> Iterator[None]:
         env.reset(seed=seed)  # timed, part of the episode
@@ -114,10 +114,10 @@ def run(
                 robot, ids, p.VELOCITY_CONTROL, targetVelocities=cmd, forces=torque,
                 physicsClientId=cid,
             )  # fmt: skip
-            t = clock()
+            t = ns()
             for _ in range(substeps):
                 p.stepSimulation(physicsClientId=cid)
-            spent.append(clock() - t)
+            spent.append(ns() - t)
             if k % segment == 0 and k < n:
                 yield
 
