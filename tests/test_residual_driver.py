@@ -583,6 +583,7 @@ def test_imu_phase_observation_end_to_end(tmp_path, capsys):
             "../ars_reflex_gated16/rough_seed0.json",
             {"residual_after_reflex": True, "reflex_threshold": 1.6, "reflex_stride": 0.02},
         ),
+        ("rl-reflex/ars_reflex_gated16_ft_seed1", "rough_seed1.json", {}),
     ],
 )
 def test_shipped_policies_walk_their_recorded_episodes(run, figures, override):
