@@ -219,7 +219,7 @@ def test_ars_init_policy_starts_from_the_saved_weights(tmp_path):
     assert float(model.weights.abs().sum()) == 0.0  # ARS's zero policy
     _load_init_policy(model, rec)
     vec = torch.nn.utils.parameters_to_vector(model.policy.parameters())
-    assert torch.equal(model.weights, vec) and float(vec.abs().sum()) > 0
+    assert torch.equal(model.weights, vec) and float(vec.detach().abs().sum()) > 0
     env.close()
     second = tmp_path / "second"
     run_residual_config(second, cfg, progress=False)
