@@ -250,6 +250,12 @@ def prepare_residual_config(
     )
 
 
+def _saved_policy(folder: Path) -> tuple[dict[str, Any], bytes]:
+    """A saved policy's ``policy.json`` and the bytes of the weights file it names."""
+    meta = json.loads((folder / POLICY_JSON).read_text(encoding="utf-8"))
+    return meta, (folder / str(meta["weights"])).read_bytes()
+
+
 def init_policy_record(folder: Any, algo: str, obs_set: str) -> dict[str, str]:
     """Check a saved policy to start training from (option ``init_policy``); its record.
 
@@ -269,8 +275,7 @@ def init_policy_record(folder: Any, algo: str, obs_set: str) -> dict[str, str]:
         raise ValueError(f"init_policy must be a policy folder (a path), got {folder!r}")
     path = Path(folder)
     try:
-        meta = json.loads((path / POLICY_JSON).read_text(encoding="utf-8"))
-        weights = (path / str(meta["weights"])).read_bytes()
+        meta, weights = _saved_policy(path)
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise ValueError(f"init_policy {folder}: not a saved policy ({exc})") from exc
     if meta.get("algo") != algo or observation(meta) != obs_set:
@@ -289,8 +294,7 @@ def _load_init_policy(model: Any, record: Mapping[str, str]) -> bytes:
     import torch
 
     folder = Path(record["folder"])
-    meta = json.loads((folder / POLICY_JSON).read_text(encoding="utf-8"))
-    data = (folder / str(meta["weights"])).read_bytes()
+    _, data = _saved_policy(folder)
     if hashlib.sha256(data).hexdigest() != record["weights_sha256"]:
         raise RunError(f"init_policy {folder}: the weights changed since the run was configured")
     state = torch.load(io.BytesIO(data), weights_only=True, map_location="cpu")
