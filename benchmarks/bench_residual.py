@@ -178,11 +178,14 @@ def time_parts(env: gym.Env, seed: int, episodes: int) -> dict[str, float]:
 
     instance = [(sim, n) for n in ("joint_lists", "contacts", "base", "command", "advance")]
     instance += [(trial, "cycle"), (u, "_observation"), (u, "step")]
-    shared = [(CPGController, "step_list"), (nao_walk_residual_v0, "validate_action_list")]
+    shared = [(CPGController, "step_list"), (nao_walk_residual_v0, "check_action")]
     saved = [getattr(obj, name) for obj, name in shared]
+    action_c = u._action_c  # the compiled action check, if built (else check_action runs)
     try:
         for obj, name in instance + shared:
             setattr(obj, name, timed(name, getattr(obj, name)))
+        if action_c is not None:
+            u._action_c = timed("check_action", action_c)
         zero = np.zeros(env.action_space.shape, dtype=np.float32)
         whole = samples.setdefault("wrapped", [])
         for _ in range(episodes):
@@ -198,16 +201,17 @@ def time_parts(env: gym.Env, seed: int, episodes: int) -> dict[str, float]:
             delattr(obj, name)  # the class's method again
         for (obj, name), f in zip(shared, saved, strict=True):
             setattr(obj, name, f)
+        u._action_c = action_c
     m = {k: statistics.median(v) / 1e3 for k, v in samples.items()}
     reads = m["joint_lists"] + m["contacts"] + m["base"]
     return {
         "gymnasium wrappers": m["wrapped"] - m["step"],
-        "action check": m["validate_action_list"],
+        "action check": m["check_action"],
         "controller": m["step_list"],
         # the observation reads the next cycle's joints and contacts
         "observation (besides its reads)": m["_observation"] - m["joint_lists"] - m["contacts"],
         "trial and step() bookkeeping": m["step"]
-        - m["validate_action_list"]
+        - m["check_action"]
         - m["_observation"]
         - m["advance"]
         - m["step_list"]

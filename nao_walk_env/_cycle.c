@@ -7,6 +7,10 @@
  *   pd(...)       ==  pd.pd_velocity_list
  *   cpg_step(...) ==  PhaseOscillators.step without touches (eq. 1's Euler step)
  *   observation(...) == NaoWalkResidualEnv._observation (as float32 bytes)
+ *   joint_split(...), contact_forces(...) == NaoSim.joint_lists' and .contacts' loops
+ *   after_physics(...) == Trial.cycle after the physics substeps (axes, checks,
+ *                     accelerometer, reward increments)
+ *   residual_action(...) == NaoWalkResidualEnv.step's action check, clip and scaling
  *
  * Optional: nao_walk_env.controller falls back to the Python when this module
  * is not built (NAO_WALK_PURE_PYTHON=1 forces that), and
@@ -22,6 +26,7 @@
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <math.h>
+#include <string.h>
 
 /* ik.py's constants, computed at import from the same expressions */
 static double L1, L2, THIGH_OFFSET, REACH_MAX, REACH_MIN;
@@ -398,11 +403,226 @@ static PyObject *cpg_step(PyObject *self, PyObject *const *args, Py_ssize_t narg
     return list_of(out, 3);
 }
 
+
+PyDoc_STRVAR(joint_split_doc,
+"joint_split(states) -> (q, qd)\n\n"
+"NaoSim.joint_lists: p.getJointStates' tuples split into the angle and rate lists\n"
+"(the same float objects).");
+
+static PyObject *joint_split(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 1 || !PyTuple_Check(args[0])) {
+        PyErr_SetString(PyExc_TypeError, "joint_split() takes one tuple of joint states");
+        return NULL;
+    }
+    PyObject *states = args[0];
+    Py_ssize_t n = PyTuple_GET_SIZE(states);
+    PyObject *q = PyList_New(n), *qd = PyList_New(n);
+    if (!q || !qd)
+        goto fail;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        PyObject *s = PyTuple_GET_ITEM(states, i);
+        if (!PyTuple_Check(s) || PyTuple_GET_SIZE(s) < 2) {
+            PyErr_SetString(PyExc_TypeError, "a joint state must be a tuple (angle, rate, ...)");
+            goto fail;
+        }
+        PyObject *a = PyTuple_GET_ITEM(s, 0), *b = PyTuple_GET_ITEM(s, 1);
+        Py_INCREF(a);
+        Py_INCREF(b);
+        PyList_SET_ITEM(q, i, a);
+        PyList_SET_ITEM(qd, i, b);
+    }
+    return Py_BuildValue("(NN)", q, qd);
+fail:
+    Py_XDECREF(q);
+    Py_XDECREF(qd);
+    return NULL;
+}
+
+PyDoc_STRVAR(contact_forces_doc,
+"contact_forces(points, left, right, fl, fr, other) -> (fl, fr, other)\n\n"
+"NaoSim.contacts' loop over one ground's p.getContactPoints: the normal forces\n"
+"(entry 9) of the points on link `left` and `right` added to fl and fr in\n"
+"order; other becomes True at a point on any other link.");
+
+static PyObject *contact_forces(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 6 || !PyTuple_Check(args[0])) {
+        PyErr_SetString(PyExc_TypeError, "contact_forces() takes (points, left, right, fl, fr, other)");
+        return NULL;
+    }
+    long lf = PyLong_AsLong(args[1]), rf = PyLong_AsLong(args[2]);
+    double fl = PyFloat_AsDouble(args[3]), fr = PyFloat_AsDouble(args[4]);
+    int other = PyObject_IsTrue(args[5]);
+    if (PyErr_Occurred() || other < 0)
+        return NULL;
+    PyObject *points = args[0];
+    for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(points); i++) {
+        PyObject *cp = PyTuple_GET_ITEM(points, i);
+        if (!PyTuple_Check(cp) || PyTuple_GET_SIZE(cp) < 10) {
+            PyErr_SetString(PyExc_TypeError, "a contact point must be a tuple of >= 10 entries");
+            return NULL;
+        }
+        long link = PyLong_AsLong(PyTuple_GET_ITEM(cp, 3));
+        if (link == -1 && PyErr_Occurred())
+            return NULL;
+        if (link == lf || link == rf) {
+            double f = PyFloat_AsDouble(PyTuple_GET_ITEM(cp, 9));
+            if (f == -1.0 && PyErr_Occurred())
+                return NULL;
+            if (link == lf)
+                fl += f;
+            else
+                fr += f;
+        } else {
+            other = 1;
+        }
+    }
+    return Py_BuildValue("(ddO)", fl, fr, other ? Py_True : Py_False);
+}
+
+#define N_CONSTS 9
+static PyObject *s_forward, *s_drift, *s_gyro, *s_fall; /* the reward terms' names */
+
+PyDoc_STRVAR(after_physics_doc,
+"after_physics(pos, orn, lin, ang, lin_prev, last_pos, issued, gyro_int, other, x0, y0, consts)\n"
+"    -> (status, axes, gyro_int, accel, pos, issued, increments)\n\n"
+"Trial.cycle after the physics substeps: the torso axes (robot.torso_axes), the\n"
+"blow-up and fall checks, the roll-rate integral, the accelerometer and the\n"
+"increments of the reward terms (a dict). status: 0 going on, 1 fallen, 2 blown\n"
+"up; pos: the torso position the trial keeps (last_pos at a blow-up).\n"
+"consts: (dt, ground_z, fall_height, cos_fall_tilt, c1, c2, fall_penalty, blowup_speed,\n"
+"gravity).");
+
+static PyObject *after_physics(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 12) {
+        PyErr_SetString(PyExc_TypeError, "after_physics() takes 12 arguments");
+        return NULL;
+    }
+    double pos[3], orn[4], lin[3], ang[3], lp[3], issued[4], c[N_CONSTS];
+    if (floats(args[0], pos, 3, "pos") < 0 || floats(args[1], orn, 4, "orn") < 0 ||
+        floats(args[2], lin, 3, "lin") < 0 || floats(args[3], ang, 3, "ang") < 0 ||
+        floats(args[4], lp, 3, "lin_prev") < 0 || floats(args[6], issued, 4, "issued") < 0 ||
+        floats(args[11], c, N_CONSTS, "consts") < 0)
+        return NULL;
+    double gyro_int = PyFloat_AsDouble(args[7]);
+    int other = PyObject_IsTrue(args[8]);
+    double x0 = PyFloat_AsDouble(args[9]), y0 = PyFloat_AsDouble(args[10]);
+    if (PyErr_Occurred() || other < 0)
+        return NULL;
+    double dt = c[0], ground_z = c[1], fall_height = c[2], cos_fall_tilt = c[3];
+    double c1 = c[4], c2 = c[5], fall_penalty = c[6], blowup = c[7], gravity = c[8];
+    /* torso_axes(orn) */
+    double x = orn[0], y = orn[1], z = orn[2], w = orn[3];
+    double ax[3] = {1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z), 2.0 * (x * z - w * y)};
+    double az[3] = {2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y)};
+    double roll_rate = ang[0] * ax[0] + ang[1] * ax[1] + ang[2] * ax[2];
+    int status = 0;
+    PyObject *kept = args[0]; /* the position object the trial keeps */
+    if (!(isfinite(pos[2]) && isfinite(roll_rate) &&
+          fabs(lin[0]) + fabs(lin[1]) + fabs(lin[2]) < blowup && fabs(roll_rate) < blowup)) {
+        status = 2;
+        kept = args[5];
+        if (floats(kept, pos, 3, "last_pos") < 0)
+            return NULL;
+    } else {
+        gyro_int += fabs(roll_rate) * dt;
+        if (pos[2] - ground_z < fall_height || az[2] < cos_fall_tilt || other)
+            status = 1;
+    }
+    double accel[3] = {(lin[0] - lp[0]) / dt, (lin[1] - lp[1]) / dt, (lin[2] - lp[2]) / dt + gravity};
+    double inc[4];
+    inc[0] = (pos[0] - x0) - issued[0];
+    inc[1] = -c1 * fabs(pos[1] - y0) - issued[1];
+    inc[2] = -c2 * gyro_int - issued[2];
+    inc[3] = (status ? -fall_penalty : 0.0) - issued[3];
+    double now[4] = {issued[0] + inc[0], issued[1] + inc[1], issued[2] + inc[2], issued[3] + inc[3]};
+    PyObject *increments = PyDict_New();
+    if (!increments)
+        return NULL;
+    PyObject *names[4] = {s_forward, s_drift, s_gyro, s_fall};
+    for (int i = 0; i < 4; i++) {
+        PyObject *v = PyFloat_FromDouble(inc[i]);
+        if (!v || PyDict_SetItem(increments, names[i], v) < 0) {
+            Py_XDECREF(v);
+            Py_DECREF(increments);
+            return NULL;
+        }
+        Py_DECREF(v);
+    }
+    return Py_BuildValue("(i((ddd)(ddd))d[ddd]ONN)", status, ax[0], ax[1], ax[2], az[0], az[1],
+                         az[2], gyro_int, accel[0], accel[1], accel[2], kept, list_of(now, 4),
+                         increments);
+}
+
+
+PyDoc_STRVAR(residual_action_doc,
+"residual_action(action, scales) -> (residual, clipped) or None\n\n"
+"NaoWalkResidualEnv.step's action check, clip to [-1, 1] and scaling, for a\n"
+"1-d native float32 or float64 buffer (an ndarray) of len(scales) finite\n"
+"entries: the scaled residual list and whether any entry was clipped. None\n"
+"for anything else, which the Python's checks then handle (and refuse).");
+
+static PyObject *residual_action(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 2 || !PyList_Check(args[1])) {
+        PyErr_SetString(PyExc_TypeError, "residual_action() takes (action, list of scales)");
+        return NULL;
+    }
+    double scales[N_RES], a[N_RES];
+    Py_ssize_t n = PyList_GET_SIZE(args[1]);
+    if (n > N_RES) {
+        PyErr_SetString(PyExc_TypeError, "residual_action(): too many scales");
+        return NULL;
+    }
+    if (floats(args[1], scales, n, "scales") < 0)
+        return NULL;
+    Py_buffer view;
+    if (PyObject_GetBuffer(args[0], &view, PyBUF_RECORDS_RO) < 0) {
+        PyErr_Clear();
+        Py_RETURN_NONE;
+    }
+    int single = view.format && strcmp(view.format, "f") == 0;
+    int dbl = view.format && strcmp(view.format, "d") == 0;
+    int ok = (single || dbl) && view.ndim == 1 && view.shape[0] == n;
+    for (Py_ssize_t i = 0; ok && i < n; i++) {
+        const char *at = (const char *)view.buf + i * view.strides[0];
+        double v = single ? (double)*(const float *)at : *(const double *)at;
+        ok = isfinite(v);
+        a[i] = v;
+    }
+    PyBuffer_Release(&view);
+    if (!ok)
+        Py_RETURN_NONE;
+    int clipped = 0;
+    for (Py_ssize_t i = 0; i < n; i++)
+        if (a[i] > 1.0 || a[i] < -1.0)
+            clipped = 1;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        double v = a[i];
+        if (clipped)
+            v = v < -1.0 ? -1.0 : (v > 1.0 ? 1.0 : v);
+        a[i] = v * scales[i];
+    }
+    PyObject *residual = list_of(a, n);
+    if (!residual)
+        return NULL;
+    return Py_BuildValue("(NO)", residual, clipped ? Py_True : Py_False);
+}
+
 static PyMethodDef methods[] = {
     {"targets", (PyCFunction)(void (*)(void))targets, METH_FASTCALL, targets_doc},
     {"pd", (PyCFunction)(void (*)(void))pd, METH_FASTCALL, pd_doc},
     {"cpg_step", (PyCFunction)(void (*)(void))cpg_step, METH_FASTCALL, cpg_step_doc},
     {"observation", (PyCFunction)(void (*)(void))observation, METH_FASTCALL, observation_doc},
+    {"joint_split", (PyCFunction)(void (*)(void))joint_split, METH_FASTCALL, joint_split_doc},
+    {"contact_forces", (PyCFunction)(void (*)(void))contact_forces, METH_FASTCALL,
+     contact_forces_doc},
+    {"after_physics", (PyCFunction)(void (*)(void))after_physics, METH_FASTCALL,
+     after_physics_doc},
+    {"residual_action", (PyCFunction)(void (*)(void))residual_action, METH_FASTCALL,
+     residual_action_doc},
     {NULL, NULL, 0, NULL},
 };
 
@@ -446,6 +666,12 @@ PyMODINIT_FUNC PyInit__cycle(void)
     Py_DECREF(ik);
     TWO_PI = 2.0 * PI;
     if (bad)
+        return NULL;
+    s_forward = PyUnicode_InternFromString("reward_forward");
+    s_drift = PyUnicode_InternFromString("reward_drift");
+    s_gyro = PyUnicode_InternFromString("reward_gyro");
+    s_fall = PyUnicode_InternFromString("reward_fall");
+    if (!s_forward || !s_drift || !s_gyro || !s_fall)
         return NULL;
     return PyModule_Create(&moduledef);
 }

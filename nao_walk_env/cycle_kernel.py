@@ -1,12 +1,15 @@
 """The compiled per-cycle arithmetic, if built: :data:`KERNEL` (``nao_walk_env/_cycle.c``).
 
-It does what the Python of the controller's targets and PD and of the
-residual env's observation does, with the same IEEE operations in the same
-order, so the same bits (``tests/test_cycle_kernel.py``); only faster (BENCHMARKS.md,
-"Residual env against raw physics"). ``setup.py`` builds it when a C compiler
-is at hand; otherwise, or with the environment variable ``NAO_WALK_PURE_PYTHON``
-set, :data:`KERNEL` is None and the Python runs. Read at construction: a
-controller or env built after ``KERNEL`` is set to None runs the Python.
+It does what the Python of the controller's targets and PD, eq. (1)'s Euler
+step, the trial's bookkeeping after the physics (:func:`nao_walk_env.trial.after_physics`),
+the loops over the sensor reads (:meth:`NaoSim.joint_lists`, :meth:`NaoSim.contacts`),
+the residual env's action check and its observation do, with the same IEEE
+operations in the same order, so the same bits (``tests/test_cycle_kernel.py``);
+only faster (BENCHMARKS.md, "Residual env against raw physics"). ``setup.py``
+builds it when a C compiler is at hand; otherwise, or with the environment
+variable ``NAO_WALK_PURE_PYTHON`` set, :data:`KERNEL` is None and the Python runs.
+Read at construction: a controller, sim, trial or env built after ``KERNEL``
+is set to None runs the Python.
 """
 
 from __future__ import annotations

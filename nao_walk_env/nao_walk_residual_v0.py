@@ -274,6 +274,7 @@ class NaoWalkResidualEnv(NaoWalkBase):
         self._gait_list = self.base_gait.tolist()  # constant and inside its bounds
         kernel = cycle_kernel.KERNEL
         self._observation_c = None if kernel is None else kernel.observation
+        self._action_c = None if kernel is None else kernel.residual_action
         self._running = False
 
     # -- Gymnasium API -----------------------------------------------------------------
@@ -294,16 +295,15 @@ class NaoWalkResidualEnv(NaoWalkBase):
             raise RuntimeError(
                 "NaoWalkResidual-v0: the episode is over (or never started): call reset()"
             )
-        a = validate_action_list(action, RESIDUAL_NAMES, "channel(s)")
-        clipped = max(a) > 1.0 or min(a) < -1.0
-        if clipped:
-            a = [min(max(v, -1.0), 1.0) for v in a]
+        # compiled (the same bits) for a finite float ndarray; else the checks and errors here
+        checked = None if self._action_c is None else self._action_c(action, self._scales)
+        residual, clipped = checked or check_action(action, self._scales)
         trial = self.trial
         if self.residual_after_reflex and not trial.ctrl.reflex.fired:
             # gated: the base gait until the reflex has fired (None: the same bits as zeros)
             info: dict[str, Any] = trial.cycle(None)
         else:
-            info = trial.cycle(list(map(mul, a, self._scales)))
+            info = trial.cycle(residual)
         reward = float(sum(info.values()))
         info["action_clipped"] = clipped
         if self.render_mode is not None:
@@ -423,3 +423,17 @@ class NaoWalkResidualEnv(NaoWalkBase):
         # fromiter: the same float32 rounding as np.array(o, dtype=np.float32),
         # without its shape and type discovery
         return np.fromiter(o, dtype=np.float32, count=_OBS_DIM)
+
+
+def check_action(action: Any, scales: list[float]) -> tuple[list[float], bool]:
+    """The action as the controller's residual: checked, clipped to [-1, 1] and scaled.
+
+    :param action: the step's action (``ValueError`` if NaN, infinite or misshaped).
+    :param scales: each channel's scale (``residual_scale * RESIDUAL_SCALES``).
+    :return: the residuals in physical units, and whether any entry was clipped.
+    """
+    a = validate_action_list(action, RESIDUAL_NAMES, "channel(s)")
+    clipped = max(a) > 1.0 or min(a) < -1.0
+    if clipped:
+        a = [min(max(v, -1.0), 1.0) for v in a]
+    return list(map(mul, a, scales)), clipped

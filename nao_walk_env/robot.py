@@ -27,6 +27,7 @@ import numpy as np
 import pybullet as p
 import pybullet_data
 
+from nao_walk_env import cycle_kernel
 from nao_walk_env.joints import JOINT_NAMES, stance_pose
 
 GRAVITY = 9.81
@@ -111,6 +112,9 @@ class NaoSim:
     ) -> None:
         self.time_step = float(time_step)
         self.substeps = int(substeps)
+        kernel = cycle_kernel.KERNEL  # the per-cycle loops compiled, if built
+        self._joint_split = None if kernel is None else kernel.joint_split
+        self._contact_forces = None if kernel is None else kernel.contact_forces
         self.cid = p.connect(p.GUI if gui else p.DIRECT)
         if self.cid < 0:
             raise RuntimeError("could not connect to PyBullet")
@@ -365,6 +369,8 @@ class NaoSim:
     def joint_lists(self) -> tuple[list[float], list[float]]:
         """:meth:`joint_states` as lists: the per-cycle read (the controller works on floats)."""
         states = p.getJointStates(self.robot, self.joint_ids, physicsClientId=self.cid)
+        if self._joint_split is not None:  # compiled: the same float objects
+            return self._joint_split(states)
         return [s[0] for s in states], [s[1] for s in states]
 
     def contacts(self) -> tuple[float, float, bool]:
@@ -372,8 +378,13 @@ class NaoSim:
         fl = fr = 0.0
         other = False
         lf, rf = self.foot_ids
+        add = self._contact_forces
         for ground in self.grounds:
-            for cp in p.getContactPoints(self.robot, ground, physicsClientId=self.cid):
+            points = p.getContactPoints(self.robot, ground, physicsClientId=self.cid)
+            if add is not None:  # compiled: the same sums in the same order
+                fl, fr, other = add(points, lf, rf, fl, fr, other)
+                continue
+            for cp in points:
                 link = cp[3]
                 if link == lf:
                     fl += cp[9]

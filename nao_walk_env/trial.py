@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from nao_walk_env import cycle_kernel
 from nao_walk_env.controller import CPGController
 from nao_walk_env.fitness import reward_terms
 from nao_walk_env.heading import rotation_rate
@@ -68,6 +69,8 @@ class Trial:
         self.c1, self.c2, self.fall_penalty = float(c1), float(c2), float(fall_penalty)
         self.ctrl: CPGController | None = None
         self.done = True
+        kernel = cycle_kernel.KERNEL  # compiled if built: the same bits
+        self._after_physics = after_physics if kernel is None else kernel.after_physics
 
     def reset(
         self, ctrl: CPGController, pushes: list[tuple[int, tuple[float, float, float]]]
@@ -94,6 +97,18 @@ class Trial:
         self.done = False
         self._sensors: tuple | None = None
         self._issued = [0.0, 0.0, 0.0, 0.0]  # running sums of the increments, TERM_NAMES
+        # the settings as after_physics takes them (read per trial: a caller may change them)
+        self._consts = (
+            self.dt,
+            self.sim.ground_z,
+            self.fall_height,
+            self.cos_fall_tilt,
+            self.c1,
+            self.c2,
+            self.fall_penalty,
+            BLOWUP_SPEED,
+            GRAVITY,
+        )
 
     def sensors(self) -> tuple[list[float], list[float], float, float, bool]:
         """``(q, qd, left force, right force, other contact)`` now, read once per cycle.
@@ -137,43 +152,34 @@ class Trial:
         pos, orn, lin, ang = self.base = sim.base()
         if ctrl.uses_torso:
             self.gyro = rotation_rate(orn_prev, orn, dt)
-        self.lin_prev, self.lin_now = self.lin_now, lin
-        self.axes = ax, az = torso_axes(orn)
-        roll_rate = ang[0] * ax[0] + ang[1] * ax[1] + ang[2] * ax[2]
-        if not (
-            math.isfinite(pos[2])
-            and math.isfinite(roll_rate)
-            and abs(lin[0]) + abs(lin[1]) + abs(lin[2]) < BLOWUP_SPEED
-            and abs(roll_rate) < BLOWUP_SPEED
-        ):
-            self.fell = self.blowup = self.done = True
+        lin_prev = self.lin_prev = self.lin_now
+        self.lin_now = lin
+        status, self.axes, self.gyro_int, self.accel_world, pos, self._issued, inc = (
+            self._after_physics(
+                pos,
+                orn,
+                lin,
+                ang,
+                lin_prev,
+                self.last_finite_pos,
+                self._issued,
+                self.gyro_int,
+                other,
+                self.x0,
+                self.y0,
+                self._consts,
+            )
+        )
+        if status:
+            self.fell = self.done = True
+            self.blowup = status == 2
             self.fall_time = cycles * dt
-            pos = self.last_finite_pos
         else:
             self.last_finite_pos = pos
-            self.gyro_int += abs(roll_rate) * dt
-            if pos[2] - sim.ground_z < self.fall_height or az[2] < self.cos_fall_tilt or other:
-                self.fell = self.done = True
-                self.fall_time = cycles * dt
         self.pos = pos
         if cycles >= self.n_cycles:
             self.done = True
-        # accelerometer: the torso's acceleration over the last cycle plus gravity
-        (a0, a1, a2), (b0, b1, b2) = self.lin_prev, lin
-        self.accel_world = [(b0 - a0) / dt, (b1 - a1) / dt, (b2 - a2) / dt + GRAVITY]
-        # the increments of reward_terms(...) (inlined: this runs every cycle)
-        i0, i1, i2, i3 = self._issued
-        forward = (pos[0] - self.x0) - i0
-        drift = -self.c1 * abs(pos[1] - self.y0) - i1
-        gyro = -self.c2 * self.gyro_int - i2
-        fall = (-self.fall_penalty if self.fell else 0.0) - i3
-        self._issued = [i0 + forward, i1 + drift, i2 + gyro, i3 + fall]
-        return {
-            "reward_forward": forward,
-            "reward_drift": drift,
-            "reward_gyro": gyro,
-            "reward_fall": fall,
-        }
+        return inc
 
     def terms(self) -> dict[str, float]:
         """The signed reward terms of the trial so far (NaoWalk-v0's reward at the end)."""
@@ -215,3 +221,69 @@ class Trial:
             out["reflex_time_s"] = 0.0 if fired is None else float(fired)
             out["reflex_peak_energy"] = float(ctrl.reflex.peak)
         return out
+
+
+def after_physics(
+    pos: tuple,
+    orn: tuple,
+    lin: tuple,
+    ang: tuple,
+    lin_prev: tuple,
+    last_pos: tuple,
+    issued: list[float],
+    gyro_int: float,
+    other: bool,
+    x0: float,
+    y0: float,
+    consts: tuple[float, ...],
+) -> tuple[int, tuple, float, list[float], tuple, list[float], dict[str, float]]:
+    """A cycle's bookkeeping after the physics substeps (:meth:`Trial.cycle`'s fall rules).
+
+    The same as ``nao_walk_env._cycle.after_physics``, bit for bit
+    (``tests/test_cycle_kernel.py``), which runs instead when built.
+
+    :param pos, orn, lin, ang: the torso's state now (:meth:`NaoSim.base`).
+    :param lin_prev: its linear velocity a cycle ago.
+    :param last_pos: the last finite torso position (kept at a blow-up).
+    :param issued: the running sums of the increments so far, in :data:`TERM_NAMES` order.
+    :param gyro_int: the roll-rate integral so far (rad).
+    :param other: whether a body other than the feet touched the ground.
+    :param x0, y0: the start position (m).
+    :param consts: ``(dt, ground_z, fall_height, cos_fall_tilt, c1, c2,
+        fall_penalty, BLOWUP_SPEED, GRAVITY)``.
+    :return: ``(status, (x axis, z axis), gyro_int, accelerometer (world),
+        pos kept, issued, increments)``; status 0: going on, 1: fallen, 2: blown up.
+    """
+    dt, ground_z, fall_height, cos_fall_tilt, c1, c2, fall_penalty, blowup, gravity = consts
+    axes = ax, az = torso_axes(orn)
+    roll_rate = ang[0] * ax[0] + ang[1] * ax[1] + ang[2] * ax[2]
+    status = 0
+    if not (
+        math.isfinite(pos[2])
+        and math.isfinite(roll_rate)
+        and abs(lin[0]) + abs(lin[1]) + abs(lin[2]) < blowup
+        and abs(roll_rate) < blowup
+    ):
+        status = 2
+        pos = last_pos
+    else:
+        gyro_int += abs(roll_rate) * dt
+        if pos[2] - ground_z < fall_height or az[2] < cos_fall_tilt or other:
+            status = 1
+    # accelerometer: the torso's acceleration over the last cycle plus gravity
+    (a0, a1, a2), (b0, b1, b2) = lin_prev, lin
+    accel = [(b0 - a0) / dt, (b1 - a1) / dt, (b2 - a2) / dt + gravity]
+    # the increments of reward_terms(...) (inlined: this runs every cycle)
+    i0, i1, i2, i3 = issued
+    forward = (pos[0] - x0) - i0
+    drift = -c1 * abs(pos[1] - y0) - i1
+    gyro = -c2 * gyro_int - i2
+    fall = (-fall_penalty if status else 0.0) - i3
+    increments = {
+        "reward_forward": forward,
+        "reward_drift": drift,
+        "reward_gyro": gyro,
+        "reward_fall": fall,
+    }
+    issued = [i0 + forward, i1 + drift, i2 + gyro, i3 + fall]
+    return status, axes, gyro_int, accel, pos, issued, increments
