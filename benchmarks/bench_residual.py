@@ -1,7 +1,7 @@
 """Cost of a NaoWalkResidual-v0 episode against the raw PyBullet physics of the same cycles.
 
 The episode's joint commands are recorded once (an untimed episode), then in
-one run, ``--repeats`` times, three runs take turns of ``--segment`` cycles
+one run, ``--repeats`` times, four runs take turns of ``--segment`` cycles
 (default 50; 500 alternates whole episodes), each in its own PyBullet client,
 so that a drifting machine speed hits them alike:
 
@@ -15,7 +15,12 @@ so that a drifting machine speed hits them alike:
 3. ``raw + reads``: the raw replay plus the PyBullet reads the env needs every
    cycle (``getJointStates``, ``getContactPoints``,
    ``getBasePositionAndOrientation``, ``getBaseVelocity``): the cost of any env
-   that observes the robot, its ratio the floor of the env's.
+   that observes the robot, its ratio the floor of the env's;
+4. ``minimal env``: the least Gymnasium env that observes the robot
+   (:class:`MinimalEnv`, behind the wrappers ``gym.make`` adds): per step
+   the action as a list, the recorded command, the physics substeps, the four
+   reads and their values as a float32 observation, a reward. No controller:
+   its ratio is what any Python env with these reads gets on this machine.
 
 Prints env steps per second and the ratio raw / env (medians over repeats),
 in this thread's CPU time and in wall-clock time, and the physics substeps of
@@ -28,7 +33,7 @@ the action check, the controller, the observation, the sensor reads, the
 command, the physics substeps and the trial's and ``step()``'s bookkeeping
 (the step's time less all the others).
 
-    python benchmarks/bench_residual.py --repeats 5 [--parts] [--segment 50]
+    python benchmarks/bench_residual.py --repeats 5 [--parts] [--segment 50] [--no-physics]
 """
 
 from __future__ import annotations
@@ -47,6 +52,49 @@ from bench_env import _Clock
 import nao_walk_env  # noqa: F401  (registers the envs)
 from nao_walk_env import nao_walk_residual_v0
 from nao_walk_env.controller import CPGController
+
+
+class MinimalEnv(gym.Env):
+    """The least observing env: replays recorded commands on a residual env's sim.
+
+    :param env: an unwrapped ``NaoWalkResidual-v0`` (its sim and its reset).
+    :param commands: the joint commands of each cycle.
+    """
+
+    def __init__(self, env: gym.Env, commands: list[list[float]]) -> None:
+        self.inner, self.commands = env, commands
+        self.action_space = env.action_space
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (57,), np.float32)
+        self.k = 0
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple:
+        super().reset(seed=seed)
+        self.inner.reset(seed=seed)  # restores the same start state
+        self.k = 0
+        return np.zeros(57, np.float32), {}
+
+    def step(self, action: np.ndarray) -> tuple:
+        action.tolist()  # the least an env does with an action
+        s = self.inner.sim
+        robot, cid = s.robot, s.cid
+        p.setJointMotorControlArray(
+            robot, s.joint_ids, p.VELOCITY_CONTROL, targetVelocities=self.commands[self.k],
+            forces=s._torque_list, physicsClientId=cid,
+        )  # fmt: skip
+        for _ in range(s.substeps):
+            p.stepSimulation(physicsClientId=cid)
+        states = p.getJointStates(robot, s.joint_ids, physicsClientId=cid)
+        force = 0.0
+        for ground in s.grounds:
+            for cp in p.getContactPoints(robot, ground, physicsClientId=cid):
+                force += cp[9]
+        pos, orn = p.getBasePositionAndOrientation(robot, physicsClientId=cid)
+        lin, ang = p.getBaseVelocity(robot, physicsClientId=cid)
+        obs = [st[0] for st in states] + [st[1] for st in states]
+        obs += (*pos, *orn, *lin, *ang)
+        self.k += 1
+        done = self.k == len(self.commands)
+        return np.array(obs, np.float32), pos[0], False, done, {"foot_force": force}
 
 
 def run(
@@ -76,7 +124,14 @@ def run(
     sim.command = send
     n = len(recorded)
     # the replays run in PyBullet clients of their own, so that the runs can interleave
-    replay_envs = [gym.make("NaoWalkResidual-v0", **env_kwargs) for _ in range(2)]
+    replay_envs = [gym.make("NaoWalkResidual-v0", **env_kwargs) for _ in range(3)]
+    # the wrappers gym.make puts around an env, around the minimal one
+    minimal = gym.wrappers.TimeLimit(
+        gym.wrappers.OrderEnforcing(
+            gym.wrappers.PassiveEnvChecker(MinimalEnv(replay_envs[2].unwrapped, recorded))
+        ),
+        max_episode_steps=n,
+    )
 
     # the physics substeps of each run, timed alone: the same work in all three, so
     # a difference is what the rest of the run's cycle does to the caches
@@ -121,16 +176,26 @@ def run(
             if k % segment == 0 and k < n:
                 yield
 
-    times: dict[str, list[_Clock]] = {"env": [], "raw": [], "reads": []}
+    def minimal_run() -> Iterator[None]:
+        minimal.reset(seed=seed)
+        yield  # untimed, as the raw replay's
+        for k in range(1, n + 1):
+            minimal.step(zero)
+            if k % segment == 0 and k < n:
+                yield
+
+    times: dict[str, list[_Clock]] = {"env": [], "raw": [], "reads": [], "minimal": []}
     sim.advance = timed_advance
     for _ in range(repeats):
         runs = {
             "env": env_run(),
             "raw": raw_run(replay_envs[0], False),
             "reads": raw_run(replay_envs[1], True),
+            "minimal": minimal_run(),
         }
         next(runs["raw"])
         next(runs["reads"])
+        next(runs["minimal"])
         clocks = {key: _Clock() for key in runs}
         while runs:
             for key, segments in list(runs.items()):
@@ -224,6 +289,35 @@ def time_parts(env: gym.Env, seed: int, episodes: int) -> dict[str, float]:
     }
 
 
+def time_without_physics(env: gym.Env, seed: int, episodes: int) -> tuple[float, float]:
+    """Median wall time (us) of a step with the physics substeps switched off, and with them.
+
+    The same calls on the same (then motionless) robot: the difference
+    between the first and the step's cost less its physics in place is what
+    the physics does to the rest of the cycle through the caches.
+    """
+    u = env.unwrapped
+    zero = np.zeros(env.action_space.shape, dtype=np.float32)
+    clock = time.perf_counter_ns
+    out = []
+    for off in (True, False):
+        steps = []
+        for _ in range(episodes):
+            env.reset(seed=seed)
+            if off:
+                u.sim.advance = lambda substeps=None: None
+            while True:
+                t = clock()
+                _, _, term, trunc, _ = env.step(zero)
+                steps.append(clock() - t)
+                if term or trunc:
+                    break
+            if off:
+                del u.sim.advance  # the class's method again
+        out.append(statistics.median(steps) / 1e3)
+    return out[0], out[1]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description="NaoWalkResidual-v0 episode cost vs raw PyBullet")
     ap.add_argument("--repeats", type=int, default=5)
@@ -233,6 +327,9 @@ def main() -> None:
     ap.add_argument(
         "--segment", type=int, default=50, help="cycles per turn of the interleaved runs"
     )
+    ap.add_argument(
+        "--no-physics", action="store_true", help="also time steps with the physics switched off"
+    )
     args = ap.parse_args()
     kw = {"trial_seconds": args.trial_seconds}
     r = run(args.repeats, args.seed, kw, args.parts, max(1, args.segment))
@@ -240,19 +337,27 @@ def main() -> None:
     print(f"zero-action episode of the default gait: {r['sim_s']:.2f} s simulated, {n} steps, "
           f"median of {args.repeats} repeats, interleaved by {args.segment} cycles")  # fmt: skip
     print(f"{'':22s}{'cpu ms':>10s}{'wall ms':>10s}")
-    for label, key in (("env episode", "env"), ("raw replay", "raw"), ("raw + reads", "reads")):
+    labels = (("env episode", "env"), ("raw replay", "raw"), ("raw + reads", "reads"),
+              ("minimal env", "minimal"))  # fmt: skip
+    for label, key in labels:
         print(f"{label:22s}{r[key + '_cpu'] * 1e3:10.1f}{r[key + '_wall'] * 1e3:10.1f}")
     for kind in ("cpu", "wall"):
         env_t, raw_t, reads_t = r[f"env_{kind}"], r[f"raw_{kind}"], r[f"reads_{kind}"]
         print(f"[{kind}] raw / env {raw_t / env_t:.3f}, "
               f"env overhead {(env_t - raw_t) / n * 1e6:.0f} us/step; "
-              f"floor raw / (raw + reads) {raw_t / reads_t:.3f}")  # fmt: skip
+              f"floor raw / (raw + reads) {raw_t / reads_t:.3f}; "
+              f"raw / minimal env {raw_t / r[f'minimal_{kind}']:.3f}")  # fmt: skip
     print("physics substeps per step, timed alone (us, median / mean): " + ", ".join(
         f"{label} {r[key + '_physics_us'][0]:.1f} / {r[key + '_physics_us'][1]:.1f}"
         for label, key in (("env", "env"), ("raw", "raw"), ("raw + reads", "reads"))
     ))  # fmt: skip
     print(f"env steps per second {n / r['env_wall']:.0f} (wall), "
           f"{r['sim_s'] / r['env_wall']:.1f} simulated s per wall s")  # fmt: skip
+    if args.no_physics:
+        env = gym.make("NaoWalkResidual-v0", **kw)
+        off, on = time_without_physics(env, args.seed, args.repeats)
+        env.close()
+        print(f"a step with the physics switched off {off:.1f} us, with it {on:.1f} us (medians)")
     if args.parts:
         print("per step, timed in place (median wall us; the parts' medians need not add up):")
         for label, us in r["parts"].items():
