@@ -251,16 +251,7 @@ def time_parts(env: gym.Env, seed: int, episodes: int) -> dict[str, float]:
             setattr(obj, name, timed(name, getattr(obj, name)))
         if action_c is not None:
             u._action_c = timed("check_action", action_c)
-        zero = np.zeros(env.action_space.shape, dtype=np.float32)
-        whole = samples.setdefault("wrapped", [])
-        for _ in range(episodes):
-            env.reset(seed=seed)
-            while True:
-                t = clock()
-                _, _, term, trunc, _ = env.step(zero)
-                whole.append(clock() - t)
-                if term or trunc:
-                    break
+        samples["wrapped"] = _step_times(env, seed, episodes)
     finally:
         for obj, name in instance:
             delattr(obj, name)  # the class's method again
@@ -296,26 +287,30 @@ def time_without_physics(env: gym.Env, seed: int, episodes: int) -> tuple[float,
     between the first and the step's cost less its physics in place is what
     the physics does to the rest of the cycle through the caches.
     """
-    u = env.unwrapped
+    sim = env.unwrapped.sim
+    sim.advance = lambda substeps=None: None
+    try:
+        off = _step_times(env, seed, episodes)
+    finally:
+        del sim.advance  # the class's method again
+    on = _step_times(env, seed, episodes)
+    return statistics.median(off) / 1e3, statistics.median(on) / 1e3
+
+
+def _step_times(env: gym.Env, seed: int, episodes: int) -> list[int]:
+    """Wall time (ns) of every zero-action step of ``episodes`` episodes from ``seed``."""
     zero = np.zeros(env.action_space.shape, dtype=np.float32)
     clock = time.perf_counter_ns
-    out = []
-    for off in (True, False):
-        steps = []
-        for _ in range(episodes):
-            env.reset(seed=seed)
-            if off:
-                u.sim.advance = lambda substeps=None: None
-            while True:
-                t = clock()
-                _, _, term, trunc, _ = env.step(zero)
-                steps.append(clock() - t)
-                if term or trunc:
-                    break
-            if off:
-                del u.sim.advance  # the class's method again
-        out.append(statistics.median(steps) / 1e3)
-    return out[0], out[1]
+    times = []
+    for _ in range(episodes):
+        env.reset(seed=seed)
+        while True:
+            t = clock()
+            _, _, term, trunc, _ = env.step(zero)
+            times.append(clock() - t)
+            if term or trunc:
+                break
+    return times
 
 
 def main() -> None:
