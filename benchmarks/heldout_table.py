@@ -74,7 +74,12 @@ def table(policies: dict[str, list[str]], against: str | None) -> str:
                     for k, ok in mine.items():
                         b += ok and not ref[k]
                         c += ref[k] and not ok
-                row += f" +{b} / -{c}, p = {sign_test(b, c):.2f} |"
+                pv = sign_test(b, c)
+                row += (
+                    f" +{b} / -{c}, p = {pv:.2f} |"
+                    if pv >= 0.01
+                    else f" +{b} / -{c}, p = {pv:.1g} |"
+                )
         lines.append(row)
     return "\n".join(lines)
 
