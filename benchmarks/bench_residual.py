@@ -355,8 +355,13 @@ def main() -> None:
         print(f"a step with the physics switched off {off:.1f} us, with it {on:.1f} us (medians)")
     if args.parts:
         print("per step, timed in place (median wall us; the parts' medians need not add up):")
-        for label, us in r["parts"].items():
+        parts = r["parts"]
+        for label, us in parts.items():
             print(f"  {label:40s}{us:8.1f}")
+        # the raw replay does the physics and the command; the env all of it
+        physics, command = parts["physics substeps"], parts["command (also in the raw replay)"]
+        ratio = (physics + command) / (physics + parts["all but the physics"])
+        print(f"raw / env from the parts: {ratio:.3f}")
 
 
 if __name__ == "__main__":
