@@ -114,11 +114,17 @@ static void foot_target(double phi, double alpha, double H, double h, double *x,
         *z = -H - h * sin(phi);
 }
 
-/* a list or tuple of n floats into buf; -1 and a TypeError otherwise */
+/* a list or tuple of n floats, or their native doubles as bytes (cycle_kernel.packed: the
+   constants, unboxed once), into buf; -1 and a TypeError otherwise */
 static int floats(PyObject *seq, double *buf, Py_ssize_t n, const char *name)
 {
+    if (PyBytes_Check(seq) && PyBytes_GET_SIZE(seq) == n * (Py_ssize_t)sizeof(double)) {
+        memcpy(buf, PyBytes_AS_STRING(seq), n * sizeof(double));
+        return 0;
+    }
     if (!(PyList_Check(seq) || PyTuple_Check(seq)) || PySequence_Fast_GET_SIZE(seq) != n) {
-        PyErr_Format(PyExc_TypeError, "%s must be a list or tuple of %zd floats", name, n);
+        PyErr_Format(PyExc_TypeError, "%s must be a list or tuple of %zd floats, or their bytes",
+                     name, n);
         return -1;
     }
     PyObject **items = PySequence_Fast_ITEMS(seq);

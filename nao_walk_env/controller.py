@@ -181,6 +181,13 @@ class CPGController:
             else None
         )
         self._pd = pd_velocity_list if kernel is None else kernel.pd
+        # the constants the kernel reads every cycle, unboxed once (the same bits)
+        if kernel is None:
+            self._gains = (self._p_list, self._d_list)
+        else:
+            self._gains = (cycle_kernel.packed(self._p_list), cycle_kernel.packed(self._d_list))
+            self._leg_low_c = cycle_kernel.packed(self._leg_low)
+            self._leg_high_c = cycle_kernel.packed(self._leg_high)
         self.reset()
 
     def reset(self) -> None:
@@ -234,8 +241,8 @@ class CPGController:
                 self.roll,
                 residual,
                 self._upper_targets,
-                self._leg_low,
-                self._leg_high,
+                self._leg_low_c,
+                self._leg_high_c,
             )
         phi_roll, phi_l, phi_r = self.cpg.phi
         if residual is None:
@@ -350,7 +357,8 @@ class CPGController:
                     self.other_contacts[leg] += 1  # a scuff in swing or a bounce in support
         q_target = self.target_list(residual)
         prev, self.q_target_prev = self.q_target_prev, q_target
-        return self._pd(q_target, prev, q, qd, self._p_list, self._d_list, self.dt, self.max_speed)
+        p_gain, d_gain = self._gains
+        return self._pd(q_target, prev, q, qd, p_gain, d_gain, self.dt, self.max_speed)
 
 
 def _as_list(residual: Sequence[float] | np.ndarray | None) -> list[float] | None:

@@ -15,6 +15,8 @@ is set to None runs the Python.
 from __future__ import annotations
 
 import os
+from array import array
+from collections.abc import Iterable
 from types import ModuleType
 
 KERNEL: ModuleType | None
@@ -24,3 +26,8 @@ try:
     from nao_walk_env import _cycle as KERNEL  # noqa: N812
 except ImportError:  # not built (no C compiler at install), or switched off
     KERNEL = None
+
+
+def packed(values: Iterable[float]) -> bytes:
+    """Constants as the kernel takes them unboxed: native doubles (the same bits as the floats)."""
+    return array("d", values).tobytes()

@@ -274,6 +274,10 @@ class NaoWalkResidualEnv(NaoWalkBase):
         self._gait_list = self.base_gait.tolist()  # constant and inside its bounds
         kernel = cycle_kernel.KERNEL
         self._observation_c = None if kernel is None else kernel.observation
+        if kernel is not None:  # its constants unboxed once (the same bits)
+            packed = cycle_kernel.packed
+            self._low_c, self._high_c = packed(self._low), packed(self._high)
+            self._gait_c = packed(self._gait_list)
         self._action_c = None if kernel is None else kernel.residual_action
         self._running = False
 
@@ -342,9 +346,9 @@ class NaoWalkResidualEnv(NaoWalkBase):
                     trial.accel_world,
                     ctrl.stride.alpha,
                     ctrl.cpg.phi,
-                    self._low,
-                    self._high,
-                    self._gait_list,
+                    self._low_c,
+                    self._high_c,
+                    self._gait_c,
                 ),
                 dtype=np.float32,
             )

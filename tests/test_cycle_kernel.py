@@ -355,3 +355,16 @@ def test_residual_action_matches_the_python_bit_for_bit() -> None:
         assert kernel.residual_action(bad, scales) is None  # to the Python's checks
     with pytest.raises(TypeError):
         kernel.residual_action(np.zeros(13), tuple(scales))
+
+
+@needs_kernel
+def test_constants_as_packed_bytes_are_the_same_floats() -> None:
+    """cycle_kernel.packed constants read as their floats; bytes of another length refused."""
+    rng = np.random.default_rng(9)
+    t, t0, q = (rng.uniform(-2, 2, 22).tolist() for _ in range(3))
+    qd, p, d = rng.uniform(-20, 20, 22).tolist(), [40.0] * 22, rng.uniform(0, 1, 22).tolist()
+    as_lists = kernel.pd(t, t0, q, qd, p, d, 0.02, 6.0)
+    packed = cycle_kernel.packed
+    assert bits(kernel.pd(t, t0, q, qd, packed(p), packed(d), 0.02, 6.0)) == bits(as_lists)
+    with pytest.raises(TypeError, match="p_gain"):
+        kernel.pd(t, t0, q, qd, packed(p[:21]), packed(d), 0.02, 6.0)
