@@ -11,6 +11,9 @@
  *   after_physics(...) == Trial.cycle after the physics substeps (axes, checks,
  *                     accelerometer, reward increments)
  *   residual_action(...) == NaoWalkResidualEnv.step's action check, clip and scaling
+ *   trial_cycle(...) == Trial.cycle for the paper's controller (no torso feedback, the
+ *                     cosine profile): the same steps, calling the functions above and
+ *                     pybullet's, the same attributes updated; Trial.reset picks it
  *
  * Optional: nao_walk_env.controller falls back to the Python when this module
  * is not built (NAO_WALK_PURE_PYTHON=1 forces that), and
@@ -27,6 +30,7 @@
 #include <Python.h>
 #include <math.h>
 #include <string.h>
+#include <time.h>
 
 /* ik.py's constants, computed at import from the same expressions */
 static double L1, L2, THIGH_OFFSET, REACH_MAX, REACH_MIN;
@@ -617,6 +621,420 @@ static PyObject *residual_action(PyObject *self, PyObject *const *args, Py_ssize
     return Py_BuildValue("(NO)", residual, clipped ? Py_True : Py_False);
 }
 
+/* ---- trial_cycle: Trial.cycle for the paper's controller, as one call -------------- */
+
+/* attribute names, interned at import */
+#define NAMES(X)                                                                           \
+    X(done) X(cycles) X(sensors) X(ctrl) X(air_cycles) X(min_air_cycles) X(cpg) X(phi)     \
+    X(omega) X(k) X(delta) X(dt) X(phi_touch) X(touch_window) X(touchdowns)                \
+    X(touchdown_order) X(stride) X(enabled) X(alpha) X(alpha_max) X(touch_feedback)        \
+    X(other_contacts) X(H) X(h) X(gamma) X(roll) X(_upper_targets) X(_leg_low_c)           \
+    X(_leg_high_c) X(q_target_prev) X(_gains) X(max_speed) X(sim) X(robot) X(joint_ids)    \
+    X(_torque_list) X(cid) X(pushes) X(push) X(substeps) X(_sensors) X(base) X(lin_now)    \
+    X(lin_prev) X(last_finite_pos) X(_issued) X(gyro_int) X(x0) X(y0) X(_consts) X(fell)   \
+    X(blowup) X(fall_time) X(pos) X(axes) X(accel_world) X(n_cycles) X(append) X(pop)      \
+    X(targetVelocities) X(forces) X(physicsClientId)
+#define DECLARE(n) static PyObject *a_##n;
+NAMES(DECLARE)
+#define INTERN(n) || !(a_##n = PyUnicode_InternFromString(#n))
+
+static PyObject *pb_command, *pb_step, *pb_pose, *pb_velocity; /* pybullet's functions */
+static PyObject *pb_velocity_control, *kw_command, *kw_cid, *s_left, *s_right;
+
+/* pybullet's functions, looked up once (at the first trial_cycle: not at import, so the
+   module imports without pybullet) */
+static int pybullet_functions(void)
+{
+    if (pb_command)
+        return 0;
+    PyObject *pb = PyImport_ImportModule("pybullet");
+    if (!pb)
+        return -1;
+    pb_command = PyObject_GetAttrString(pb, "setJointMotorControlArray");
+    pb_step = PyObject_GetAttrString(pb, "stepSimulation");
+    pb_pose = PyObject_GetAttrString(pb, "getBasePositionAndOrientation");
+    pb_velocity = PyObject_GetAttrString(pb, "getBaseVelocity");
+    pb_velocity_control = PyObject_GetAttrString(pb, "VELOCITY_CONTROL");
+    Py_DECREF(pb);
+    kw_command = PyTuple_Pack(3, a_targetVelocities, a_forces, a_physicsClientId);
+    kw_cid = PyTuple_Pack(1, a_physicsClientId);
+    if (!pb_command || !pb_step || !pb_pose || !pb_velocity || !pb_velocity_control ||
+        !kw_command || !kw_cid) {
+        Py_CLEAR(pb_command);
+        return -1;
+    }
+    return 0;
+}
+
+/* the last trial_cycle's command and physics substeps, timed (ns, CLOCK_MONOTONIC as
+   time.perf_counter_ns): for benchmarks/bench_residual.py, which cannot time them in place
+   from Python once they run here (two clock reads each, about 50 ns a cycle) */
+static long long command_ns, physics_ns;
+
+static long long now_ns(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (long long)t.tv_sec * 1000000000LL + t.tv_nsec;
+}
+
+PyDoc_STRVAR(cycle_times_doc,
+"cycle_times() -> (command_ns, physics_ns)\n\n"
+"The last trial_cycle's time in the joint command and in the physics substeps (ns).");
+
+static PyObject *cycle_times(PyObject *self, PyObject *unused)
+{
+    return Py_BuildValue("(LL)", command_ns, physics_ns);
+}
+
+/* the references a trial_cycle call owns, released at its end */
+typedef struct {
+    PyObject *refs[128];
+    int n;
+} Owned;
+
+static PyObject *own(Owned *o, PyObject *x)
+{
+    if (x && o->n < 128)
+        o->refs[o->n++] = x;
+    else if (x) { /* cannot happen (about 70 at most per call); refuse rather than leak */
+        Py_DECREF(x);
+        PyErr_SetString(PyExc_SystemError, "trial_cycle: too many references");
+        return NULL;
+    }
+    return x;
+}
+
+#define GET(var, obj, name)                                                                 \
+    if (!((var) = own(&o, PyObject_GetAttr((obj), a_##name))))                               \
+        goto fail;
+#define SET(obj, name, value)                                                               \
+    if (PyObject_SetAttr((obj), a_##name, (value)) < 0)                                      \
+        goto fail;
+#define DOUBLE(var, obj)                                                                    \
+    if (((var) = PyFloat_AsDouble(obj)) == -1.0 && PyErr_Occurred())                         \
+        goto fail;
+
+/* list[i] += 1 for a list of ints */
+static int list_increment(PyObject *list, Py_ssize_t i)
+{
+    if (!PyList_Check(list) || PyList_GET_SIZE(list) <= i) {
+        PyErr_SetString(PyExc_TypeError, "a counter must be a list of two ints");
+        return -1;
+    }
+    long v = PyLong_AsLong(PyList_GET_ITEM(list, i));
+    if (v == -1 && PyErr_Occurred())
+        return -1;
+    PyObject *n = PyLong_FromLong(v + 1);
+    if (!n)
+        return -1;
+    return PyList_SetItem(list, i, n); /* steals n */
+}
+
+PyDoc_STRVAR(trial_cycle_doc,
+"trial_cycle(trial, residual) -> increments\n\n"
+"Trial.cycle, the same steps in the same order, for the paper's controller: a\n"
+"CPGController with the cosine stance profile and no torso feedback (no heading,\n"
+"ankle or reflex), on a NaoSim. The controller's step_list (contact detection,\n"
+"eq. (1)'s step through cpg_step, the touch reset and stride rule, targets, pd),\n"
+"the command, a due push, the physics substeps, the base reads and after_physics;\n"
+"the trial's and controller's attributes updated as the Python does.");
+
+static PyObject *trial_cycle(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 2) {
+        PyErr_SetString(PyExc_TypeError, "trial_cycle() takes (trial, residual)");
+        return NULL;
+    }
+    if (pybullet_functions() < 0)
+        return NULL;
+    Owned o = {.n = 0};
+    PyObject *trial = args[0], *residual = args[1], *result = NULL;
+    PyObject *v, *ctrl, *cpg, *stride, *sim, *sensors, *phi, *tmp;
+    GET(v, trial, done);
+    int is_done = PyObject_IsTrue(v);
+    if (is_done < 0)
+        goto fail;
+    if (is_done) {
+        PyErr_SetString(PyExc_RuntimeError, "the trial is over: reset it first");
+        goto fail;
+    }
+    if (residual != Py_None && !(PyList_Check(residual) && PyList_GET_SIZE(residual) == N_RES)) {
+        PyErr_SetString(PyExc_TypeError, "residual must be None or a list of 13 floats");
+        goto fail;
+    }
+    PyObject *k_obj;
+    GET(k_obj, trial, cycles);
+    long k = PyLong_AsLong(k_obj);
+    if (k == -1 && PyErr_Occurred())
+        goto fail;
+    if (!(sensors = own(&o, PyObject_CallMethodNoArgs(trial, a_sensors))))
+        goto fail;
+    if (!PyTuple_Check(sensors) || PyTuple_GET_SIZE(sensors) != 5) {
+        PyErr_SetString(PyExc_TypeError, "Trial.sensors() must return a 5-tuple");
+        goto fail;
+    }
+    PyObject *q = PyTuple_GET_ITEM(sensors, 0), *qd = PyTuple_GET_ITEM(sensors, 1);
+    PyObject *other = PyTuple_GET_ITEM(sensors, 4);
+    double fl, fr;
+    DOUBLE(fl, PyTuple_GET_ITEM(sensors, 2));
+    DOUBLE(fr, PyTuple_GET_ITEM(sensors, 3));
+    int contact[2] = {fl > 0.0, fr > 0.0};
+
+    /* CPGController.step_list without the torso: detect_contacts */
+    GET(ctrl, trial, ctrl);
+    PyObject *air, *min_air_obj;
+    GET(air, ctrl, air_cycles);
+    GET(min_air_obj, ctrl, min_air_cycles);
+    long min_air = PyLong_AsLong(min_air_obj);
+    if (min_air == -1 && PyErr_Occurred())
+        goto fail;
+    if (!PyList_Check(air) || PyList_GET_SIZE(air) != 2) {
+        PyErr_SetString(PyExc_TypeError, "air_cycles must be a list of two ints");
+        goto fail;
+    }
+    int new_contact[2] = {0, 0};
+    for (int i = 0; i < 2; i++) {
+        long a = PyLong_AsLong(PyList_GET_ITEM(air, i));
+        if (a == -1 && PyErr_Occurred())
+            goto fail;
+        if (contact[i]) {
+            new_contact[i] = a >= min_air;
+            a = 0;
+        } else {
+            a += 1;
+        }
+        PyObject *n = PyLong_FromLong(a);
+        if (!n || PyList_SetItem(air, i, n) < 0)
+            goto fail;
+    }
+    /* eq. (1): the Euler step (omega + d_omega, d_omega = max(residual[0], -omega)) */
+    PyObject *omega, *kmat, *delta, *dt_obj;
+    GET(cpg, ctrl, cpg);
+    GET(phi, cpg, phi);
+    GET(omega, cpg, omega);
+    GET(kmat, cpg, k);
+    GET(delta, cpg, delta);
+    GET(dt_obj, ctrl, dt);
+    double om, off = 0.0;
+    DOUBLE(om, omega);
+    if (residual != Py_None) {
+        double r0;
+        DOUBLE(r0, PyList_GET_ITEM(residual, 0));
+        off = -om > r0 ? -om : r0; /* Python's max(r0, -om) */
+    }
+    PyObject *off_obj = own(&o, PyFloat_FromDouble(off));
+    if (!off_obj)
+        goto fail;
+    PyObject *step_args[6] = {phi, omega, kmat, delta, dt_obj, off_obj};
+    if (!(phi = own(&o, cpg_step(NULL, step_args, 6))))
+        goto fail;
+    SET(cpg, phi, phi);
+    /* the touch reset (2) and the stride rule (7) at a landing */
+    GET(stride, ctrl, stride);
+    if (new_contact[0] || new_contact[1]) {
+        PyObject *pt_obj, *window, *touchdowns, *order, *others, *fb;
+        GET(pt_obj, cpg, phi_touch);
+        GET(window, cpg, touch_window);
+        GET(touchdowns, ctrl, touchdowns);
+        GET(order, ctrl, touchdown_order);
+        GET(others, ctrl, other_contacts);
+        GET(fb, ctrl, touch_feedback);
+        double pt, win[2];
+        DOUBLE(pt, pt_obj);
+        if (floats(window, win, 2, "touch_window") < 0)
+            goto fail;
+        int feedback = PyObject_IsTrue(fb);
+        if (feedback < 0)
+            goto fail;
+        for (int leg = 0; leg < 2; leg++) {
+            if (!new_contact[leg])
+                continue;
+            double p_leg;
+            DOUBLE(p_leg, PyList_GET_ITEM(phi, leg + 1));
+            double w = wrap(p_leg - pt + PI) - PI; /* cpg.in_touch_window */
+            if (win[0] <= w && w < win[1]) {
+                if (list_increment(touchdowns, leg) < 0 ||
+                    PyList_Append(order, leg ? s_right : s_left) < 0)
+                    goto fail;
+                PyObject *enabled;
+                GET(enabled, stride, enabled);
+                int on = PyObject_IsTrue(enabled);
+                if (on < 0)
+                    goto fail;
+                if (on) { /* StrideUpdate.touchdown() */
+                    PyObject *al, *inc, *amax;
+                    GET(al, stride, alpha);
+                    GET(inc, stride, stride);
+                    GET(amax, stride, alpha_max);
+                    double a, d, m;
+                    DOUBLE(a, al);
+                    DOUBLE(d, inc);
+                    DOUBLE(m, amax);
+                    double nxt = a + d;
+                    if (nxt < m) {
+                        if (!(tmp = own(&o, PyFloat_FromDouble(nxt))))
+                            goto fail;
+                        SET(stride, alpha, tmp);
+                    } else {
+                        SET(stride, alpha, amax);
+                    }
+                }
+                if (feedback) { /* cpg.touch(leg): the phase jumps to phi_touch */
+                    Py_INCREF(pt_obj);
+                    if (PyList_SetItem(phi, leg + 1, pt_obj) < 0)
+                        goto fail;
+                }
+            } else if (list_increment(others, leg) < 0) {
+                goto fail;
+            }
+        }
+    }
+    /* the targets (target_list) and the PD (pd_velocity_list) */
+    PyObject *alpha, *H, *h, *gamma, *roll, *upper, *low, *high, *target, *prev, *gains, *vmax;
+    GET(alpha, stride, alpha);
+    GET(H, ctrl, H);
+    GET(h, ctrl, h);
+    GET(gamma, ctrl, gamma);
+    GET(roll, ctrl, roll);
+    GET(upper, ctrl, _upper_targets);
+    GET(low, ctrl, _leg_low_c);
+    GET(high, ctrl, _leg_high_c);
+    PyObject *target_args[10] = {phi, alpha, H, h, gamma, roll, residual, upper, low, high};
+    if (!(target = own(&o, targets(NULL, target_args, 10))))
+        goto fail;
+    GET(prev, ctrl, q_target_prev);
+    SET(ctrl, q_target_prev, target);
+    GET(gains, ctrl, _gains);
+    GET(vmax, ctrl, max_speed);
+    if (!PyTuple_Check(gains) || PyTuple_GET_SIZE(gains) != 2) {
+        PyErr_SetString(PyExc_TypeError, "_gains must be a tuple (p, d)");
+        goto fail;
+    }
+    PyObject *pd_args[8] = {target, prev, q, qd, PyTuple_GET_ITEM(gains, 0),
+                            PyTuple_GET_ITEM(gains, 1), dt_obj, vmax};
+    PyObject *u;
+    if (!(u = own(&o, pd(NULL, pd_args, 8))))
+        goto fail;
+
+    /* NaoSim.command, a due push, NaoSim.advance */
+    PyObject *robot, *joints, *torque, *cid, *pushes, *nsub_obj;
+    GET(sim, trial, sim);
+    GET(robot, sim, robot);
+    GET(joints, sim, joint_ids);
+    GET(torque, sim, _torque_list);
+    GET(cid, sim, cid);
+    PyObject *command_args[6] = {robot, joints, pb_velocity_control, u, torque, cid};
+    long long t0 = now_ns();
+    if (!own(&o, PyObject_Vectorcall(pb_command, command_args, 3, kw_command)))
+        goto fail;
+    command_ns = now_ns() - t0;
+    GET(pushes, trial, pushes);
+    if (!PyList_Check(pushes)) {
+        PyErr_SetString(PyExc_TypeError, "pushes must be a list");
+        goto fail;
+    }
+    if (PyList_GET_SIZE(pushes) > 0) {
+        PyObject *first = PyList_GET_ITEM(pushes, 0);
+        if (!PyTuple_Check(first) || PyTuple_GET_SIZE(first) != 2) {
+            PyErr_SetString(PyExc_TypeError, "a push must be a tuple (cycle, force)");
+            goto fail;
+        }
+        int due = PyObject_RichCompareBool(PyTuple_GET_ITEM(first, 0), k_obj, Py_EQ);
+        if (due < 0)
+            goto fail;
+        if (due) {
+            PyObject *item, *zero = own(&o, PyLong_FromLong(0));
+            if (!zero || !(item = own(&o, PyObject_CallMethodOneArg(pushes, a_pop, zero))))
+                goto fail;
+            if (!own(&o, PyObject_CallMethodOneArg(sim, a_push, PyTuple_GET_ITEM(item, 1))))
+                goto fail;
+        }
+    }
+    GET(nsub_obj, sim, substeps);
+    long nsub = PyLong_AsLong(nsub_obj);
+    if (nsub == -1 && PyErr_Occurred())
+        goto fail;
+    t0 = now_ns();
+    for (long i = 0; i < nsub; i++) {
+        PyObject *r = PyObject_Vectorcall(pb_step, &cid, 0, kw_cid);
+        if (!r)
+            goto fail;
+        Py_DECREF(r);
+    }
+    physics_ns = now_ns() - t0;
+    SET(trial, _sensors, Py_None);
+    long cycles = k + 1;
+    if (!(tmp = own(&o, PyLong_FromLong(cycles))))
+        goto fail;
+    SET(trial, cycles, tmp);
+
+    /* NaoSim.base, then after_physics */
+    PyObject *call_args[2] = {robot, cid}, *pose, *vel;
+    if (!(pose = own(&o, PyObject_Vectorcall(pb_pose, call_args, 1, kw_cid))) ||
+        !(vel = own(&o, PyObject_Vectorcall(pb_velocity, call_args, 1, kw_cid))))
+        goto fail;
+    if (!PyTuple_Check(pose) || PyTuple_GET_SIZE(pose) != 2 || !PyTuple_Check(vel) ||
+        PyTuple_GET_SIZE(vel) != 2) {
+        PyErr_SetString(PyExc_TypeError, "pybullet's base reads must be pairs");
+        goto fail;
+    }
+    PyObject *pos = PyTuple_GET_ITEM(pose, 0), *orn = PyTuple_GET_ITEM(pose, 1);
+    PyObject *lin = PyTuple_GET_ITEM(vel, 0), *ang = PyTuple_GET_ITEM(vel, 1);
+    if (!(tmp = own(&o, PyTuple_Pack(4, pos, orn, lin, ang))))
+        goto fail;
+    SET(trial, base, tmp);
+    PyObject *lin_prev, *last_pos, *issued, *gyro_int, *x0, *y0, *consts, *after;
+    GET(lin_prev, trial, lin_now);
+    SET(trial, lin_prev, lin_prev);
+    SET(trial, lin_now, lin);
+    GET(last_pos, trial, last_finite_pos);
+    GET(issued, trial, _issued);
+    GET(gyro_int, trial, gyro_int);
+    GET(x0, trial, x0);
+    GET(y0, trial, y0);
+    GET(consts, trial, _consts);
+    PyObject *after_args[12] = {pos, orn, lin, ang, lin_prev, last_pos,
+                                issued, gyro_int, other, x0, y0, consts};
+    if (!(after = own(&o, after_physics(NULL, after_args, 12))))
+        goto fail;
+    /* (status, axes, gyro_int, accel, pos, issued, increments) */
+    long status = PyLong_AsLong(PyTuple_GET_ITEM(after, 0));
+    SET(trial, axes, PyTuple_GET_ITEM(after, 1));
+    SET(trial, gyro_int, PyTuple_GET_ITEM(after, 2));
+    SET(trial, accel_world, PyTuple_GET_ITEM(after, 3));
+    pos = PyTuple_GET_ITEM(after, 4);
+    SET(trial, _issued, PyTuple_GET_ITEM(after, 5));
+    if (status) {
+        SET(trial, fell, Py_True);
+        SET(trial, done, Py_True);
+        SET(trial, blowup, status == 2 ? Py_True : Py_False);
+        PyObject *trial_dt;
+        GET(trial_dt, trial, dt);
+        double dt;
+        DOUBLE(dt, trial_dt);
+        if (!(tmp = own(&o, PyFloat_FromDouble((double)cycles * dt))))
+            goto fail;
+        SET(trial, fall_time, tmp);
+    } else {
+        SET(trial, last_finite_pos, pos);
+    }
+    SET(trial, pos, pos);
+    PyObject *n_cycles;
+    GET(n_cycles, trial, n_cycles);
+    long n = PyLong_AsLong(n_cycles);
+    if (n == -1 && PyErr_Occurred())
+        goto fail;
+    if (cycles >= n)
+        SET(trial, done, Py_True);
+    result = PyTuple_GET_ITEM(after, 6);
+    Py_INCREF(result);
+fail:
+    for (int i = 0; i < o.n; i++)
+        Py_DECREF(o.refs[i]);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"targets", (PyCFunction)(void (*)(void))targets, METH_FASTCALL, targets_doc},
     {"pd", (PyCFunction)(void (*)(void))pd, METH_FASTCALL, pd_doc},
@@ -629,6 +1047,8 @@ static PyMethodDef methods[] = {
      after_physics_doc},
     {"residual_action", (PyCFunction)(void (*)(void))residual_action, METH_FASTCALL,
      residual_action_doc},
+    {"trial_cycle", (PyCFunction)(void (*)(void))trial_cycle, METH_FASTCALL, trial_cycle_doc},
+    {"cycle_times", cycle_times, METH_NOARGS, cycle_times_doc},
     {NULL, NULL, 0, NULL},
 };
 
@@ -678,6 +1098,9 @@ PyMODINIT_FUNC PyInit__cycle(void)
     s_gyro = PyUnicode_InternFromString("reward_gyro");
     s_fall = PyUnicode_InternFromString("reward_fall");
     if (!s_forward || !s_drift || !s_gyro || !s_fall)
+        return NULL;
+    if (!(s_left = PyUnicode_InternFromString("L")) || !(s_right = PyUnicode_InternFromString("R"))
+        NAMES(INTERN))
         return NULL;
     return PyModule_Create(&moduledef);
 }

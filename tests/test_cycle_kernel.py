@@ -368,3 +368,71 @@ def test_constants_as_packed_bytes_are_the_same_floats() -> None:
     assert bits(kernel.pd(t, t0, q, qd, packed(p), packed(d), 0.02, 6.0)) == bits(as_lists)
     with pytest.raises(TypeError, match="p_gain"):
         kernel.pd(t, t0, q, qd, packed(p[:21]), packed(d), 0.02, 6.0)
+
+
+@needs_kernel
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {},
+        # falls (rough floor, no reflex), pushes, randomized physics
+        {
+            "terrain": "rough",
+            "terrain_amplitude": 0.02,
+            "push_impulse": 6.0,
+            "push_count": 2,
+            "fall_penalty": 1.5,
+            "randomize_friction": (0.6, 1.0),
+            "randomize_mass": (0.9, 1.1),
+        },
+        # the paper's two ablations
+        {"touch_feedback": False, "stride_update": False},
+    ],
+    ids=["flat", "rough-push-randomized", "ablations"],
+)
+def test_compiled_trial_is_the_pure_python_one(monkeypatch, kwargs) -> None:
+    """NaoWalk-v0 trials through the compiled cycle (trial_cycle): rewards, info, bit for bit."""
+    rng = np.random.default_rng(4)
+    actions = [from_dict(DEFAULT_GAIT)] + [rng.uniform(-1, 1, 17) for _ in range(2)]
+
+    def trials(compiled: bool) -> tuple[list[float], list[dict]]:
+        env = gym.make("NaoWalk-v0", trial_seconds=4.0, **kwargs)
+        rewards, infos = [], []
+        for seed, action in enumerate(actions):
+            env.reset(seed=seed)
+            _, r, _, _, info = env.step(action.astype(np.float32))
+            # the compiled cycle ran where it applies, and only then
+            assert (env.unwrapped.trial._cycle_c is not None) == compiled
+            rewards.append(r)
+            infos.append(info)
+        env.close()
+        return rewards, infos
+
+    fast = trials(True)
+    monkeypatch.setattr(cycle_kernel, "KERNEL", None)
+    slow = trials(False)
+    assert bits(fast[0]) == bits(slow[0])
+    assert repr(fast[1]) == repr(slow[1])
+    assert any(info["fell"] for info in fast[1]) or not kwargs.get("terrain")
+
+
+@needs_kernel
+def test_compiled_cycle_only_for_the_paper_controller_and_its_errors() -> None:
+    """Torso feedback runs the Python cycle; a finished trial and a bad residual are refused."""
+    env = gym.make("NaoWalkResidual-v0", trial_seconds=0.04, reflex_threshold=1.2)
+    env.reset(seed=0)
+    assert env.unwrapped.trial._cycle_c is None  # the reflex reads the torso
+    env.close()
+    env = gym.make("NaoWalkResidual-v0", trial_seconds=0.04)
+    env.reset(seed=0)
+    trial = env.unwrapped.trial
+    assert trial._cycle_c is kernel.trial_cycle
+    with pytest.raises(TypeError, match="residual"):
+        trial.cycle([0.0] * 3)
+    trial.cycle(None)
+    trial.cycle([0.0] * 13)
+    assert trial.done and trial.cycles == 2
+    with pytest.raises(RuntimeError, match="reset it first"):
+        trial.cycle(None)
+    env.close()
