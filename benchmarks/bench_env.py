@@ -60,19 +60,14 @@ def run(repeats: int, seed: int, env_kwargs: dict, action=None) -> dict[str, flo
         recorded.append(list(u))  # the trial sends a list of floats
         send(u)
 
-    # the commands, recorded once through the Python cycle (the compiled one, which the
-    # timed trials run where it applies, sends the same bits: tests/test_cycle_kernel.py)
-    sim.command = recording_command
-    compiled, env.trial._trial_cycle = env.trial._trial_cycle, None
-    env.reset(seed=seed)
-    env.step(action)
-    sim.command = send
-    env.trial._trial_cycle = compiled
     rows = []
     for _ in range(repeats):
+        recorded.clear()
+        sim.command = recording_command
         env.reset(seed=seed)
         with _Clock() as t_env:
             _, _, _, _, info = env.step(action)
+        sim.command = send
 
         # raw replay of the same commands from the same start state
         env.reset(seed=seed)

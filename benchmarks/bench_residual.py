@@ -50,7 +50,7 @@ import pybullet as p
 from bench_env import _Clock
 
 import nao_walk_env  # noqa: F401  (registers the envs)
-from nao_walk_env import cycle_kernel, nao_walk_residual_v0
+from nao_walk_env import nao_walk_residual_v0
 from nao_walk_env.controller import CPGController
 
 
@@ -116,15 +116,12 @@ def run(
         send(cmd)
 
     sim.command = recording_command
-    trial = env.unwrapped.trial
-    compiled, trial._trial_cycle = trial._trial_cycle, None  # the Python cycle calls command
     env.reset(seed=seed)
     while True:
         _, _, term, trunc, info = env.step(zero)
         if term or trunc:
             break
     sim.command = send
-    trial._trial_cycle = compiled  # the same bits (tests/test_cycle_kernel.py)
     n = len(recorded)
     # the replays run in PyBullet clients of their own, so that the runs can interleave
     replay_envs = [gym.make("NaoWalkResidual-v0", **env_kwargs) for _ in range(3)]
@@ -147,10 +144,10 @@ def run(
         advance(substeps)
         physics["env"].append(ns() - t)
 
-    def env_run(e: gym.Env = env) -> Iterator[None]:
-        e.reset(seed=seed)  # timed, part of the episode
+    def env_run() -> Iterator[None]:
+        env.reset(seed=seed)  # timed, part of the episode
         for k in range(1, n + 1):
-            e.step(zero)
+            env.step(zero)
             if k % segment == 0 and k < n:
                 yield
 
@@ -188,13 +185,6 @@ def run(
                 yield
 
     times: dict[str, list[_Clock]] = {"env": [], "raw": [], "reads": [], "minimal": []}
-    # with the compiled cycle: the same env running the Python cycle, a fifth run (the
-    # compiled cycle's gain measured in the same interleaving, not across runs)
-    env_py = None
-    if compiled is not None:
-        env_py = gym.make("NaoWalkResidual-v0", **env_kwargs)
-        env_py.unwrapped.trial._trial_cycle = None
-        times["python"] = []
     sim.advance = timed_advance
     for _ in range(repeats):
         runs = {
@@ -203,8 +193,6 @@ def run(
             "reads": raw_run(replay_envs[1], True),
             "minimal": minimal_run(),
         }
-        if env_py is not None:
-            runs["python"] = env_run(env_py)
         next(runs["raw"])
         next(runs["reads"])
         next(runs["minimal"])
@@ -220,15 +208,13 @@ def run(
     del sim.advance  # the class's method again
     out: dict[str, Any] = {"steps": n, "sim_s": info["sim_time_s"]}
     for key, ts in physics.items():
-        if not ts:  # the env's cycle is compiled: its physics is not timed alone
-            continue
         out[f"{key}_physics_us"] = (statistics.median(ts) / 1e3, statistics.mean(ts) / 1e3)
     for key, ts in times.items():
         for kind in ("cpu", "wall"):
             out[f"{key}_{kind}"] = statistics.median(getattr(t, kind) for t in ts)
     if parts:
         out["parts"] = time_parts(env, seed, repeats)
-    for e in [env, *replay_envs] + ([env_py] if env_py is not None else []):
+    for e in [env, *replay_envs]:
         e.close()
     return out
 
@@ -237,18 +223,12 @@ def time_parts(env: gym.Env, seed: int, episodes: int) -> dict[str, float]:
     """Median wall time (us) of each piece of a step, timed in place over ``episodes`` episodes.
 
     ``perf_counter_ns`` around every call of the pieces (its cost, about
-    0.1 us a call, is included in the outer pieces). With the compiled cycle
-    (``nao_walk_env._cycle.trial_cycle``) the controller, the command, the
-    physics and the base reads run inside one call: the kernel times its
-    command and physics itself (``cycle_times``), the rest of the call is
-    one piece.
+    0.1 us a call, is included in the outer pieces).
     """
     u = env.unwrapped
     sim, trial = u.sim, u.trial
     samples: dict[str, list[int]] = {}
     clock = time.perf_counter_ns
-    compiled = trial._trial_cycle is not None
-    kernel = cycle_kernel.KERNEL
 
     def timed(name: str, f: Callable[..., Any]) -> Callable[..., Any]:
         calls = samples.setdefault(name, [])
@@ -261,31 +241,9 @@ def time_parts(env: gym.Env, seed: int, episodes: int) -> dict[str, float]:
 
         return call
 
-    cycle = trial.cycle
-    if compiled:
-        commands, physics = samples.setdefault("command", []), samples.setdefault("advance", [])
-        rest = samples.setdefault("cycle rest", [])
-        whole = samples.setdefault("cycle", [])
-
-        def timed_cycle(residual: list[float] | None = None) -> dict[str, float]:
-            t = clock()
-            inc = cycle(residual)
-            spent = clock() - t
-            whole.append(spent)
-            command_ns, physics_ns = kernel.cycle_times()
-            commands.append(command_ns)
-            physics.append(physics_ns)
-            rest.append(spent - command_ns - physics_ns)
-            return inc
-
-        trial.cycle = timed_cycle
-        instance = [(sim, "joint_lists"), (sim, "contacts")]
-        shared = [(nao_walk_residual_v0, "check_action")]
-    else:
-        instance = [(sim, n) for n in ("joint_lists", "contacts", "base", "command", "advance")]
-        instance += [(trial, "cycle")]
-        shared = [(CPGController, "step_list"), (nao_walk_residual_v0, "check_action")]
-    instance += [(u, "_observation"), (u, "step")]
+    instance = [(sim, n) for n in ("joint_lists", "contacts", "base", "command", "advance")]
+    instance += [(trial, "cycle"), (u, "_observation"), (u, "step")]
+    shared = [(CPGController, "step_list"), (nao_walk_residual_v0, "check_action")]
     saved = [getattr(obj, name) for obj, name in shared]
     action_c = u._action_c  # the compiled action check, if built (else check_action runs)
     try:
@@ -297,40 +255,29 @@ def time_parts(env: gym.Env, seed: int, episodes: int) -> dict[str, float]:
     finally:
         for obj, name in instance:
             delattr(obj, name)  # the class's method again
-        if compiled:
-            del trial.cycle
         for (obj, name), f in zip(shared, saved, strict=True):
             setattr(obj, name, f)
         u._action_c = action_c
     m = {k: statistics.median(v) / 1e3 for k, v in samples.items()}
-    # the observation reads the next cycle's joints and contacts
-    out = {
+    reads = m["joint_lists"] + m["contacts"] + m["base"]
+    return {
         "gymnasium wrappers": m["wrapped"] - m["step"],
         "action check": m["check_action"],
+        "controller": m["step_list"],
+        # the observation reads the next cycle's joints and contacts
         "observation (besides its reads)": m["_observation"] - m["joint_lists"] - m["contacts"],
+        "trial and step() bookkeeping": m["step"]
+        - m["check_action"]
+        - m["_observation"]
+        - m["advance"]
+        - m["step_list"]
+        - m["command"]
+        - m["base"],
+        "sensor reads (joints, contacts, base)": reads,
+        "command (also in the raw replay)": m["command"],
+        "all but the physics": m["wrapped"] - m["advance"],
+        "physics substeps": m["advance"],
     }
-    if compiled:
-        out["compiled cycle (controller, base reads, trial)"] = m["cycle rest"]
-        out["step() besides the cycle and observation"] = (
-            m["step"] - m["check_action"] - m["_observation"] - m["cycle"]
-        )
-        out["sensor reads (joints, contacts)"] = m["joint_lists"] + m["contacts"]
-    else:
-        out["controller"] = m["step_list"]
-        out["trial and step() bookkeeping"] = (
-            m["step"]
-            - m["check_action"]
-            - m["_observation"]
-            - m["advance"]
-            - m["step_list"]
-            - m["command"]
-            - m["base"]
-        )
-        out["sensor reads (joints, contacts, base)"] = m["joint_lists"] + m["contacts"] + m["base"]
-    out["command (also in the raw replay)"] = m["command"]
-    out["all but the physics"] = m["wrapped"] - m["advance"]
-    out["physics substeps"] = m["advance"]
-    return out
 
 
 def time_without_physics(env: gym.Env, seed: int, episodes: int) -> tuple[float, float]:
@@ -341,11 +288,11 @@ def time_without_physics(env: gym.Env, seed: int, episodes: int) -> tuple[float,
     the physics does to the rest of the cycle through the caches.
     """
     sim = env.unwrapped.sim
-    substeps, sim.substeps = sim.substeps, 0  # no physics step, in either cycle
+    sim.advance = lambda substeps=None: None
     try:
         off = _step_times(env, seed, episodes)
     finally:
-        sim.substeps = substeps
+        del sim.advance  # the class's method again
     on = _step_times(env, seed, episodes)
     return statistics.median(off) / 1e3, statistics.median(on) / 1e3
 
@@ -386,10 +333,8 @@ def main() -> None:
           f"median of {args.repeats} repeats, interleaved by {args.segment} cycles")  # fmt: skip
     print(f"{'':22s}{'cpu ms':>10s}{'wall ms':>10s}")
     labels = (("env episode", "env"), ("raw replay", "raw"), ("raw + reads", "reads"),
-              ("minimal env", "minimal"), ("env, Python cycle", "python"))  # fmt: skip
+              ("minimal env", "minimal"))  # fmt: skip
     for label, key in labels:
-        if key + "_cpu" not in r:
-            continue
         print(f"{label:22s}{r[key + '_cpu'] * 1e3:10.1f}{r[key + '_wall'] * 1e3:10.1f}")
     for kind in ("cpu", "wall"):
         env_t, raw_t, reads_t = r[f"env_{kind}"], r[f"raw_{kind}"], r[f"reads_{kind}"]
@@ -397,12 +342,9 @@ def main() -> None:
               f"env overhead {(env_t - raw_t) / n * 1e6:.0f} us/step; "
               f"floor raw / (raw + reads) {raw_t / reads_t:.3f}; "
               f"raw / minimal env {raw_t / r[f'minimal_{kind}']:.3f}")  # fmt: skip
-        if f"python_{kind}" in r:
-            print(f"[{kind}] raw / env with the Python cycle {raw_t / r[f'python_{kind}']:.3f}")
     print("physics substeps per step, timed alone (us, median / mean): " + ", ".join(
         f"{label} {r[key + '_physics_us'][0]:.1f} / {r[key + '_physics_us'][1]:.1f}"
         for label, key in (("env", "env"), ("raw", "raw"), ("raw + reads", "reads"))
-        if key + "_physics_us" in r
     ))  # fmt: skip
     print(f"env steps per second {n / r['env_wall']:.0f} (wall), "
           f"{r['sim_s'] / r['env_wall']:.1f} simulated s per wall s")  # fmt: skip
@@ -415,7 +357,7 @@ def main() -> None:
         print("per step, timed in place (median wall us; the parts' medians need not add up):")
         parts = r["parts"]
         for label, us in parts.items():
-            print(f"  {label:48s}{us:8.1f}")
+            print(f"  {label:40s}{us:8.1f}")
         # the raw replay does the physics and the command; the env all of it
         physics, command = parts["physics substeps"], parts["command (also in the raw replay)"]
         ratio = (physics + command) / (physics + parts["all but the physics"])

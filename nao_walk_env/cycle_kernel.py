@@ -5,11 +5,7 @@ step, the trial's bookkeeping after the physics (:func:`nao_walk_env.trial.after
 the loops over the sensor reads (:meth:`NaoSim.joint_lists`, :meth:`NaoSim.contacts`),
 the residual env's action check and its observation do, with the same IEEE
 operations in the same order, so the same bits (``tests/test_cycle_kernel.py``);
-only faster (BENCHMARKS.md, "Residual env against raw physics"). For the
-paper's controller (no torso feedback, the cosine stance profile) a whole
-:meth:`nao_walk_env.trial.Trial.cycle` runs as one call, ``trial_cycle``:
-the same steps as the Python method, which stays the reference and runs
-for every other controller. ``setup.py``
+only faster (BENCHMARKS.md, "Residual env against raw physics"). ``setup.py``
 builds it when a C compiler is at hand; otherwise, or with the environment
 variable ``NAO_WALK_PURE_PYTHON`` set, :data:`KERNEL` is None and the Python runs.
 Read at construction: a controller, sim, trial or env built after ``KERNEL``

@@ -5,12 +5,7 @@ per :meth:`Trial.cycle` it reads the sensors, runs the controller (optionally
 with a policy's residuals), sends the commands, applies a due push, advances
 the physics and updates the running totals of the reward terms, the fall and
 blow-up detection. ``NaoWalk-v0`` runs all cycles in one ``step()``;
-``NaoWalkResidual-v0`` runs one per ``step()``. For the paper's controller
-(no torso feedback, the cosine stance profile) the compiled module runs the
-whole of :meth:`Trial.cycle` as one call (``nao_walk_env._cycle.trial_cycle``:
-the same steps, the same bits, ``tests/test_cycle_kernel.py``); this Python
-is the reference and runs for every other controller, or when the module is
-not built.
+``NaoWalkResidual-v0`` runs one per ``step()``.
 
 Fall rules (checked after every cycle): a physics blow-up (non-finite torso
 position or roll rate, or speeds of 50 m/s or rad/s) ends the trial with the
@@ -33,11 +28,9 @@ from typing import Any
 
 from nao_walk_env import cycle_kernel
 from nao_walk_env.controller import CPGController
-from nao_walk_env.cpg import PhaseOscillators
 from nao_walk_env.fitness import reward_terms
 from nao_walk_env.heading import rotation_rate
 from nao_walk_env.robot import GRAVITY, NaoSim, torso_axes
-from nao_walk_env.stride import StrideRule
 
 #: m/s or rad/s: no walking robot gets near; beyond it the physics blew up.
 BLOWUP_SPEED = 50.0
@@ -78,8 +71,6 @@ class Trial:
         self.done = True
         kernel = cycle_kernel.KERNEL  # compiled if built: the same bits
         self._after_physics = after_physics if kernel is None else kernel.after_physics
-        self._trial_cycle = None if kernel is None else kernel.trial_cycle
-        self._cycle_c = None  # set per trial: the compiled cycle, where it applies
 
     def reset(
         self, ctrl: CPGController, pushes: list[tuple[int, tuple[float, float, float]]]
@@ -91,20 +82,6 @@ class Trial:
         """
         self.ctrl = ctrl
         self.pushes = list(pushes)
-        # the whole cycle compiled (the same bits) for the paper's controller: no torso
-        # feedback, the cosine stance profile, the classes it reads as they are here
-        self._cycle_c = (
-            self._trial_cycle
-            if self._trial_cycle is not None
-            and type(ctrl) is CPGController
-            and type(ctrl.cpg) is PhaseOscillators
-            and type(ctrl.stride) is StrideRule
-            and type(self.sim) is NaoSim
-            and not ctrl.uses_torso
-            and ctrl._targets_c is not None
-            and ctrl.cpg._step_c is not None
-            else None
-        )
         pos0, orn, lin, ang = self.sim.base()
         self.x0, self.y0 = pos0[0], pos0[1]
         self.pos = self.last_finite_pos = pos0
@@ -154,8 +131,6 @@ class Trial:
             the term's total now minus the increments issued before, so their
             running sums track :meth:`terms` to rounding, without drift.
         """
-        if self._cycle_c is not None:
-            return self._cycle_c(self, residual)  # this method's steps, compiled
         if self.done:
             raise RuntimeError("the trial is over: reset it first")
         sim, dt = self.sim, self.dt
