@@ -20,6 +20,7 @@ from nao_walk_env import camera
 from nao_walk_env.controller import CPGController
 from nao_walk_env.robot import DEFAULT_TORQUE_LIMIT, NaoSim
 from nao_walk_env.stance_profile import STANCE_PROFILES
+from nao_walk_env.stride_reflex import check_landing_window
 from nao_walk_env.trial import Trial
 
 
@@ -99,6 +100,8 @@ class NaoWalkBase(gym.Env):
         reflex_threshold: float = 0.0,
         reflex_stride: float = 0.03,
         reflex_tau: float = 0.6,
+        reflex_landing_window: tuple[float, float] | None = None,
+        reflex_landing_after: float = 1.0,
         reset_noise: float = 0.01,
         terrain: str = "flat",
         terrain_amplitude: float = 0.02,
@@ -145,6 +148,7 @@ class NaoWalkBase(gym.Env):
             "ankle_gain": ankle_gain,
             "reflex_threshold": reflex_threshold,
             "reflex_stride": reflex_stride,
+            "reflex_landing_after": reflex_landing_after,
         }
         for name, v in nonneg.items():
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
@@ -198,6 +202,13 @@ class NaoWalkBase(gym.Env):
         self.heading_gain, self.ankle_gain = float(heading_gain), float(ankle_gain)
         self.reflex_threshold = float(reflex_threshold)
         self.reflex_stride, self.reflex_tau = float(reflex_stride), float(reflex_tau)
+        self.reflex_landing_window = check_landing_window(reflex_landing_window)
+        if self.reflex_landing_window is not None and not self.reflex_threshold > 0.0:
+            raise ValueError(
+                "reflex_landing_window is a trigger of the stride reflex: it needs "
+                "reflex_threshold > 0"
+            )
+        self.reflex_landing_after = float(reflex_landing_after)
         self.reset_noise = float(reset_noise)
         self.terrain = terrain
         self.terrain_seed = None if terrain_seed is None else int(terrain_seed)
@@ -326,6 +337,8 @@ class NaoWalkBase(gym.Env):
             reflex_threshold=self.reflex_threshold,
             reflex_stride=self.reflex_stride,
             reflex_tau=self.reflex_tau,
+            reflex_landing_window=self.reflex_landing_window,
+            reflex_landing_after=self.reflex_landing_after,
         )
         self.trial.reset(ctrl, self._pushes)
 

@@ -109,6 +109,9 @@ class CPGController:
         reflex caps the stride at ``reflex_stride`` (m) for the rest of the
         trial, its moving average over ``reflex_tau`` (s),
         :mod:`nao_walk_env.stride_reflex`; 0 is off.
+    :param reflex_landing_window: ``(low, high)`` landing offsets (rad) outside
+        which a landing after ``reflex_landing_after`` (s) also fires the
+        reflex (:mod:`nao_walk_env.stride_reflex`); None: off.
     """
 
     def __init__(
@@ -127,6 +130,8 @@ class CPGController:
         reflex_threshold: float = 0.0,
         reflex_stride: float = 0.03,
         reflex_tau: float = 0.6,
+        reflex_landing_window: tuple[float, float] | None = None,
+        reflex_landing_after: float = 1.0,
     ) -> None:
         p = np.asarray(params, dtype=np.float64)
         self.params = p
@@ -163,7 +168,14 @@ class CPGController:
         if not (math.isfinite(reflex_threshold) and reflex_threshold >= 0.0):
             raise ValueError(f"reflex_threshold must be >= 0, got {reflex_threshold!r}")
         self.reflex = (
-            StrideReflex(reflex_threshold, reflex_stride, reflex_tau, self.dt)
+            StrideReflex(
+                reflex_threshold,
+                reflex_stride,
+                reflex_tau,
+                self.dt,
+                reflex_landing_window,
+                reflex_landing_after,
+            )
             if reflex_threshold > 0.0
             else None
         )
@@ -351,6 +363,13 @@ class CPGController:
                     self.touchdowns[leg] += 1
                     self.touchdown_order.append("LR"[leg])
                     self.stride.touchdown()
+                    reflex = self.reflex
+                    if (
+                        reflex is not None
+                        and reflex.landing_window is not None
+                        and reflex.landing(self.cpg.touch_offset(leg))
+                    ):
+                        self.stride.cap(reflex.stride)  # the landing-phase trigger
                     if self.touch_feedback:
                         self.cpg.touch(leg)
                 else:

@@ -120,9 +120,13 @@ class PhaseOscillators:
             w + k31 * sin(p3 - p1 + d31) + k32 * sin(p3 - p2 + d32),
         ]
 
+    def touch_offset(self, leg: int) -> float:
+        """The phase of ``leg`` (0 left, 1 right) from ``phi_touch``, in ``[-pi, pi)`` (rad)."""
+        return wrap(self.phi[leg + 1] - self.phi_touch + math.pi) - math.pi
+
     def in_touch_window(self, leg: int) -> bool:
         """Whether a contact of ``leg`` (0 left, 1 right) now would be a landing."""
-        off = wrap(self.phi[leg + 1] - self.phi_touch + math.pi) - math.pi  # in [-pi, pi)
+        off = self.touch_offset(leg)
         return self.touch_window[0] <= off < self.touch_window[1]
 
     def touch(self, leg: int) -> None:

@@ -116,6 +116,8 @@ shorter trials itself; for trials longer than 10 s pass
 | ``reflex_threshold`` | 0.0 | rad^2/s^2 | yaw-rate energy firing the stride reflex; 0: off (*) |
 | ``reflex_stride`` | 0.03 | m | stride cap once the reflex fired (*) |
 | ``reflex_tau`` | 0.6 | s | time constant of the reflex's yaw-rate energy (*) |
+| ``reflex_landing_window`` | None | rad | ``(low, high)``; a landing outside fires the reflex (*) |
+| ``reflex_landing_after`` | 1.0 | s | landings before this time do not fire the reflex (*) |
 | ``reset_noise`` | 0.01 | rad | joint angle noise at reset (uniform half-width) |
 | ``terrain`` | "flat" | | ``"flat"`` or ``"rough"`` (heightfield) |
 | ``terrain_amplitude`` | 0.02 | m | height range of the rough terrain (0.05 m cells) |

@@ -67,6 +67,8 @@ than the feet touching the ground, or a physics blow-up (non-finite or
 | ``reflex_threshold`` | 0.0 | rad^2/s^2 | yaw-rate energy firing the stride reflex; 0: off (*) |
 | ``reflex_stride`` | 0.03 | m | stride cap once the reflex fired (*) |
 | ``reflex_tau`` | 0.6 | s | time constant of the reflex's yaw-rate energy (*) |
+| ``reflex_landing_window`` | None | rad | ``(low, high)``; a landing outside fires the reflex (*) |
+| ``reflex_landing_after`` | 1.0 | s | landings before this time do not fire the reflex (*) |
 | ``reset_noise`` | 0.01 | rad | joint angle noise at reset (uniform half-width) |
 | ``terrain`` | "flat" | | ``"flat"`` or ``"rough"`` (heightfield) |
 | ``terrain_amplitude`` | 0.02 | m | height range of the rough terrain (0.05 m cells) |
@@ -93,7 +95,9 @@ controller, bit for bit): :mod:`nao_walk_env.stance_profile`,
 extensions (beyond the paper)" and "A stride reflex". With the reflex on,
 the trial's summary in ``info`` also holds ``reflex_fired``,
 ``reflex_time_s`` (when it fired; 0.0 if it did not) and
-``reflex_peak_energy`` (the largest yaw-rate energy of the trial, rad^2/s^2).
+``reflex_peak_energy`` (the largest yaw-rate energy of the trial, rad^2/s^2);
+with ``reflex_landing_window`` also ``reflex_by_landing`` (whether a landing,
+not the yaw-rate energy, fired it).
 
 (**) Only with the per-reset rough floors (``terrain="rough"``,
 ``terrain_seed=None``): see "Rough terrain".

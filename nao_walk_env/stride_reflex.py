@@ -28,6 +28,20 @@ flat ground; over 12 flat and 12 rough 1 cm training episodes its energy
 (``tau`` 0.6 s) separated the floors from 1.5-3 s on, 1-5 s before the
 rough-floor falls (BENCHMARKS.md, "A stride reflex").
 
+**A second, earlier trigger: the landing phase** (optional, ``landing_window``).
+At every landing (a touchdown inside the touch window, eq. (2)) the CPG knows
+how far the leg's phase is from ``phi_touch`` when the foot actually lands:
+the *landing offset* ``wrap(phi_i - phi_touch + pi) - pi`` (rad), the jump
+the touch reset is about to make. On flat ground the walk is periodic and the
+offset settles near one value (about 0.93 rad for the default gait, with
+excursions to 0.45-1.3 in its start-up and its rare phase slips); on a rough
+floor every landing meets a different height, and offsets below 0.4 or above
+1.5 appear within a few steps of leaving the start pad, typically 0.7-0.9 s
+before the yaw-rate energy passes its threshold (BENCHMARKS.md, "A stride
+reflex"). The reflex also fires at the first landing after ``landing_after``
+seconds whose offset lies outside ``landing_window = (low, high)``; the latch
+and the cap are the same.
+
 Units: rad/s, s, m.
 """
 
@@ -44,9 +58,21 @@ class StrideReflex:
     :param tau: time constant of the moving average (s, > 0; below ``dt`` it
         is ``dt``: the last cycle's square).
     :param dt: control cycle (s).
+    :param landing_window: ``(low, high)`` landing offsets (rad, low < high) outside
+        which a landing fires the reflex; None: the yaw trigger only.
+    :param landing_after: trial time (s, >= 0) before which landings do not fire it
+        (the start pad and the gait's start-up).
     """
 
-    def __init__(self, threshold: float, stride: float, tau: float, dt: float) -> None:
+    def __init__(
+        self,
+        threshold: float,
+        stride: float,
+        tau: float,
+        dt: float,
+        landing_window: tuple[float, float] | None = None,
+        landing_after: float = 1.0,
+    ) -> None:
         for name, v, low, kind in (
             ("reflex_threshold", threshold, 0.0, "positive"),
             ("reflex_stride", stride, None, "non-negative"),
@@ -60,6 +86,15 @@ class StrideReflex:
         self.tau = float(tau)
         self.dt = float(dt)
         self._k = min(1.0, self.dt / self.tau)
+        self.landing_window = check_landing_window(landing_window)
+        ok = isinstance(landing_after, (int, float)) and not isinstance(landing_after, bool)
+        if not (ok and math.isfinite(landing_after) and landing_after >= 0.0):
+            raise ValueError(
+                f"reflex_landing_after must be a non-negative number, got {landing_after!r}"
+            )
+        self.landing_after = float(landing_after)
+        # landings in cycles (1-based, as update counts them) after this one can fire it
+        self._after_cycle = int(round(self.landing_after / self.dt))
         self.reset()
 
     def reset(self) -> None:
@@ -71,6 +106,8 @@ class StrideReflex:
         self.cycles = 0
         #: the cycle count at which the reflex fired (None: not yet)
         self.fired_cycle: int | None = None
+        #: whether a landing (not the yaw-rate energy) fired it
+        self.fired_by_landing = False
 
     def update(self, yaw_rate: float) -> bool:
         """One cycle's torso-frame z rate (rad/s) in; whether the reflex is on."""
@@ -83,7 +120,41 @@ class StrideReflex:
             self.fired_cycle = self.cycles
         return self.fired
 
+    def landing(self, offset: float) -> bool:
+        """A landing's offset from ``phi_touch`` (rad, in [-pi, pi)) in; whether the reflex is on.
+
+        Called at each landing of the cycle, after :meth:`update`.
+        """
+        window = self.landing_window
+        if (
+            not self.fired
+            and window is not None
+            and self.cycles > self._after_cycle
+            and (offset < window[0] or offset > window[1])
+        ):
+            self.fired = self.fired_by_landing = True
+            self.fired_cycle = self.cycles
+        return self.fired
+
     @property
     def fired_time_s(self) -> float | None:
         """Trial time (s) at the end of the cycle in which the reflex fired, or None."""
         return None if self.fired_cycle is None else self.fired_cycle * self.dt
+
+
+def check_landing_window(value: object) -> tuple[float, float] | None:
+    """``reflex_landing_window`` as ``(low, high)`` floats (rad), or None; ``ValueError`` if bad."""
+    if value is None:
+        return None
+    try:
+        low, high = (float(v) for v in value)  # type: ignore[union-attr]
+    except (TypeError, ValueError) as e:
+        raise ValueError(
+            f"reflex_landing_window must be None or (low, high) in rad, got {value!r}"
+        ) from e
+    if not (math.isfinite(low) and math.isfinite(high) and -math.pi <= low < high <= math.pi):
+        raise ValueError(
+            f"reflex_landing_window must be (low, high) with -pi <= low < high <= pi, "
+            f"got {value!r}"
+        )
+    return low, high

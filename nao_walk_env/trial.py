@@ -220,6 +220,8 @@ class Trial:
             out["reflex_fired"] = fired is not None
             out["reflex_time_s"] = 0.0 if fired is None else float(fired)
             out["reflex_peak_energy"] = float(ctrl.reflex.peak)
+            if ctrl.reflex.landing_window is not None:
+                out["reflex_by_landing"] = ctrl.reflex.fired_by_landing
         return out
 
 

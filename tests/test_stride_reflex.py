@@ -126,9 +126,9 @@ def test_bad_reflex_keywords_fail_at_construction(kw):
             gym.make(env_id, **kw)
 
 
-def _trial(**kw):
+def _trial(seed: int = SEED, **kw):
     e = gym.make("NaoWalk-v0", **kw)
-    e.reset(seed=SEED)
+    e.reset(seed=seed)
     out = e.step(nao_walk_env.DEFAULT_ACTION)
     e.close()
     return out
@@ -237,3 +237,107 @@ def test_a_gated_policy_acts_only_after_the_reflex_fired():
         gym.make("NaoWalkResidual-v0", residual_after_reflex=True)
     with pytest.raises(ValueError, match="residual_after_reflex"):
         gym.make("NaoWalkResidual-v0", residual_after_reflex=1, **REFLEX)
+
+
+# -- the landing-phase trigger -------------------------------------------------------
+
+
+def test_touch_offset_is_the_phase_from_phi_touch_in_minus_pi_to_pi():
+    ctrl = _ctrl()
+    cpg = ctrl.cpg
+    cpg.phi = [0.0, 0.5, 2.0 * math.pi - 0.25]
+    assert cpg.touch_offset(0) == pytest.approx(0.5)
+    assert cpg.touch_offset(1) == pytest.approx(-0.25)
+    cpg.phi = [0.0, math.pi, 0.0]
+    assert cpg.touch_offset(0) == pytest.approx(-math.pi)  # [-pi, pi): pi wraps to -pi
+    assert cpg.in_touch_window(1) and not cpg.in_touch_window(0)
+
+
+def test_a_landing_outside_the_window_fires_after_landing_after():
+    r = StrideReflex(100.0, 0.02, 0.6, 0.02, landing_window=(0.4, 1.5), landing_after=0.1)
+    for _ in range(5):  # cycles 1-5: t <= 0.1 s, landings do not count yet
+        r.update(0.0)
+        assert r.landing(0.1) is False
+    r.update(0.0)  # cycle 6
+    assert r.landing(0.9) is False and r.landing(0.4) is False and r.landing(1.5) is False
+    assert r.landing(1.51) is True
+    assert r.fired and r.fired_by_landing and r.fired_cycle == 6
+    assert r.fired_time_s == pytest.approx(0.12)
+    r.update(0.0)
+    assert r.landing(0.9) is True  # latched
+    r.reset()
+    assert not r.fired and not r.fired_by_landing
+    # the yaw-rate energy firing first: not by a landing
+    r2 = StrideReflex(0.5, 0.02, 0.02, 0.02, landing_window=(0.4, 1.5), landing_after=0.0)
+    r2.update(1.0)
+    assert r2.fired and r2.landing(0.0) is True and not r2.fired_by_landing
+    # no window: landings never fire it
+    r3 = StrideReflex(100.0, 0.02, 0.6, 0.02)
+    r3.update(0.0)
+    assert r3.landing(-3.0) is False and not r3.fired
+
+
+@pytest.mark.parametrize(
+    "window",
+    [(1.0, 0.5), (0.5, 0.5), (math.nan, 1.0), (0.0, 4.0), (0.1, 0.2, 0.3), "ab", 1.0],
+)
+def test_bad_landing_windows_raise(window):
+    with pytest.raises(ValueError, match="reflex_landing_window"):
+        StrideReflex(1.0, 0.02, 0.6, 0.02, landing_window=window)
+    with pytest.raises(ValueError, match="reflex_landing_window"):
+        gym.make("NaoWalk-v0", reflex_threshold=1.6, reflex_landing_window=window)
+
+
+def test_landing_keywords_are_checked_at_construction():
+    with pytest.raises(ValueError, match="reflex_threshold > 0"):
+        gym.make("NaoWalkResidual-v0", reflex_landing_window=(0.45, 1.5))
+    with pytest.raises(ValueError, match="reflex_landing_after"):
+        gym.make("NaoWalk-v0", reflex_threshold=1.6, reflex_landing_after=-1.0)
+    with pytest.raises(ValueError, match="reflex_landing_after"):
+        StrideReflex(1.0, 0.02, 0.6, 0.02, landing_after=math.inf)
+
+
+def test_controller_caps_the_stride_at_a_landing_outside_the_window():
+    """Landings the CPG sees (contact after min_air_s, inside the touch window) feed the trigger."""
+    ctrl = _ctrl(
+        reflex_threshold=1e6, reflex_stride=0.02, reflex_landing_window=(-0.1, 0.1),
+        reflex_landing_after=0.0,
+    )  # fmt: skip
+    q = np.zeros(len(JOINT_NAMES))
+    torso = ((1.0, 0.0, 0.0), (0.0, 0.0, 1.0), (0.0, 0.0, 0.0))
+    ctrl.stride.alpha = 0.07
+    for _ in range(ctrl.min_air_cycles):  # the left foot in the air
+        ctrl.step(q, q, (False, True), torso=torso)
+    ctrl.cpg.phi[1] = ctrl.cpg.phi_touch + 0.5  # it lands 0.5 rad late: in the touch window
+    ctrl.step(q, q, (True, True), torso=torso)
+    assert ctrl.touchdowns[0] == 1
+    assert ctrl.reflex.fired and ctrl.reflex.fired_by_landing
+    assert ctrl.stride.alpha == 0.02 and ctrl.stride.alpha_max == 0.02
+
+
+LANDING = {**REFLEX, "reflex_stride": 0.02, "reflex_threshold": 1.6}
+#: train_seed(777, 0): a training floor on which the yaw-rate energy fires at 2.84 s
+#: and the walk falls; a landing outside (0.45, 1.5) fires the reflex at 1.52 s.
+LANDING_SEED = 1918414266
+
+
+def test_the_landing_trigger_fires_before_the_yaw_energy_on_a_rough_floor():
+    kw = {**ROUGH, **LANDING, "trial_seconds": 4.0}
+    yaw = _trial(LANDING_SEED, **kw)[4]
+    both = _trial(LANDING_SEED, **kw, reflex_landing_window=(0.45, 1.5))[4]
+    assert "reflex_by_landing" not in yaw
+    assert both["reflex_by_landing"] and both["reflex_fired"]
+    assert 1.0 < both["reflex_time_s"] < yaw["reflex_time_s"] - 1.0
+    # on flat ground this reset lands inside the window: the trial is the reflex's, bit for bit
+    flat0 = _trial(**LANDING, trial_seconds=4.0)
+    flat1 = _trial(**LANDING, reflex_landing_window=(0.45, 1.5), trial_seconds=4.0)
+    assert flat1[4].pop("reflex_by_landing") is False
+    assert flat0[1] == flat1[1] and flat0[4] == flat1[4]
+
+
+@pytest.mark.slow
+def test_the_landing_trigger_crosses_a_floor_the_yaw_reflex_falls_on():
+    yaw = _trial(LANDING_SEED, **ROUGH, **LANDING)[4]
+    both = _trial(LANDING_SEED, **ROUGH, **LANDING, reflex_landing_window=(0.45, 1.5))[4]
+    assert yaw["fell"] and not both["fell"]
+    assert both["final_stride_m"] == 0.02 and both["forward_distance_m"] > 0.7
