@@ -97,7 +97,8 @@ the trial's summary in ``info`` also holds ``reflex_fired``,
 ``reflex_time_s`` (when it fired; 0.0 if it did not) and
 ``reflex_peak_energy`` (the largest yaw-rate energy of the trial, rad^2/s^2);
 with ``reflex_landing_window`` also ``reflex_by_landing`` (whether a landing,
-not the yaw-rate energy, fired it).
+not the yaw-rate energy, fired it) and ``reflex_landing_range_rad`` (the lowest
+and highest landing offsets that counted without firing it, or None).
 
 (**) Only with the per-reset rough floors (``terrain="rough"``,
 ``terrain_seed=None``): see "Rough terrain".

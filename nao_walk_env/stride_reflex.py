@@ -108,6 +108,9 @@ class StrideReflex:
         self.fired_cycle: int | None = None
         #: whether a landing (not the yaw-rate energy) fired it
         self.fired_by_landing = False
+        #: the lowest and highest landing offsets (rad) that counted and did not fire it
+        #: (None: none yet): what a window must contain on flat ground
+        self.landing_range: tuple[float, float] | None = None
 
     def update(self, yaw_rate: float) -> bool:
         """One cycle's torso-frame z rate (rad/s) in; whether the reflex is on."""
@@ -126,14 +129,16 @@ class StrideReflex:
         Called at each landing of the cycle, after :meth:`update`.
         """
         window = self.landing_window
-        if (
-            not self.fired
-            and window is not None
-            and self.cycles > self._after_cycle
-            and (offset < window[0] or offset > window[1])
-        ):
+        if self.fired or window is None or self.cycles <= self._after_cycle:
+            return self.fired
+        if offset < window[0] or offset > window[1]:
             self.fired = self.fired_by_landing = True
             self.fired_cycle = self.cycles
+        else:
+            r = self.landing_range
+            self.landing_range = (
+                (offset, offset) if r is None else (min(r[0], offset), max(r[1], offset))
+            )
         return self.fired
 
     @property

@@ -222,6 +222,8 @@ class Trial:
             out["reflex_peak_energy"] = float(ctrl.reflex.peak)
             if ctrl.reflex.landing_window is not None:
                 out["reflex_by_landing"] = ctrl.reflex.fired_by_landing
+                r = ctrl.reflex.landing_range
+                out["reflex_landing_range_rad"] = None if r is None else [r[0], r[1]]
         return out
 
 

@@ -259,8 +259,11 @@ def test_a_landing_outside_the_window_fires_after_landing_after():
         r.update(0.0)
         assert r.landing(0.1) is False
     r.update(0.0)  # cycle 6
+    assert r.landing_range is None  # the early landings do not count
     assert r.landing(0.9) is False and r.landing(0.4) is False and r.landing(1.5) is False
+    assert r.landing_range == (0.4, 1.5)
     assert r.landing(1.51) is True
+    assert r.landing_range == (0.4, 1.5)  # the firing landing is not in it
     assert r.fired and r.fired_by_landing and r.fired_cycle == 6
     assert r.fired_time_s == pytest.approx(0.12)
     r.update(0.0)
@@ -332,6 +335,8 @@ def test_the_landing_trigger_fires_before_the_yaw_energy_on_a_rough_floor():
     flat0 = _trial(**LANDING, trial_seconds=4.0)
     flat1 = _trial(**LANDING, reflex_landing_window=(0.45, 1.5), trial_seconds=4.0)
     assert flat1[4].pop("reflex_by_landing") is False
+    low, high = flat1[4].pop("reflex_landing_range_rad")
+    assert 0.45 <= low < 0.93 < high <= 1.5
     assert flat0[1] == flat1[1] and flat0[4] == flat1[4]
 
 
