@@ -27,25 +27,17 @@ The held-out figures of the chosen window come from ``nao-walk evaluate``
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-ROUGH = {"terrain": "rough", "terrain_amplitude": 0.01}
+from bench_stride_reflex import ROUGH, walk, write_json
 
 
 def _trial(job: tuple[dict, int]) -> dict:
-    import gymnasium as gym
-
-    import nao_walk_env
-
     kw, seed = job
-    env = gym.make("NaoWalk-v0", **kw)
-    env.reset(seed=seed)
-    _, _, _, _, info = env.step(nao_walk_env.DEFAULT_ACTION)
-    env.close()
+    info = walk(kw, seed)
     return {
         "reset_seed": seed,
         "fell": bool(info["fell"]),
@@ -134,12 +126,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {label} | {rough}/{ne} | {by}/{ne} | {fires}/{nf} |")
     if a.json:
         out = {"run_seed": a.run_seed, "reflex": reflex, "flat": flat, "grid": table}
-        path = Path(a.json)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(out, indent=1))
-        tmp.replace(path)
-        print(f"wrote {path}")
+        write_json(Path(a.json), out)
     return 0
 
 

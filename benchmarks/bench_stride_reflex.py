@@ -34,16 +34,22 @@ ROUGH = {"terrain": "rough", "terrain_amplitude": 0.01}
 RUN_SEED = 99
 
 
-def _trial(job: tuple[dict, int]) -> dict:
+def walk(kw: dict, seed: int) -> dict:
+    """``info`` of a ``NaoWalk-v0`` trial of ``DEFAULT_ACTION`` (keywords ``kw``, from ``seed``)."""
     import gymnasium as gym
 
     import nao_walk_env
 
-    kw, seed = job
     env = gym.make("NaoWalk-v0", **kw)
     env.reset(seed=seed)
-    _, reward, _, _, info = env.step(nao_walk_env.DEFAULT_ACTION)
+    _, _, _, _, info = env.step(nao_walk_env.DEFAULT_ACTION)
     env.close()
+    return info
+
+
+def _trial(job: tuple[dict, int]) -> dict:
+    kw, seed = job
+    info = walk(kw, seed)
     return {
         "reset_seed": seed,
         "fell": bool(info["fell"]),
@@ -122,13 +128,17 @@ def main(argv: list[str] | None = None) -> int:
             "rough_open_loop": rough_open,
             "grid": table,
         }
-        path = Path(a.json)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(out, indent=1))
-        tmp.replace(path)
-        print(f"wrote {path}")
+        write_json(Path(a.json), out)
     return 0
+
+
+def write_json(path: Path, out: dict) -> None:
+    """Write ``out`` to ``path`` whole or not at all (a temporary file renamed)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(out, indent=1))
+    tmp.replace(path)
+    print(f"wrote {path}")
 
 
 if __name__ == "__main__":
