@@ -152,6 +152,8 @@ def check_landing_window(value: object) -> tuple[float, float] | None:
     if value is None:
         return None
     try:
+        if isinstance(value, (str, bytes)):
+            raise TypeError("a string")
         low, high = (float(v) for v in value)  # type: ignore[union-attr]
     except (TypeError, ValueError) as e:
         raise ValueError(

@@ -282,7 +282,7 @@ def test_a_landing_outside_the_window_fires_after_landing_after():
 
 @pytest.mark.parametrize(
     "window",
-    [(1.0, 0.5), (0.5, 0.5), (math.nan, 1.0), (0.0, 4.0), (0.1, 0.2, 0.3), "ab", 1.0],
+    [(1.0, 0.5), (0.5, 0.5), (math.nan, 1.0), (0.0, 4.0), (0.1, 0.2, 0.3), "ab", "12", 1.0],
 )
 def test_bad_landing_windows_raise(window):
     with pytest.raises(ValueError, match="reflex_landing_window"):
