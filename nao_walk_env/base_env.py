@@ -202,12 +202,10 @@ class NaoWalkBase(gym.Env):
         self.heading_gain, self.ankle_gain = float(heading_gain), float(ankle_gain)
         self.reflex_threshold = float(reflex_threshold)
         self.reflex_stride, self.reflex_tau = float(reflex_stride), float(reflex_tau)
-        self.reflex_landing_window = check_landing_window(reflex_landing_window)
-        if self.reflex_landing_window is not None and not self.reflex_threshold > 0.0:
-            raise ValueError(
-                "reflex_landing_window is a trigger of the stride reflex: it needs "
-                "reflex_threshold > 0"
-            )
+        # checked here too: the controller is built only at reset
+        self.reflex_landing_window = check_landing_window(
+            reflex_landing_window, self.reflex_threshold
+        )
         self.reflex_landing_after = float(reflex_landing_after)
         self.reset_noise = float(reset_noise)
         self.terrain = terrain

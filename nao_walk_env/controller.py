@@ -49,7 +49,7 @@ from nao_walk_env.params import PARAM_INDEX
 from nao_walk_env.pd import MAX_JOINT_SPEED, leg_gains, pd_velocity_list
 from nao_walk_env.stance_profile import foot_target_fn
 from nao_walk_env.stride import StrideRule
-from nao_walk_env.stride_reflex import StrideReflex
+from nao_walk_env.stride_reflex import StrideReflex, check_landing_window
 
 #: Gain holding head and arms (1/s): not evolved by the paper.
 UPPER_BODY_GAIN = 20.0
@@ -167,6 +167,7 @@ class CPGController:
         self.ankle_gain = float(ankle_gain)
         if not (math.isfinite(reflex_threshold) and reflex_threshold >= 0.0):
             raise ValueError(f"reflex_threshold must be >= 0, got {reflex_threshold!r}")
+        check_landing_window(reflex_landing_window, reflex_threshold)  # not silently dropped
         self.reflex = (
             StrideReflex(
                 reflex_threshold,

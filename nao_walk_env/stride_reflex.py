@@ -147,8 +147,18 @@ class StrideReflex:
         return None if self.fired_cycle is None else self.fired_cycle * self.dt
 
 
-def check_landing_window(value: object) -> tuple[float, float] | None:
-    """``reflex_landing_window`` as ``(low, high)`` floats (rad), or None; ``ValueError`` if bad."""
+def check_landing_window(
+    value: object, reflex_threshold: float | None = None
+) -> tuple[float, float] | None:
+    """``reflex_landing_window`` as ``(low, high)`` floats (rad), or None; ``ValueError`` if bad.
+
+    :param reflex_threshold: if given, a window also needs the reflex on (> 0).
+    """
+    if value is not None and reflex_threshold is not None and not reflex_threshold > 0.0:
+        raise ValueError(
+            "reflex_landing_window is a trigger of the stride reflex: it needs "
+            "reflex_threshold > 0"
+        )
     if value is None:
         return None
     try:

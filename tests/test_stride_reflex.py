@@ -298,6 +298,8 @@ def test_landing_keywords_are_checked_at_construction():
         gym.make("NaoWalk-v0", reflex_threshold=1.6, reflex_landing_after=-1.0)
     with pytest.raises(ValueError, match="reflex_landing_after"):
         StrideReflex(1.0, 0.02, 0.6, 0.02, landing_after=math.inf)
+    with pytest.raises(ValueError, match="reflex_threshold > 0"):
+        _ctrl(reflex_landing_window=(0.45, 1.5))  # the controller alone refuses it too
 
 
 def test_controller_caps_the_stride_at_a_landing_outside_the_window():
