@@ -127,7 +127,6 @@ GAIT_ENV_KWARGS: dict[str, dict[str, Any]] = {
 }
 
 
-
 def resolve_gait(gait: Any) -> np.ndarray:
     """A gait name of :data:`GAITS` or a normalized 17-vector, as a float64 copy.
 

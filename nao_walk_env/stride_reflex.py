@@ -156,8 +156,7 @@ def check_landing_window(
     """
     if value is not None and reflex_threshold is not None and not reflex_threshold > 0.0:
         raise ValueError(
-            "reflex_landing_window is a trigger of the stride reflex: it needs "
-            "reflex_threshold > 0"
+            "reflex_landing_window is a trigger of the stride reflex: it needs reflex_threshold > 0"
         )
     if value is None:
         return None
@@ -171,7 +170,6 @@ def check_landing_window(
         ) from e
     if not (math.isfinite(low) and math.isfinite(high) and -math.pi <= low < high <= math.pi):
         raise ValueError(
-            f"reflex_landing_window must be (low, high) with -pi <= low < high <= pi, "
-            f"got {value!r}"
+            f"reflex_landing_window must be (low, high) with -pi <= low < high <= pi, got {value!r}"
         )
     return low, high

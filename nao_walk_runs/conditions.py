@@ -40,6 +40,7 @@ CONTROLLER_KEYS = frozenset(
     }
 )
 
+
 def controller_kwargs(env_kwargs: Mapping[str, Any] | None) -> dict[str, Any]:
     """The :data:`CONTROLLER_KEYS` entries of a run's env kwargs (its gait's controller)."""
     return {k: v for k, v in (env_kwargs or {}).items() if k in CONTROLLER_KEYS}

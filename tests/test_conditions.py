@@ -96,9 +96,10 @@ def test_report_exports_a_single_run_with_its_trial_log(tmp_path, capsys):
         ["config.json", "status.json", "holdout.jsonl", "best.json", "summary.md", "curve.png",
          "trials.jsonl.gz"]
     )  # fmt: skip
-    assert gzip.decompress((dest / "trials.jsonl.gz").read_bytes()) == (
-        run / "trials.jsonl"
-    ).read_bytes()
+    assert (
+        gzip.decompress((dest / "trials.jsonl.gz").read_bytes())
+        == (run / "trials.jsonl").read_bytes()
+    )
     # the export is a gait file for evaluate/card
     assert main(["evaluate", str(dest), "--episodes", "1", "--backend", "serial"]) == 0
     capsys.readouterr()

@@ -186,9 +186,7 @@ def test_trackable_alpha():
     a = trackable_alpha(w, 0.245, 0.005)
     assert cycle_kinematics(w, a, 0.245, 0.005).peak_rate <= MAX_JOINT_SPEED
     assert cycle_kinematics(w, a + 0.002, 0.245, 0.005).peak_rate > MAX_JOINT_SPEED
-    assert (
-        trackable_alpha(GAIT_V0["omega"], 0.2255, 0.0293, 0.1782) == 0.0
-    )  # lift alone too fast
+    assert trackable_alpha(GAIT_V0["omega"], 0.2255, 0.0293, 0.1782) == 0.0  # lift alone too fast
 
 
 def test_static_knee_torque():
