@@ -10,6 +10,12 @@ test on those, McNemar's exact test). Prints a markdown table.
 
     python benchmarks/heldout_table.py --against reflex \\
         --policy reflex out/reflex_rough_seed*.json --policy ft1 out/ft1_rough_seed*.json
+
+With ``--speed`` (for flat ground, where every policy crosses nearly every
+reset) the table is of walking speed instead: mean +- sd and median over all
+resets, the resets slower than ``--slow`` m/s, and, paired with ``--against``
+on the same resets, the mean speed difference and the resets whose trial is
+the same, bit for bit (the same forward distance).
 """
 
 from __future__ import annotations
@@ -20,13 +26,22 @@ import math
 from pathlib import Path
 
 
-def crossed(path: Path) -> tuple[int, dict[int, bool]]:
-    """The evaluation seed of one file and ``{reset seed: crossed without a fall}``."""
+def episodes(path: Path) -> tuple[int, dict[int, dict]]:
+    """The evaluation seed of one file and ``{reset seed: its per-episode record}``."""
     try:
         data = json.loads(path.read_text())
-        return int(data["seed"]), {int(e["reset_seed"]): not e["fell"] for e in data["per_episode"]}
+        out = {int(e["reset_seed"]): e for e in data["per_episode"]}
+        for e in out.values():
+            bool(e["fell"])
+        return int(data["seed"]), out
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise SystemExit(f"{path}: not a readable nao-walk evaluate --json file ({e})") from e
+
+
+def crossed(path: Path) -> tuple[int, dict[int, bool]]:
+    """The evaluation seed of one file and ``{reset seed: crossed without a fall}``."""
+    seed, eps = episodes(path)
+    return seed, {k: not e["fell"] for k, e in eps.items()}
 
 
 def sign_test(b: int, c: int) -> float:
@@ -38,12 +53,12 @@ def sign_test(b: int, c: int) -> float:
     return min(1.0, 2.0 * tail)
 
 
-def table(policies: dict[str, list[str]], against: str | None) -> str:
-    """The markdown table of crossings per seed, in all, and paired against ``against``."""
-    runs: dict[str, list[dict[int, bool]]] = {}
+def _load(policies: dict[str, list[str]]) -> tuple[list[int], dict[str, list[dict[int, dict]]]]:
+    """Every policy's records per evaluation seed, the seeds and reset seeds checked alike."""
+    runs: dict[str, list[dict[int, dict]]] = {}
     seeds: list[int] = []
     for name, files in policies.items():
-        by_seed = dict(crossed(Path(f)) for f in files)
+        by_seed = dict(episodes(Path(f)) for f in files)
         if len(by_seed) != len(files):
             raise SystemExit(f"{name}: two files of the same evaluation seed")
         if not seeds:
@@ -56,6 +71,16 @@ def table(policies: dict[str, list[str]], against: str | None) -> str:
         for s, ref, got in zip(seeds, first, sets, strict=True):
             if ref.keys() != got.keys():
                 raise SystemExit(f"{name}: seed {s} has other reset seeds than the first policy")
+    return seeds, runs
+
+
+def table(policies: dict[str, list[str]], against: str | None) -> str:
+    """The markdown table of crossings per seed, in all, and paired against ``against``."""
+    seeds, records = _load(policies)
+    runs = {
+        name: [{k: not e["fell"] for k, e in d.items()} for d in sets]
+        for name, sets in records.items()
+    }
     head = "| | " + " | ".join(f"seed {s}" for s in seeds) + " | in all |"
     if against:
         head += f" paired against {against} |"
@@ -84,12 +109,62 @@ def table(policies: dict[str, list[str]], against: str | None) -> str:
     return "\n".join(lines)
 
 
+def speed_table(policies: dict[str, list[str]], against: str | None, slow: float = 0.25) -> str:
+    """The markdown table of walking speeds over all resets, paired against ``against``.
+
+    :param slow: speed (m/s) below which a reset counts as slowed.
+    """
+    _, records = _load(policies)
+    flat = {name: {k: e for d in sets for k, e in d.items()} for name, sets in records.items()}
+    for name, eps in flat.items():
+        for e in eps.values():
+            try:
+                float(e["mean_forward_speed_mps"]), float(e["forward_distance_m"])
+            except (KeyError, TypeError, ValueError) as exc:
+                raise SystemExit(
+                    f"{name}: an episode without its speed and distance ({exc})"
+                ) from exc
+    head = f"| | resets | crossed | speed, mean +- sd (median), m/s | below {slow} m/s |"
+    if against:
+        head += f" paired against {against}: mean difference, m/s | the same trial, bit for bit |"
+    lines = [head, "|---" * (5 + 2 * bool(against)) + "|"]
+    for name, eps in flat.items():
+        v = [float(e["mean_forward_speed_mps"]) for e in eps.values()]
+        n = len(v)
+        mean = sum(v) / n
+        sd = math.sqrt(sum((x - mean) ** 2 for x in v) / (n - 1)) if n > 1 else 0.0
+        srt = sorted(v)
+        median = (srt[(n - 1) // 2] + srt[n // 2]) / 2
+        ok = sum(not e["fell"] for e in eps.values())
+        row = (
+            f"| {name} | {n} | {ok} | {mean:.3f} +- {sd:.3f} ({median:.3f}) "
+            f"| {sum(x < slow for x in v)} |"
+        )
+        if against:
+            if name == against:
+                row += " | |"
+            else:
+                ref = flat[against]
+                diff = sum(
+                    float(e["mean_forward_speed_mps"]) - float(ref[k]["mean_forward_speed_mps"])
+                    for k, e in eps.items()
+                )
+                same = sum(
+                    e["forward_distance_m"] == ref[k]["forward_distance_m"] for k, e in eps.items()
+                )
+                row += f" {diff / n:+.4f} | {same} of {n} |"
+        lines.append(row)
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument(
         "--policy", nargs="+", action="append", metavar="NAME FILE", default=[], required=True
     )
     ap.add_argument("--against", help="the policy the others are paired against")
+    ap.add_argument("--speed", action="store_true", help="a table of speeds (flat ground)")
+    ap.add_argument("--slow", type=float, default=0.25, help="with --speed: slowed below (m/s)")
     args = ap.parse_args()
     if any(len(p) < 2 for p in args.policy):
         ap.error("--policy takes a name and at least one file")
@@ -98,7 +173,10 @@ def main() -> None:
         ap.error("a policy name is given twice")
     if args.against and args.against not in policies:
         ap.error(f"--against {args.against!r} is not among the policies")
-    print(table(policies, args.against))
+    if args.speed:
+        print(speed_table(policies, args.against, args.slow))
+    else:
+        print(table(policies, args.against))
 
 
 if __name__ == "__main__":

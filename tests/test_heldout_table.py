@@ -51,3 +51,40 @@ def test_table_refuses_mismatched_files(tmp_path) -> None:
     bad.write_text("{not json")
     with pytest.raises(SystemExit, match="not a readable"):
         heldout_table.table({"a": [str(bad)]}, against=None)
+
+
+def _write_speeds(path: Path, seed: int, speeds: list[float], fell: list[bool]) -> str:
+    episodes = [
+        {
+            "reset_seed": 100 * seed + k,
+            "fell": f,
+            "mean_forward_speed_mps": v,
+            "forward_distance_m": 10.0 * v,
+        }
+        for k, (v, f) in enumerate(zip(speeds, fell, strict=True))
+    ]
+    path.write_text(json.dumps({"seed": seed, "per_episode": episodes}))
+    return str(path)
+
+
+def test_speed_table_pairs_resets(tmp_path) -> None:
+    ref = [_write_speeds(tmp_path / "r1.json", 1, [0.30, 0.31, 0.32], [False] * 3)]
+    new = [_write_speeds(tmp_path / "n1.json", 1, [0.30, 0.10, 0.32], [False, False, True])]
+    lines = heldout_table.speed_table({"ref": ref, "new": new}, against="ref").splitlines()
+    assert lines[0].startswith(
+        "| | resets | crossed | speed, mean +- sd (median), m/s | below 0.25"
+    )
+    assert lines[2] == "| ref | 3 | 3 | 0.310 +- 0.010 (0.310) | 0 | | |"
+    # mean (0.30 + 0.10 + 0.32) / 3, sd about 0.121; one reset 0.21 m/s slower; two the same trial
+    mean = (0.30 + 0.10 + 0.32) / 3
+    sd = math.sqrt(sum((v - mean) ** 2 for v in (0.30, 0.10, 0.32)) / 2)
+    assert (
+        lines[3]
+        == f"| new | 3 | 2 | {mean:.3f} +- {sd:.3f} (0.300) | 1 | {-0.21 / 3:+.4f} | 2 of 3 |"
+    )
+
+
+def test_speed_table_refuses_records_without_speeds(tmp_path) -> None:
+    a = [_write(tmp_path / "a3.json", 3, [False])]
+    with pytest.raises(SystemExit, match="speed"):
+        heldout_table.speed_table({"a": a}, against=None)
