@@ -31,17 +31,11 @@ def episodes(path: Path) -> tuple[int, dict[int, dict]]:
     try:
         data = json.loads(path.read_text())
         out = {int(e["reset_seed"]): e for e in data["per_episode"]}
-        for e in out.values():
-            bool(e["fell"])
+        if not all(isinstance(e["fell"], bool) for e in out.values()):
+            raise TypeError("an episode's fell is not true or false")
         return int(data["seed"]), out
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise SystemExit(f"{path}: not a readable nao-walk evaluate --json file ({e})") from e
-
-
-def crossed(path: Path) -> tuple[int, dict[int, bool]]:
-    """The evaluation seed of one file and ``{reset seed: crossed without a fall}``."""
-    seed, eps = episodes(path)
-    return seed, {k: not e["fell"] for k, e in eps.items()}
 
 
 def sign_test(b: int, c: int) -> float:
@@ -114,8 +108,12 @@ def speed_table(policies: dict[str, list[str]], against: str | None, slow: float
 
     :param slow: speed (m/s) below which a reset counts as slowed.
     """
-    _, records = _load(policies)
-    flat = {name: {k: e for d in sets for k, e in d.items()} for name, sets in records.items()}
+    seeds, records = _load(policies)
+    # keyed by (evaluation seed, reset seed): two sets may share a reset seed
+    flat = {
+        name: {(s, k): e for s, d in zip(seeds, sets, strict=True) for k, e in d.items()}
+        for name, sets in records.items()
+    }
     for name, eps in flat.items():
         for e in eps.values():
             try:
