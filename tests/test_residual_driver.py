@@ -584,6 +584,17 @@ def test_imu_phase_observation_end_to_end(tmp_path, capsys):
             {"residual_after_reflex": True, "reflex_threshold": 1.6, "reflex_stride": 0.02},
         ),
         ("rl-reflex/ars_reflex_gated16_ft_seed1", "rough_seed1.json", {}),
+        (  # gated, with the reflex's landing trigger added (docs/results/landing-reflex/)
+            "rl-reflex/ars_reflex",
+            "../../landing-reflex/gated_landing_rough_seed0.json",
+            {
+                "residual_after_reflex": True,
+                "reflex_threshold": 1.6,
+                "reflex_stride": 0.02,
+                "reflex_landing_window": [0.45, 1.5],
+            },
+        ),
+        ("landing-trained/landing_ft_seed1", "../landing_ft1_rough_seed3.json", {}),
     ],
 )
 def test_shipped_policies_walk_their_recorded_episodes(run, figures, override):
