@@ -386,15 +386,18 @@ def cmd_replay(args: argparse.Namespace) -> int:
             raise CliError(f"--gui: {exc}") from exc
         print(f"reward {reward:.4f}, distance {info['forward_distance_m']:.3f} m")
         return 0
-    frames, reward, info = _rollout(best, policy, env_kwargs, seed, "rgb_array_list")
     if args.beside:
         # the open-loop gait on the same reset seed (the same rough floor), on the
-        # left, with its own controller (extensions) and this episode's conditions
+        # left, with its own controller (extensions) and this episode's conditions;
+        # checked before anything is rendered
         from .conditions import CONTROLLER_KEYS, controller_kwargs
 
         other = _load_best(args.beside)
         other_kwargs = {k: v for k, v in base_kwargs.items() if k not in CONTROLLER_KEYS}
         other_kwargs.update(controller_kwargs(other.get("env_kwargs")))
+        _check_env(other_kwargs)
+    frames, reward, info = _rollout(best, policy, env_kwargs, seed, "rgb_array_list")
+    if args.beside:
         oframes, oreward, oinfo = _rollout(other, None, other_kwargs, seed, "rgb_array_list")
         print(
             f"{args.beside} (left): reward {oreward:.4f}, distance "

@@ -26,7 +26,8 @@ _PHYSICS: dict[str, Any] = {
 
 #: Env kwargs that define the controller (beyond the paper's, when set), which
 #: a gait keeps in every condition; all other kwargs of a run (its training
-#: distribution) are replaced by the condition's.
+#: distribution) are replaced by the condition's. Every keyword the env passes
+#: on to :class:`~nao_walk_env.controller.CPGController` (a test checks that).
 CONTROLLER_KEYS = frozenset(
     {
         "stance_profile",
@@ -35,6 +36,8 @@ CONTROLLER_KEYS = frozenset(
         "reflex_threshold",
         "reflex_stride",
         "reflex_tau",
+        "reflex_landing_window",
+        "reflex_landing_after",
         "stride_update",
         "touch_feedback",
     }

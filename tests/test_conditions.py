@@ -109,3 +109,16 @@ def test_report_exports_a_single_run_with_its_trial_log(tmp_path, capsys):
     assert main(["report", str(run), "--export", str(tmp_path / "x")]) == 2
     assert "not complete" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_controller_keys_are_every_controller_keyword_of_the_env() -> None:
+    """CONTROLLER_KEYS: the env keywords the env hands on to CPGController, all of them."""
+    import inspect
+
+    from nao_walk_env.base_env import NaoWalkBase
+    from nao_walk_env.controller import CPGController
+    from nao_walk_runs.conditions import CONTROLLER_KEYS
+
+    env_kw = set(inspect.signature(NaoWalkBase.__init__).parameters)
+    ctrl_kw = set(inspect.signature(CPGController.__init__).parameters)
+    assert CONTROLLER_KEYS == (env_kw & ctrl_kw) - {"self"}

@@ -403,6 +403,11 @@ def test_cli_replay_beside_the_open_loop_gait(runs, tmp_path, capsys):
     rc = cli(["replay", str(runs["ars"]), "--gif", str(gif), "--beside", "default",
               "--env-kwargs", json.dumps(gated)])  # fmt: skip
     assert rc == 0, capsys.readouterr().err
+    # and with the reflex's landing trigger: it goes with the reflex, not to the gait beside
+    landing = {**gated, "reflex_landing_window": [0.45, 1.5]}
+    rc = cli(["replay", str(runs["ars"]), "--gif", str(gif), "--beside", "default",
+              "--env-kwargs", json.dumps(landing)])  # fmt: skip
+    assert rc == 0, capsys.readouterr().err
 
 
 def _corrupt(name: str, folder):
