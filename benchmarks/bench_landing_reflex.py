@@ -32,18 +32,14 @@ import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from bench_stride_reflex import ROUGH, walk, write_json
+from bench_stride_reflex import ROUGH, record, walk, write_json
 
 
 def _trial(job: tuple[dict, int]) -> dict:
     kw, seed = job
     info = walk(kw, seed)
     return {
-        "reset_seed": seed,
-        "fell": bool(info["fell"]),
-        "speed_mps": float(info["mean_forward_speed_mps"]),
-        "reflex_fired": bool(info["reflex_fired"]),
-        "reflex_time_s": float(info["reflex_time_s"]),
+        **record(seed, info),
         "by_landing": info.get("reflex_by_landing"),
         "landing_range_rad": info.get("reflex_landing_range_rad"),
     }

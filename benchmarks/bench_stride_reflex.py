@@ -47,17 +47,22 @@ def walk(kw: dict, seed: int) -> dict:
     return info
 
 
-def _trial(job: tuple[dict, int]) -> dict:
-    kw, seed = job
-    info = walk(kw, seed)
+def record(seed: int, info: dict) -> dict:
+    """One trial's record in the benchmarks' JSON: its reset seed, fall, speed and reflex."""
     return {
         "reset_seed": seed,
         "fell": bool(info["fell"]),
         "fall_time_s": info["fall_time_s"],
         "speed_mps": float(info["mean_forward_speed_mps"]),
+        "reflex_fired": bool(info["reflex_fired"]),
         "reflex_time_s": float(info["reflex_time_s"]),
         "peak_energy": float(info["reflex_peak_energy"]),
     }
+
+
+def _trial(job: tuple[dict, int]) -> dict:
+    kw, seed = job
+    return record(seed, walk(kw, seed))
 
 
 def main(argv: list[str] | None = None) -> int:
