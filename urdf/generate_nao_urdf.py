@@ -1,4 +1,8 @@
-"""Generate ``urdf/nao.urdf``: the RoboCup 3D (SimSpark) Nao, "type 0".
+"""Generate ``urdf/nao.urdf`` and ``urdf/nao.xml``: the RoboCup 3D (SimSpark) Nao, "type 0".
+
+``nao.urdf`` is the PyBullet model, ``nao.xml`` the same robot in MuJoCo's MJCF:
+both are written from the same tables by the same conversion (:func:`layout`,
+:func:`to_urdf`, :func:`inertia_diag`), so the two engines get one model.
 
 The tables below are copied from ``docs/reference/simspark_nao.md``,
 which reads them from the SimSpark server's Nao description files
@@ -21,13 +25,15 @@ Layout rules (shared with the rest of nao-walk, which relies on the names):
 * The neck "capsule" follows ODE's convention (``dMassSetCapsuleTotal``):
   ``length`` is the cylindrical section, without the two hemispherical caps.
 
-Run ``python urdf/generate_nao_urdf.py``: it rewrites ``nao.urdf`` with
-deterministic formatting, so the committed file is reproduced byte for byte.
-Only numpy and the standard library are used.
+Run ``python urdf/generate_nao_urdf.py [OUT_DIR]``: it rewrites ``nao.urdf`` and
+``nao.xml`` (in ``urdf/`` by default) with deterministic formatting, so the
+committed files are reproduced byte for byte. Only numpy and the standard
+library are used.
 """
 
 from __future__ import annotations
 
+import argparse
 import math
 from pathlib import Path
 from typing import NamedTuple
@@ -35,11 +41,20 @@ from typing import NamedTuple
 import numpy as np
 
 URDF_PATH = Path(__file__).with_name("nao.urdf")
+MJCF_PATH = Path(__file__).with_name("nao.xml")
 
 # The server's effector speed limit, 351.77 deg/s, for every joint.
 VELOCITY_LIMIT = 6.1395
 # Placeholder: the rsg files read give no motor torque; the env passes its own.
 EFFORT_LIMIT = 10.0
+
+#: Velocity actuator gain kv (N m s/rad): MuJoCo's velocity actuator is a damper
+#: kv (u - qd), clipped to forcerange; PyBullet's velocity motor is a constraint.
+MOTOR_KV = 10.0
+#: Reflected rotor inertia (kg m^2) MuJoCo needs for a stable 5 ms step with that damper.
+JOINT_ARMATURE = 0.03
+#: How far (m) each foot's touch site reaches past the foot box on every side.
+SOLE_MARGIN = 0.005
 
 
 class Body(NamedTuple):
@@ -269,9 +284,8 @@ def link_xml(body: Body, centre: np.ndarray) -> list[str]:
 
 def joint_xml(joint: Joint, origin: np.ndarray) -> list[str]:
     """The ``<joint>`` lines; ``origin`` is the anchor in the parent link frame."""
-    axis = to_urdf(joint.axis)
-    axis = axis / np.linalg.norm(axis)  # the table's 0.7071 is rounded
-    lo, hi = (math.radians(d) for d in joint.limits_deg)
+    axis = joint_axis(joint)
+    lo, hi = joint_limits(joint)
     return [
         f'  <joint name="{joint.name}" type="revolute">',
         f'    <parent link="{joint.parent}"/>',
@@ -308,10 +322,26 @@ HEADER = """\
 """
 
 
-def build_urdf() -> str:
-    """The URDF text, deterministic."""
+class Layout(NamedTuple):
+    """The tables with every body centre and link frame origin (server frame)."""
+
+    bodies: list[Body]
+    joints: list[Joint]
+    centre: dict[str, np.ndarray]  # body centre, server frame, torso centre at 0
+    frame: dict[str, np.ndarray]  # link frame origin, server frame
+
+    def centre_in_link(self, body: str) -> np.ndarray:
+        """The body centre in its link frame (URDF frame)."""
+        return to_urdf(self.centre[body] - self.frame[body])
+
+    def joint_origin(self, joint: Joint) -> np.ndarray:
+        """The joint anchor (child link frame origin) in the parent link frame (URDF frame)."""
+        return to_urdf(self.frame[joint.child] - self.frame[joint.parent])
+
+
+def layout() -> Layout:
+    """Body centres and link frames from the tables (the one place they are computed)."""
     bodies, joints = robot_tables()
-    by_name = {b.name: b for b in bodies}
 
     # Body centres in the server frame: child centre = parent centre + offset.
     centre: dict[str, np.ndarray] = {}
@@ -323,24 +353,242 @@ def build_urdf() -> str:
     frame: dict[str, np.ndarray] = {"torso": centre["torso"]}
     for j in joints:
         frame[j.child] = centre[j.child] + np.asarray(j.anchor, dtype=float)
+    return Layout(bodies, joints, centre, frame)
+
+
+def joint_axis(joint: Joint) -> np.ndarray:
+    """The unit joint axis in the URDF frame (the table's 0.7071 is rounded)."""
+    axis = to_urdf(joint.axis)
+    return axis / np.linalg.norm(axis)
+
+
+def joint_limits(joint: Joint) -> tuple[float, float]:
+    """The joint range in radians."""
+    lo, hi = (math.radians(d) for d in joint.limits_deg)
+    return lo, hi
+
+
+def build_urdf() -> str:
+    """The URDF text, deterministic."""
+    lay = layout()
+    bodies, joints = lay.bodies, lay.joints
+    by_name = {b.name: b for b in bodies}
 
     lines = [HEADER.rstrip("\n"), '<robot name="nao_simspark">']
     for name, rgba in MATERIALS.items():
         lines.append(f'  <material name="{name}"><color rgba="{fmt_vec(rgba)}"/></material>')
     for b in bodies:
-        lines += link_xml(by_name[b.name], to_urdf(centre[b.name] - frame[b.name]))
+        lines += link_xml(by_name[b.name], lay.centre_in_link(b.name))
     for j in joints:
-        lines += joint_xml(j, to_urdf(frame[j.child] - frame[j.parent]))
+        lines += joint_xml(j, lay.joint_origin(j))
     lines.append("</robot>")
     return "\n".join(lines) + "\n"
 
 
-def main() -> None:
-    """Write ``nao.urdf`` next to this script."""
-    URDF_PATH.write_text(build_urdf(), encoding="utf-8")
+# ----------------------------------------------------------------- MJCF
+
+
+def fmt_full(v: float) -> str:
+    """A number with full double precision (shortest repr), ``-0.0`` and ``x.0`` as ints."""
+    x = float(v) + 0.0  # + 0.0 turns -0.0 into 0.0
+    if not math.isfinite(x):
+        raise ValueError(f"not a finite number: {v!r}")
+    if x.is_integer() and abs(x) < 1e15:
+        return str(int(x))
+    return repr(x)
+
+
+def fmt_full_vec(v: np.ndarray | tuple[float, ...]) -> str:
+    """Space-separated components, full precision."""
+    return " ".join(fmt_full(c) for c in v)
+
+
+def fmt_len(v: float) -> str:
+    """A length: exactly the URDF's value (:func:`fmt` strips the float noise of the
+    table sums), so MuJoCo and PyBullet parse the same double."""
+    return fmt_full(float(fmt(v)))
+
+
+def fmt_len_vec(v: np.ndarray | tuple[float, ...]) -> str:
+    """Space-separated lengths, see :func:`fmt_len`."""
+    return " ".join(fmt_len(c) for c in v)
+
+
+def mjcf_geom(body: Body, centre: np.ndarray, indent: str) -> str:
+    """The body's one geom: its collision shape, or a visual-only one if it does not collide."""
+    size = urdf_size(body.shape, body.size)
+    if body.shape == "box":
+        shape = f'type="box" size="{fmt_len_vec(np.asarray(size) / 2)}"'  # half extents
+    elif body.shape == "sphere":
+        shape = f'type="sphere" size="{fmt_len(size[0])}"'
+    elif body.shape == "capsule":  # along z; MuJoCo's size is radius, half cylinder length
+        r, length = size
+        shape = f'type="capsule" size="{fmt_len(r)} {fmt_len(length / 2)}"'
+    else:
+        raise ValueError(f"unknown shape {body.shape!r}")
+    where = f'pos="{fmt_len_vec(centre)}" rgba="{fmt_full_vec(MATERIALS[material_of(body)])}"'
+    if body.collides:
+        return f'{indent}<geom name="{body.name}" {shape} {where}/>'
+    return (
+        f'{indent}<geom name="{body.name}_visual" {shape} {where}'
+        ' contype="0" conaffinity="0" group="1"/>'
+    )
+
+
+def sole_site(body: Body, centre: np.ndarray, indent: str) -> str:
+    """A touch-sensor site box covering the whole foot box, ``SOLE_MARGIN`` larger per side."""
+    half = np.asarray(urdf_size(body.shape, body.size)) / 2 + SOLE_MARGIN
+    name = body.name.replace("_foot", "_sole")
+    return (
+        f'{indent}<site name="{name}" type="box" size="{fmt_len_vec(half)}"'
+        f' pos="{fmt_len_vec(centre)}" rgba="0.2 0.8 0.2 0.3" group="3"/>'
+    )
+
+
+FEET = ("l_foot", "r_foot")
+
+
+def ancestors(bodies: list[Body]) -> dict[str, list[str]]:
+    """Every body's ancestors, nearest first."""
+    parent = {b.name: b.parent for b in bodies}
+    out: dict[str, list[str]] = {}
+    for b in bodies:
+        chain, p = [], b.parent
+        while p is not None:
+            chain.append(p)
+            p = parent[p]
+        out[b.name] = chain
+    return out
+
+
+def excluded_pairs(bodies: list[Body]) -> list[tuple[str, str]]:
+    """(ancestor, descendant) pairs, both colliding, that are not parent and child.
+
+    PyBullet's ``URDF_USE_SELF_COLLISION_EXCLUDE_ALL_PARENTS`` never lets a link touch
+    any of its ancestors; MuJoCo already filters parent-child bodies (``filterparent``),
+    so these are the pairs its ``<contact><exclude>`` must add to match.
+    """
+    collides = {b.name for b in bodies if b.collides}
+    anc = ancestors(bodies)
+    pairs = []
+    for b in bodies:
+        if b.name not in collides:
+            continue
+        for a in reversed(anc[b.name][1:]):  # skip the parent; root first
+            if a in collides:
+                pairs.append((a, b.name))
+    return pairs
+
+
+MJCF_HEADER = """\
+<!--
+  The RoboCup 3D (SimSpark) Nao, standard robot ("type 0"), for MuJoCo.
+  GENERATED by urdf/generate_nao_urdf.py from the same tables and conversion as
+  nao.urdf (docs/reference/simspark_nao.md, SimSpark rsg/agent/nao/*.rsg);
+  do not edit by hand, rerun the script.
+
+  Frames, bodies, masses, inertias, joint axes and limits are the URDF's: every
+  body frame is the URDF link frame (at its joint's anchor; torso at the torso box
+  centre), torso is the floating base (freejoint "root"), and inertials are the
+  exact doubles (the URDF prints 8 significant digits). Collision geoms exist only
+  on the bodies that collide in the server; the others carry a visual geom
+  (group 1, no contacts) that adds no mass since every body has an inertial.
+  Motors are velocity actuators (a damper kv (u - qd) clipped to +-effort), one
+  per hinge in the server's perceptor order. No floor: the binding adds the ground.
+-->
+"""
+
+
+def build_mjcf() -> str:
+    """The MJCF text, deterministic."""
+    lay = layout()
+    bodies, joints = lay.bodies, lay.joints
+    joint_to = {j.child: j for j in joints}
+    children: dict[str, list[Body]] = {b.name: [] for b in bodies}
+    for b in bodies:
+        if b.parent is not None:
+            children[b.parent].append(b)
+
+    def body_lines(b: Body, depth: int) -> list[str]:
+        ind = "  " * depth
+        inner = ind + "  "
+        centre = lay.centre_in_link(b.name)
+        ixx, iyy, izz = inertia_diag(b.shape, urdf_size(b.shape, b.size), b.mass)
+        if b.parent is None:
+            out = [f'{ind}<body name="{b.name}" pos="0 0 0">', f'{inner}<freejoint name="root"/>']
+        else:
+            j = joint_to[b.name]
+            lo, hi = joint_limits(j)
+            out = [
+                f'{ind}<body name="{b.name}" pos="{fmt_len_vec(lay.joint_origin(j))}">',
+                f'{inner}<joint name="{j.name}" type="hinge" axis="{fmt_full_vec(joint_axis(j))}"'
+                f' range="{fmt_full(lo)} {fmt_full(hi)}"/>',
+            ]
+        out.append(
+            f'{inner}<inertial pos="{fmt_len_vec(centre)}" mass="{fmt_full(b.mass)}"'
+            f' diaginertia="{fmt_full_vec((ixx, iyy, izz))}"/>'
+        )
+        out.append(mjcf_geom(b, centre, inner))
+        if b.name in FEET:
+            out.append(sole_site(b, centre, inner))
+        for c in children[b.name]:
+            out += body_lines(c, depth + 1)
+        out.append(f"{ind}</body>")
+        return out
+
+    roots = [b for b in bodies if b.parent is None]
+    lines = [MJCF_HEADER.rstrip("\n"), '<mujoco model="nao_simspark">']
+    lines += [
+        '  <compiler angle="radian" autolimits="true"/>',
+        '  <option timestep="0.005" integrator="implicitfast" solver="Newton"/>',
+        "  <default>",
+        f'    <joint armature="{fmt_full(JOINT_ARMATURE)}"/>',
+        '    <geom condim="3" friction="1 0.005 0.0001"/>',
+        "  </default>",
+        "  <worldbody>",
+    ]
+    for r in roots:
+        lines += body_lines(r, 2)
+    lines += [
+        "  </worldbody>",
+        "  <contact>",
+        "    <!--",
+        "      PyBullet's URDF_USE_SELF_COLLISION_EXCLUDE_ALL_PARENTS: no link collides",
+        "      with any of its ancestors. MuJoCo already filters parent-child bodies, so",
+        "      every other ancestor-descendant pair of colliding bodies is excluded here.",
+        "    -->",
+    ]
+    for a, d in excluded_pairs(bodies):
+        lines.append(f'    <exclude body1="{a}" body2="{d}"/>')
+    lines += [
+        "  </contact>",
+        "  <sensor>",
+    ]
+    for foot in FEET:
+        side = foot.split("_")[0]
+        lines.append(f'    <touch name="{side}_foot_touch" site="{side}_sole"/>')
+    lines += ["  </sensor>", "  <actuator>"]
+    force = f"{fmt_full(-EFFORT_LIMIT)} {fmt_full(EFFORT_LIMIT)}"
+    for j in joints:
+        lines.append(
+            f'    <velocity name="{j.name}" joint="{j.name}" kv="{fmt_full(MOTOR_KV)}"'
+            f' forcerange="{force}"/>'
+        )
+    lines += ["  </actuator>", "</mujoco>"]
+    return "\n".join(lines) + "\n"
+
+
+def main(out_dir: Path | str | None = None) -> None:
+    """Write ``nao.urdf`` and ``nao.xml`` into ``out_dir`` (default: next to this script)."""
+    urdf_path = URDF_PATH if out_dir is None else Path(out_dir) / URDF_PATH.name
+    mjcf_path = MJCF_PATH if out_dir is None else Path(out_dir) / MJCF_PATH.name
+    urdf_path.write_text(build_urdf(), encoding="utf-8")
+    mjcf_path.write_text(build_mjcf(), encoding="utf-8")
     bodies, _ = robot_tables()
-    print(f"wrote {URDF_PATH} (total mass {sum(b.mass for b in bodies):.4f} kg)")
+    print(f"wrote {urdf_path} and {mjcf_path} (total mass {sum(b.mass for b in bodies):.4f} kg)")
 
 
 if __name__ == "__main__":
-    main()
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("out_dir", nargs="?", default=None, help="default: urdf/")
+    main(parser.parse_args().out_dir)
