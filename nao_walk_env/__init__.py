@@ -1,8 +1,9 @@
-"""nao-walk: the RoboCup 3D Nao in PyBullet, walking by the CPG of Uchitane & Hatanaka.
+"""nao-walk: the RoboCup 3D Nao in PyBullet or MuJoCo, walking by the CPG of Uchitane & Hatanaka.
 
-``import nao_walk_env`` registers ``NaoWalk-v0`` (one step = one whole trial of
-a 17-parameter gait) and ``NaoWalkResidual-v0`` (one step = one 20 ms control
-cycle, the action residuals on the CPG), by string entry point so PyBullet
+``import nao_walk_env`` registers ``NaoWalk-v0``/``-v1`` (one step = one whole
+trial of a 17-parameter gait) and ``NaoWalkResidual-v0``/``-v1`` (one step =
+one 20 ms control cycle, the action residuals on the CPG; v1: no
+self-collision, as in SimSpark), by string entry point so the physics engine
 loads on ``gym.make``, and exports the 17-parameter vector's names, bounds and
 encoding, the shipped gaits (:data:`GAITS`, :data:`DEFAULT_ACTION`) and the
 residual channels' names and scales.
@@ -51,11 +52,14 @@ __all__ = [
 #: Control cycles of the default 10 s trial (20 ms each): one residual episode.
 RESIDUAL_EPISODE_STEPS = 500
 
-if "NaoWalk-v0" not in registry:
-    register(id="NaoWalk-v0", entry_point="nao_walk_env.nao_walk_v0:NaoWalkEnv")
-if "NaoWalkResidual-v0" not in registry:
-    register(
-        id="NaoWalkResidual-v0",
-        entry_point="nao_walk_env.nao_walk_residual_v0:NaoWalkResidualEnv",
-        max_episode_steps=RESIDUAL_EPISODE_STEPS,
-    )
+#: The registered envs and their entry points (v1: no self-collision, as in SimSpark).
+_ENVS = {
+    "NaoWalk-v0": "nao_walk_env.nao_walk_v0:NaoWalkEnv",
+    "NaoWalk-v1": "nao_walk_env.nao_walk_v1:NaoWalkV1Env",
+    "NaoWalkResidual-v0": "nao_walk_env.nao_walk_residual_v0:NaoWalkResidualEnv",
+    "NaoWalkResidual-v1": "nao_walk_env.nao_walk_residual_v1:NaoWalkResidualV1Env",
+}
+for _id, _entry in _ENVS.items():
+    if _id not in registry:
+        steps = RESIDUAL_EPISODE_STEPS if _id.startswith("NaoWalkResidual") else None
+        register(id=_id, entry_point=_entry, max_episode_steps=steps)

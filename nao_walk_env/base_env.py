@@ -16,9 +16,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from nao_walk_env import camera
 from nao_walk_env.controller import CPGController
-from nao_walk_env.robot import DEFAULT_TORQUE_LIMIT, NaoSim
+from nao_walk_env.sim import DEFAULT_ENGINE, check_engine, make_sim
+from nao_walk_env.sim.base import DEFAULT_TORQUE_LIMIT
 from nao_walk_env.stance_profile import STANCE_PROFILES
 from nao_walk_env.stride_reflex import check_landing_window
 from nao_walk_env.trial import Trial
@@ -83,9 +83,13 @@ class NaoWalkBase(gym.Env):
     """Base of the Nao walking envs; subclasses define the spaces, ``reset`` and ``step``."""
 
     metadata = {"render_modes": ["human", "rgb_array", "rgb_array_list"], "render_fps": 25}
+    #: Whether the robot's own bodies collide (v0: yes, but ancestor pairs;
+    #: v1: no, as in SimSpark, ``docs/reference/self_collision.md``).
+    self_collision = True
 
     def __init__(
         self,
+        engine: str = DEFAULT_ENGINE,
         trial_seconds: float = 10.0,
         control_dt: float = 0.02,
         physics_substeps: int = 4,
@@ -122,6 +126,7 @@ class NaoWalkBase(gym.Env):
         render_width: int = 320,
         render_height: int = 240,
     ) -> None:
+        self.engine = check_engine(engine)
         positive = {
             "trial_seconds": trial_seconds,
             "control_dt": control_dt,
@@ -190,6 +195,7 @@ class NaoWalkBase(gym.Env):
         ):
             # PyBullet's GUI would kill the whole process without a display
             raise RuntimeError("render_mode='human' needs a display (DISPLAY is not set)")
+        self.sim = None  # close() works from here on
         self.trial_seconds = float(trial_seconds)
         self.control_dt = float(control_dt)
         self.n_cycles = max(1, int(round(self.trial_seconds / self.control_dt)))
@@ -223,7 +229,8 @@ class NaoWalkBase(gym.Env):
         self.render_mode = render_mode
         self.render_width, self.render_height = int(render_width), int(render_height)
 
-        self.sim = NaoSim(
+        self.sim = make_sim(
+            self.engine,
             time_step=self.control_dt / physics_substeps,
             substeps=physics_substeps,
             solver_iterations=solver_iterations,
@@ -233,6 +240,7 @@ class NaoWalkBase(gym.Env):
             terrain_amplitude=float(terrain_amplitude),
             terrain_seed=self.terrain_seed,
             flat_resets=self.rough_fraction < 1.0,
+            self_collision=self.self_collision,
             gui=render_mode == "human",
         )
         self.trial = Trial(
@@ -352,12 +360,13 @@ class NaoWalkBase(gym.Env):
         elif self.render_mode == "human":
             import time
 
+            self.sim.sync_view()
             time.sleep(self.control_dt)
 
     # -- rendering ---------------------------------------------------------------------
 
     def _frame(self) -> np.ndarray:
-        return camera.frame(self.sim, self.render_width, self.render_height)
+        return self.sim.frame(self.render_width, self.render_height)
 
     def render(self) -> np.ndarray | list[np.ndarray] | None:
         if self.render_mode == "rgb_array":

@@ -2,7 +2,7 @@
 
 It does what the Python of the controller's targets and PD, eq. (1)'s Euler
 step, the trial's bookkeeping after the physics (:func:`nao_walk_env.trial.after_physics`),
-the loops over the sensor reads (:meth:`NaoSim.joint_lists`, :meth:`NaoSim.contacts`),
+the loops over the sensor reads (``PyBulletSim.joint_lists``, ``PyBulletSim.contacts``),
 the residual env's action check and its observation do, with the same IEEE
 operations in the same order, so the same bits (``tests/test_cycle_kernel.py``);
 only faster (BENCHMARKS.md, "Residual env against raw physics"). ``setup.py``

@@ -1,7 +1,7 @@
 """The Nao's joint table and its standing pose (pure math, no PyBullet).
 
 :data:`JOINT_NAMES` fixes the order of every joint vector in the package
-(controller commands, :class:`nao_walk_env.robot.NaoSim` I/O, observations).
+(controller commands, :mod:`nao_walk_env.sim` I/O, observations).
 """
 
 from __future__ import annotations

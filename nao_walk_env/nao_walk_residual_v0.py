@@ -102,10 +102,11 @@ shorter trials itself; for trials longer than 10 s pass
 | ``residual_scale`` | 1.0 | 1 | multiplies every channel's scale (0 makes the policy powerless) |
 | ``base_gait`` | "default" | | a name of :data:`nao_walk_env.GAITS` or a normalized 17-vector |
 | ``residual_after_reflex`` | False | | the action acts only after the stride reflex fired (***) |
+| ``engine`` | "pybullet" | | ``"pybullet"`` or ``"mujoco"`` (the extra ``nao-walk[mujoco]``) |
 | ``trial_seconds`` | 10.0 | s | simulated length of a trial (episode) |
 | ``control_dt`` | 0.02 | s | control cycle = env step (SimSpark: 20 ms) |
 | ``physics_substeps`` | 4 | 1 | physics steps per cycle (time step ``control_dt / substeps``) |
-| ``solver_iterations`` | 50 | 1 | PyBullet constraint solver iterations |
+| ``solver_iterations`` | 50 | 1 | constraint solver iterations (MuJoCo: Newton's cap) |
 | ``torque_limit`` | 10.0 | N m | maximal motor torque of every joint |
 | ``friction`` | 1.0 | 1 | effective foot-ground lateral friction |
 | ``stride_update`` | True | | eq. (7) on (the paper's first ablation) |
@@ -161,7 +162,8 @@ The rough terrain, the per-reset floors and their mix with flat ground
 
 ## Version history
 
-- v0: first version.
+- v0: first version. 0.2: ``engine`` (default ``"pybullet"``, episodes
+  unchanged); self-collision as in 0.1 (``NaoWalkResidual-v1`` has none).
 """
 
 from __future__ import annotations

@@ -53,10 +53,11 @@ than the feet touching the ground, or a physics blow-up (non-finite or
 
 | argument | default | unit | meaning |
 |---|---|---|---|
+| ``engine`` | "pybullet" | | ``"pybullet"`` or ``"mujoco"`` (the extra ``nao-walk[mujoco]``) |
 | ``trial_seconds`` | 10.0 | s | simulated length of a trial |
 | ``control_dt`` | 0.02 | s | agent cycle (SimSpark: 20 ms) |
 | ``physics_substeps`` | 4 | 1 | physics steps per cycle (time step ``control_dt / substeps``) |
-| ``solver_iterations`` | 50 | 1 | PyBullet constraint solver iterations |
+| ``solver_iterations`` | 50 | 1 | constraint solver iterations (MuJoCo: Newton's cap) |
 | ``torque_limit`` | 10.0 | N m | maximal motor torque of every joint |
 | ``friction`` | 1.0 | 1 | effective foot-ground lateral friction |
 | ``stride_update`` | True | | eq. (7) on (the paper's first ablation) |
@@ -135,6 +136,9 @@ flat reset.
   seed and keywords: ``info_wall_time`` defaults to False; ``terrain_seed``
   defaults to None (a new rough floor per reset; an int keeps the old fixed
   floor).
+- 0.2: ``engine`` (default ``"pybullet"``, the trial unchanged); the robot's
+  own bodies still collide (but ancestor pairs), as in 0.1: the lower arms
+  press on the thighs at the stance pose. ``NaoWalk-v1`` does not.
 """
 
 from __future__ import annotations
@@ -144,13 +148,12 @@ import time
 from typing import Any
 
 import numpy as np
-import pybullet as p
 from gymnasium import spaces
 
 from nao_walk_env.base_env import NaoWalkBase, validate_action
 from nao_walk_env.joints import JOINT_NAMES
 from nao_walk_env.params import N_PARAMS, PARAM_NAMES, decode
-from nao_walk_env.robot import GRAVITY
+from nao_walk_env.sim.base import GRAVITY, quat_matrix, roll_pitch
 
 _OBS_DIM = len(JOINT_NAMES) + 2 + 3 + 3 + 2
 
@@ -214,8 +217,8 @@ class NaoWalkEnv(NaoWalkBase):
         q, _ = sim.joint_states()
         fl, fr, _ = sim.contacts()
         _, orn, _, ang = sim.base()
-        roll, pitch, _ = p.getEulerFromQuaternion(orn)
-        rot = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        roll, pitch = roll_pitch(orn)
+        rot = quat_matrix(orn)
         gyro = rot.T @ np.asarray(ang)
         accel = rot.T @ np.asarray(self._accel_world)
         obs = np.concatenate([q, [roll, pitch], gyro, accel, [fl, fr]])

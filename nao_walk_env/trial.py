@@ -1,6 +1,6 @@
 """One walking trial, stepped one 20 ms control cycle at a time; shared by both envs.
 
-:class:`Trial` owns the loop of a trial on an already reset :class:`NaoSim`:
+:class:`Trial` owns the loop of a trial on an already reset :class:`~nao_walk_env.sim.Simulation`:
 per :meth:`Trial.cycle` it reads the sensors, runs the controller (optionally
 with a policy's residuals), sends the commands, applies a due push, advances
 the physics and updates the running totals of the reward terms, the fall and
@@ -30,7 +30,7 @@ from nao_walk_env import cycle_kernel
 from nao_walk_env.controller import CPGController
 from nao_walk_env.fitness import reward_terms
 from nao_walk_env.heading import rotation_rate
-from nao_walk_env.robot import GRAVITY, NaoSim, torso_axes
+from nao_walk_env.sim.base import GRAVITY, Simulation, torso_axes
 
 #: m/s or rad/s: no walking robot gets near; beyond it the physics blew up.
 BLOWUP_SPEED = 50.0
@@ -52,7 +52,7 @@ class Trial:
 
     def __init__(
         self,
-        sim: NaoSim,
+        sim: Simulation,
         control_dt: float,
         n_cycles: int,
         fall_height: float,
@@ -246,7 +246,7 @@ def after_physics(
     The same as ``nao_walk_env._cycle.after_physics``, bit for bit
     (``tests/test_cycle_kernel.py``), which runs instead when built.
 
-    :param pos, orn, lin, ang: the torso's state now (:meth:`NaoSim.base`).
+    :param pos, orn, lin, ang: the torso's state now (:meth:`Simulation.base`).
     :param lin_prev: its linear velocity a cycle ago.
     :param last_pos: the last finite torso position (kept at a blow-up).
     :param issued: the running sums of the increments so far, in :data:`TERM_NAMES` order.

@@ -12,6 +12,12 @@ from typing import Any
 
 import pytest
 
+# MuJoCo picks its OpenGL backend when first imported: headless, that must be EGL
+# (or OSMesa), set before any test imports mujoco (nao_walk_env.sim.mujoco_sim
+# sets it too, but only if it is the first to import mujoco)
+if not os.environ.get("DISPLAY"):
+    os.environ.setdefault("MUJOCO_GL", "egl")
+
 #: Short trials for tests (the env's default is 10 s).
 SHORT = {"trial_seconds": 0.3}
 

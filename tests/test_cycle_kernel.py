@@ -15,7 +15,7 @@ from nao_walk_env.controller import RESIDUAL_SCALES, CPGController
 from nao_walk_env.gaits import DEFAULT_GAIT
 from nao_walk_env.params import from_dict
 from nao_walk_env.pd import pd_velocity_list
-from nao_walk_env.robot import NaoSim
+from nao_walk_env.sim.pybullet_sim import PyBulletSim as NaoSim
 
 PURE = bool(os.environ.get("NAO_WALK_PURE_PYTHON"))
 kernel = cycle_kernel.KERNEL
@@ -181,7 +181,7 @@ def _base_states(rng: np.random.Generator, k: int) -> dict:
 @needs_kernel
 def test_after_physics_matches_the_python_bit_for_bit() -> None:
     """Trial.cycle's bookkeeping after the physics: falls, blow-ups, NaN, both paths."""
-    from nao_walk_env.robot import GRAVITY
+    from nao_walk_env.sim.base import GRAVITY
     from nao_walk_env.trial import BLOWUP_SPEED, after_physics
 
     rng = np.random.default_rng(5)
@@ -216,7 +216,7 @@ def test_after_physics_matches_the_python_bit_for_bit() -> None:
 @needs_kernel
 def test_sensor_loops_match_the_python() -> None:
     """joint_split and contact_forces on PyBullet's reads of a walking robot on a rough floor."""
-    from nao_walk_env.robot import NaoSim
+    from nao_walk_env.sim.pybullet_sim import PyBulletSim as NaoSim
 
     sim = NaoSim(terrain="rough", terrain_amplitude=0.01, terrain_seed=None, flat_resets=True)
     try:
@@ -270,7 +270,7 @@ def test_new_kernel_functions_refuse_bad_arguments() -> None:
 @needs_kernel
 def test_observation_matches_the_python_bit_for_bit() -> None:
     """Random sensor states, NaN and out-of-bounds values among them, through both paths."""
-    from nao_walk_env.robot import torso_axes
+    from nao_walk_env.sim.base import torso_axes
 
     env = gym.make("NaoWalkResidual-v0").unwrapped
     env.reset(seed=0)

@@ -54,10 +54,12 @@ def test_make_by_both_ids():
 
 
 def _our_warnings(caught) -> list[str]:
+    """Warnings of Gymnasium, SB3 or ours, but Gymnasium's note that v0 is superseded by v1."""
     return [
         str(w.message)
         for w in caught
         if any(s in w.filename for s in ("gymnasium", "stable_baselines3", "nao_walk"))
+        and "is out of date" not in str(w.message)
     ]
 
 

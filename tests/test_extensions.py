@@ -140,7 +140,7 @@ def test_hip_yaw_targets_use_the_outward_leg_within_the_joint_limits():
 def _axes(roll: float, pitch: float, yaw: float) -> tuple[tuple, tuple]:
     import pybullet as p
 
-    from nao_walk_env.robot import torso_axes
+    from nao_walk_env.sim.base import torso_axes
 
     return torso_axes(p.getQuaternionFromEuler((roll, pitch, yaw)))
 

@@ -1,10 +1,10 @@
 """The SimSpark Nao in PyBullet: load once, reset by restoring a saved state, batched I/O.
 
-One :class:`NaoSim` owns one PyBullet client (``DIRECT`` unless ``gui``).
-Per 20 ms control cycle the env calls :meth:`NaoSim.joint_lists` (one batched
-``getJointStates``), :meth:`NaoSim.contacts` (``getContactPoints``),
-:meth:`NaoSim.base` (base pose and velocity) and :meth:`NaoSim.command` (one
-``setJointMotorControlArray``), then :meth:`NaoSim.advance` (the physics substeps).
+:class:`PyBulletSim` owns one PyBullet client (``DIRECT`` unless ``gui``).
+Per 20 ms control cycle the trial calls :meth:`~PyBulletSim.joint_lists` (one
+batched ``getJointStates``), :meth:`~PyBulletSim.contacts` (``getContactPoints``),
+:meth:`~PyBulletSim.base` (base pose and velocity) and :meth:`~PyBulletSim.command`
+(one ``setJointMotorControlArray``), then :meth:`~PyBulletSim.advance` (the physics substeps).
 
 PyBullet behaviours handled here (``docs/reference/pybullet_notes.md``):
 
@@ -15,13 +15,13 @@ PyBullet behaviours handled here (``docs/reference/pybullet_notes.md``):
 - inertia comes from the URDF (``URDF_USE_INERTIA_FROM_FILE``), since most
   small bodies have no collision shape;
 - lateral friction is the product of both bodies' coefficients: the ground
-  is given 1.0 and every link ``friction``, so ``friction`` is the effective one.
+  is given 1.0 and every link ``friction``, so ``friction`` is the effective one;
+- self-collision (``self_collision=True``, the v0 envs) excludes every
+  ancestor pair (``URDF_USE_SELF_COLLISION_EXCLUDE_ALL_PARENTS``); SimSpark
+  collides none of a robot's own bodies (``docs/reference/self_collision.md``).
 """
 
 from __future__ import annotations
-
-from importlib import resources
-from pathlib import Path
 
 import numpy as np
 import pybullet as p
@@ -29,56 +29,32 @@ import pybullet_data
 
 from nao_walk_env import cycle_kernel
 from nao_walk_env.joints import JOINT_NAMES, stance_pose
+from nao_walk_env.sim.base import (
+    DEFAULT_TORQUE_LIMIT,
+    FOOT_LINKS,
+    GRAVITY,
+    SETTLE_SECONDS,
+    START_HIP_HEIGHT,
+    TERRAIN_CELL,
+    TERRAIN_FIELD_CELLS,
+    TERRAIN_FIXED_CELLS,
+    TERRAIN_PAD_HALF,
+    TORSO_ABOVE_HIP,
+    Simulation,
+    field_heights,
+    fixed_heights,
+    floor_offset,
+    model_path,
+    n_field_floors,
+)
 
-GRAVITY = 9.81
-#: Torque limit of every joint motor (N m). SimSpark's files read for this
-#: project do not state one; 10 N m is the order of the real Nao's leg
-#: actuators at the joint and held the crude reference gait at 5-20 N m.
-DEFAULT_TORQUE_LIMIT = 10.0
-#: Hip height (m) of the standing pose a trial starts from.
-START_HIP_HEIGHT = 0.25
-FOOT_LINKS = ("l_foot", "r_foot")
-
-#: Rough terrain: i.i.d. uniform heights on a grid of this cell size (m).
-TERRAIN_CELL = 0.05
-#: Fixed floors (an int ``terrain_seed``): cells per side of the square field.
-TERRAIN_FIXED_CELLS = 256
-#: Per-reset floors (``terrain_seed=None``): one precomputed field of this many
-#: cells (x, y), 20 m x 10 m, shifted under the robot by a whole number of
-#: cells at every reset so the robot stands on a new patch.
-TERRAIN_FIELD_CELLS = (400, 200)
-#: Area (m, world frame around the start) every shifted field must cover:
-#: x from -2.5 to 7.5, y from -3 to 3.
-TERRAIN_COVER = ((-2.5, 7.5), (-3.0, 3.0))
-#: Half size (m) of the flat start pad of per-reset floors: a square at the
-#: floor's top height the robot stands on at the start, so the one settled
-#: start state fits every floor.
-TERRAIN_PAD_HALF = 0.15
-#: Seed of the precomputed field of per-reset floors.
-TERRAIN_FIELD_SEED = 20261215
 #: Where a ground that is not walked on is parked (m): far from any robot.
 _AWAY = [1000.0, 1000.0, -10.0]
 #: Where the flat resets' plane is parked (m): an infinite plane, below everything.
 _BELOW = [0.0, 0.0, -10.0]
 
 
-def urdf_path() -> Path:
-    """Path of the shipped ``nao.urdf``.
-
-    Installed, it is package data of ``nao_walk_env.urdf`` (setup.cfg maps the
-    top-level ``urdf/`` there); run from a source checkout without installing,
-    it is ``../urdf/nao.urdf`` beside this package.
-    """
-    try:
-        path = Path(str(resources.files("nao_walk_env.urdf").joinpath("nao.urdf")))
-    except ModuleNotFoundError:
-        path = Path(__file__).resolve().parent.parent / "urdf" / "nao.urdf"
-    if not path.is_file():
-        raise FileNotFoundError(f"nao.urdf not found at {path}: reinstall nao-walk")
-    return path
-
-
-class NaoSim:
+class PyBulletSim(Simulation):
     """PyBullet world with the Nao on flat or rough ground.
 
     :param time_step: physics time step (s).
@@ -94,8 +70,12 @@ class NaoSim:
         :attr:`n_floors` floors by :meth:`set_floor` (cheap, at every reset).
     :param flat_resets: with the per-reset field, also build a flat floor level with
         its start pad, for resets on flat ground (:meth:`set_flat_floor`).
+    :param self_collision: collide the robot's own bodies (but ancestor pairs);
+        SimSpark does not (``docs/reference/self_collision.md``).
     :param gui: open the PyBullet GUI instead of ``DIRECT``.
     """
+
+    engine = "pybullet"
 
     def __init__(
         self,
@@ -108,6 +88,7 @@ class NaoSim:
         terrain_amplitude: float = 0.02,
         terrain_seed: int | None = 0,
         flat_resets: bool = False,
+        self_collision: bool = True,
         gui: bool = False,
     ) -> None:
         self.time_step = float(time_step)
@@ -138,12 +119,12 @@ class NaoSim:
             self._make_flat_floor()
         if not self.grounds:
             self.grounds = (self.ground,)
-        flags = (
-            p.URDF_USE_INERTIA_FROM_FILE
-            | p.URDF_USE_SELF_COLLISION
-            | p.URDF_USE_SELF_COLLISION_EXCLUDE_ALL_PARENTS
-        )
-        self.robot = p.loadURDF(str(urdf_path()), [0, 0, 0.5], flags=flags, physicsClientId=c)
+        flags = p.URDF_USE_INERTIA_FROM_FILE
+        if self_collision:
+            flags |= p.URDF_USE_SELF_COLLISION | p.URDF_USE_SELF_COLLISION_EXCLUDE_ALL_PARENTS
+        self.self_collision = bool(self_collision)
+        path = str(model_path("nao.urdf"))
+        self.robot = p.loadURDF(path, [0, 0, 0.5], flags=flags, physicsClientId=c)
         self._index_joints()
         self.set_torque_limit(torque_limit)
         self.nominal_mass = []
@@ -167,8 +148,7 @@ class NaoSim:
         if terrain == "rough" and seed is not None:
             # i.i.d. heights on a 5 cm grid; a 0.16 m foot spans about 3 cells
             n, cell = TERRAIN_FIXED_CELLS, TERRAIN_CELL
-            rng = np.random.default_rng(seed)
-            heights = rng.uniform(0.0, amplitude, size=(n, n))
+            heights = fixed_heights(seed, amplitude)
             shape = p.createCollisionShape(
                 p.GEOM_HEIGHTFIELD,
                 meshScale=[cell, cell, 1.0],
@@ -193,12 +173,11 @@ class NaoSim:
         """The shifted field of per-reset floors and its flat start pad."""
         c, cell = self.cid, TERRAIN_CELL
         nx, ny = TERRAIN_FIELD_CELLS
-        rng = np.random.default_rng(TERRAIN_FIELD_SEED)
-        heights = rng.uniform(0.0, amplitude, size=nx * ny)  # i.i.d.: layout-free
+        heights = field_heights(amplitude)  # indexed [y, x]: Bullet's row-major layout
         shape = p.createCollisionShape(
             p.GEOM_HEIGHTFIELD,
             meshScale=[cell, cell, 1.0],
-            heightfieldData=heights.tolist(),
+            heightfieldData=heights.ravel().tolist(),
             numHeightfieldRows=nx,
             numHeightfieldColumns=ny,
             physicsClientId=c,
@@ -208,15 +187,7 @@ class NaoSim:
         # PyBullet centres the field on the mid of its height range: place it so
         # that the world heights are the data's
         self._field_z = 0.5 * float(heights.min() + heights.max())
-        half = (0.5 * (nx - 1) * cell, 0.5 * (ny - 1) * cell)
-        # whole-cell shifts (x, y) for which the field covers TERRAIN_COVER
-        self._shifts = []
-        for axis in (0, 1):
-            lo_need, hi_need = TERRAIN_COVER[axis]
-            k_lo = int(np.ceil((hi_need - half[axis]) / cell))
-            k_hi = int(np.floor((lo_need + half[axis]) / cell))
-            self._shifts.append((k_lo, k_hi - k_lo + 1))
-        self.n_floors = self._shifts[0][1] * self._shifts[1][1]
+        self.n_floors = n_field_floors()
         self.ground_z = float(amplitude)
         # the pad: a flat box whose top is the field's highest possible point
         pad_shape = p.createCollisionShape(
@@ -264,10 +235,8 @@ class NaoSim:
         """
         if not self.n_floors:
             raise RuntimeError("set_floor needs terrain='rough' with terrain_seed=None")
-        (kx0, nx), (ky0, _) = self._shifts
         index = int(index) % self.n_floors
-        dx = round((kx0 + index % nx) * TERRAIN_CELL, 9)
-        dy = round((ky0 + index // nx) * TERRAIN_CELL, 9)
+        dx, dy = floor_offset(index)
         p.resetBasePositionAndOrientation(
             self._field, [dx, dy, self._field_z], [0, 0, 0, 1], physicsClientId=self.cid
         )
@@ -323,10 +292,10 @@ class NaoSim:
         q0 = stance_pose(START_HIP_HEIGHT)
         self.set_joint_angles(q0)
         # base so that the soles are 1 mm above the ground (torso centre 0.115 m above the hips)
-        z = self.ground_z + START_HIP_HEIGHT + 0.115 + 0.001
+        z = self.ground_z + START_HIP_HEIGHT + TORSO_ABOVE_HIP + 0.001
         p.resetBasePositionAndOrientation(self.robot, [0, 0, z], [0, 0, 0, 1], physicsClientId=c)
         p.resetBaseVelocity(self.robot, [0, 0, 0], [0, 0, 0], physicsClientId=c)
-        for _ in range(int(round(1.0 / (self.time_step * self.substeps)))):
+        for _ in range(int(round(SETTLE_SECONDS / (self.time_step * self.substeps)))):
             q, qd = self.joint_states()
             self.command(np.clip(20.0 * (q0 - q), -6.0, 6.0))
             self.advance()
@@ -360,11 +329,6 @@ class NaoSim:
         self._torque_list = self.torque.tolist()
 
     # -- per cycle --------------------------------------------------------------------
-
-    def joint_states(self) -> tuple[np.ndarray, np.ndarray]:
-        """Joint angles (rad) and rates (rad/s), one batched call."""
-        q, qd = self.joint_lists()
-        return np.array(q), np.array(qd)
 
     def joint_lists(self) -> tuple[list[float], list[float]]:
         """:meth:`joint_states` as lists: the per-cycle read (the controller works on floats)."""
@@ -423,6 +387,42 @@ class NaoSim:
         for _ in range(self.substeps if substeps is None else substeps):
             p.stepSimulation(physicsClientId=c)
 
+    def frame(self, width: int, height: int) -> np.ndarray:
+        """One RGB frame of the robot seen from its right front (TinyRenderer).
+
+        About 57 ms at 320 x 240 on this project's 2-core VM; changes no physics state.
+        """
+        pos, _ = p.getBasePositionAndOrientation(self.robot, physicsClientId=self.cid)
+        view = p.computeViewMatrixFromYawPitchRoll(
+            cameraTargetPosition=[pos[0], pos[1], 0.25],
+            distance=1.0,
+            yaw=30.0,  # three-quarter view from the robot's right side
+            pitch=-12.0,
+            roll=0.0,
+            upAxisIndex=2,
+            physicsClientId=self.cid,
+        )
+        proj = p.computeProjectionMatrixFOV(
+            fov=50.0, aspect=width / height, nearVal=0.05, farVal=20.0, physicsClientId=self.cid
+        )
+        _, _, rgba, _, _ = p.getCameraImage(
+            width, height, view, proj, renderer=p.ER_TINY_RENDERER, physicsClientId=self.cid
+        )
+        img = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)
+        return img[:, :, :3].copy()
+
+    def motor_torques(self) -> np.ndarray:
+        """The torque (N m) each joint motor applied in the last physics step."""
+        states = p.getJointStates(self.robot, self.joint_ids, physicsClientId=self.cid)
+        return np.array([s[3] for s in states])
+
+    def self_contacts(self) -> list[tuple[str, str, float]]:
+        """Contacts between two of the robot's own links now: ``(link, link, normal force N)``."""
+        names = {v: k for k, v in self.link_ids.items()}
+        names[-1] = "torso"
+        points = p.getContactPoints(self.robot, self.robot, physicsClientId=self.cid)
+        return [(names[cp[3]], names[cp[4]], float(cp[9])) for cp in points]
+
     def close(self) -> None:
         """Disconnect the client (idempotent)."""
         if self.cid >= 0:
@@ -431,11 +431,3 @@ class NaoSim:
             except p.error:
                 pass
             self.cid = -1
-
-
-def torso_axes(orn: tuple[float, float, float, float]) -> tuple[tuple, tuple]:
-    """Torso x axis (forward) and z axis (up) in the world from a quaternion (x, y, z, w)."""
-    x, y, z, w = orn
-    ax = (1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y))
-    az = (2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y))
-    return ax, az
