@@ -1,20 +1,22 @@
-"""Cost of a NaoWalk-v0 trial against the raw PyBullet physics of the same motion.
+"""Cost of a walking trial against the raw physics of the same motion, on each engine.
 
-In one run, alternating, ``--repeats`` times:
+In one run, alternating engines and repeats (``--repeats`` times each):
 
-1. ``env``: ``reset(seed)`` + ``step(DEFAULT_ACTION)``, a full 10 s trial;
+1. ``env``: ``reset(seed)`` + ``step(gait)`` of ``NaoWalk-v1`` (``--version v0``:
+   with 0.1's self-collision), a full 10 s trial;
 2. ``raw``: the same robot restored to the same start state, replaying the
-   trial's recorded joint commands: per 20 ms cycle one
-   ``setJointMotorControlArray`` and the same physics substeps of
-   ``p.stepSimulation()``; the time inside ``stepSimulation`` alone is the
-   physics floor.
+   trial's recorded joint commands through the binding (one ``command`` and
+   one ``advance`` per 20 ms cycle); the time inside ``advance`` alone (the
+   engine's physics steps) is the floor;
+3. ``residual``: one ``NaoWalkResidual`` episode of zero actions (500 steps),
+   in env steps per second.
 
-Prints trials per second, simulated seconds per wall second and the ratios
-env / raw-replay and env / stepSimulation-only (medians over repeats), in
-this thread's CPU time (``time.thread_time``: another busy process on the
-machine does not skew the ratios) and in wall-clock time.
+Prints per engine the trial cost, env / raw and env / physics (medians over
+repeats, in this thread's CPU time, so another busy process does not skew the
+ratios, and in wall time), and between the engines the ratio of whole trials
+per second and of raw physics.
 
-    python benchmarks/bench_env.py --repeats 5
+    python benchmarks/bench_env.py --engine both --repeats 5
 """
 
 from __future__ import annotations
@@ -22,12 +24,13 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+import warnings
 
 import gymnasium as gym
 import numpy as np
-import pybullet as p
 
 import nao_walk_env
+from nao_walk_env.sim import ENGINES
 
 
 class _Clock:
@@ -45,78 +48,109 @@ class _Clock:
         self.cpu += time.thread_time() - self._c
 
 
-def run(repeats: int, seed: int, env_kwargs: dict, action=None) -> dict[str, float]:
-    """Time ``repeats`` env trials and raw replays; medians in seconds.
+class EngineBench:
+    """One engine's envs, kept across repeats so construction is not timed."""
 
-    :param action: the gait (normalized 17-vector); default ``DEFAULT_ACTION``.
-    """
-    action = nao_walk_env.DEFAULT_ACTION if action is None else action
-    env = gym.make("NaoWalk-v0", **env_kwargs).unwrapped
-    sim = env.sim
-    recorded: list[list[float]] = []
-    send = sim.command
+    def __init__(self, engine: str, env_kwargs: dict, action: np.ndarray, version: str) -> None:
+        self.engine, self.action = engine, action
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)  # v0 is out of date
+            self.env = gym.make(f"NaoWalk-{version}", engine=engine, **env_kwargs).unwrapped
+            res = gym.make(f"NaoWalkResidual-{version}", engine=engine, **env_kwargs)
+        self.residual = res.unwrapped
+        self.rows: list[tuple[_Clock, _Clock, _Clock, _Clock, int]] = []
 
-    def recording_command(u: list[float]) -> None:
-        recorded.append(list(u))  # the trial sends a list of floats
-        send(u)
-
-    rows = []
-    for _ in range(repeats):
-        recorded.clear()
-        sim.command = recording_command
+    def repeat(self, seed: int) -> None:
+        """One env trial, its raw replay and one residual episode."""
+        env, sim = self.env, self.env.sim
+        recorded: list[list[float]] = []
+        send = sim.command
+        sim.command = lambda u: (recorded.append(list(u)), send(u))[1]
         env.reset(seed=seed)
         with _Clock() as t_env:
-            _, _, _, _, info = env.step(action)
+            _, _, _, _, self.info = env.step(self.action)
         sim.command = send
-
-        # raw replay of the same commands from the same start state
         env.reset(seed=seed)
-        ids, torque, cid, robot = sim.joint_ids, sim.torque.tolist(), sim.cid, sim.robot
-        substeps = sim.substeps
-        t_step = _Clock()
+        t_step, advance = _Clock(), sim.advance
         with _Clock() as t_raw:
             for u in recorded:
-                p.setJointMotorControlArray(
-                    robot, ids, p.VELOCITY_CONTROL, targetVelocities=u, forces=torque,
-                    physicsClientId=cid,
-                )  # fmt: skip
+                send(u)
                 with t_step:
-                    for _ in range(substeps):
-                        p.stepSimulation(physicsClientId=cid)
-        rows.append((t_env, t_raw, t_step))
-    env.close()
-    out: dict[str, float] = {"cycles": len(recorded), "sim_s": info["sim_time_s"]}
+                    advance()
+        res = self.residual
+        zero = np.zeros(res.action_space.shape, dtype=np.float32)
+        res.reset(seed=seed)
+        steps, done = 0, False
+        with _Clock() as t_res:
+            while not done:
+                _, _, term, trunc, _ = res.step(zero)
+                steps += 1
+                done = term or trunc
+        self.rows.append((t_env, t_raw, t_step, t_res, steps))
+        self.cycles = len(recorded)
+
+    def medians(self) -> dict[str, float]:
+        out: dict[str, float] = {}
+        for kind in ("cpu", "wall"):
+            for i, name in enumerate(("env", "raw", "step", "res")):
+                out[f"{name}_{kind}"] = statistics.median(getattr(r[i], kind) for r in self.rows)
+        out["res_steps"] = self.rows[-1][4]
+        return out
+
+    def close(self) -> None:
+        self.env.close()
+        self.residual.close()
+
+
+def _print_engine(b: EngineBench, r: dict[str, float]) -> None:
+    n = b.cycles
+    print(f"\n{b.engine}: {b.info['sim_time_s']:.1f} s simulated, {n} cycles")
+    print(f"{'':24s}{'cpu ms':>10s}{'wall ms':>10s}")
+    for label, key in (("env trial", "env"), ("raw replay", "raw"), ("physics only", "step")):
+        print(f"{label:24s}{r[key + '_cpu'] * 1e3:10.1f}{r[key + '_wall'] * 1e3:10.1f}")
     for kind in ("cpu", "wall"):
-        te, tr, ts = (statistics.median(getattr(r[i], kind) for r in rows) for i in range(3))
-        out.update({f"env_{kind}": te, f"raw_{kind}": tr, f"step_{kind}": ts})
-    return out
+        e, raw, step = r[f"env_{kind}"], r[f"raw_{kind}"], r[f"step_{kind}"]
+        print(
+            f"[{kind}] env / raw replay {e / raw:.3f}, env / physics {e / step:.3f}, "
+            f"controller + I/O {(e - step) / n * 1e6:.0f} us/cycle"
+        )
+    print(
+        f"trials per second {1.0 / r['env_wall']:.2f} (wall); residual env "
+        f"{r['res_steps'] / r['res_cpu']:.0f} steps/s (cpu), "
+        f"{r['res_steps'] / r['res_wall']:.0f} (wall)"
+    )
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description="NaoWalk-v0 trial cost vs raw PyBullet")
+    ap = argparse.ArgumentParser(description="walking trial cost vs raw physics, per engine")
+    ap.add_argument("--engine", choices=[*ENGINES, "both"], default="both")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--trial-seconds", type=float, default=10.0)
-    ap.add_argument("--gait", default="default", help="a gait name (GAITS) or a best.json")
+    ap.add_argument("--gait", default="default", help="a gait name of nao_walk_env.GAITS")
+    ap.add_argument("--version", choices=["v0", "v1"], default="v1", help="v0: self-collision")
     args = ap.parse_args()
-    from nao_walk_runs.cli import _load_best
-
-    x = np.asarray(_load_best(args.gait)["normalized"], dtype=np.float32)
-    r = run(args.repeats, args.seed, {"trial_seconds": args.trial_seconds}, x)
-    n = r["cycles"]
-    print(f"trial of {args.gait}: {r['sim_s']:.2f} s simulated, {n} control cycles, "
-          f"median of {args.repeats} repeats")  # fmt: skip
-    print(f"{'':22s}{'cpu ms':>10s}{'wall ms':>10s}")
-    rows = (("env trial", "env"), ("raw replay", "raw"), ("stepSimulation only", "step"))
-    for label, key in rows:
-        print(f"{label:22s}{r[key + '_cpu'] * 1e3:10.1f}{r[key + '_wall'] * 1e3:10.1f}")
-    for kind in ("cpu", "wall"):
-        env_t, raw_t, step_t = r[f"env_{kind}"], r[f"raw_{kind}"], r[f"step_{kind}"]
-        print(f"[{kind}] env / raw replay {env_t / raw_t:.3f}, "
-              f"env / stepSimulation {env_t / step_t:.3f}, "
-              f"controller+I/O {(env_t - step_t) / n * 1e6:.0f} us/cycle")  # fmt: skip
-    print(f"trials per second {1.0 / r['env_wall']:.2f} (wall), "
-          f"{r['sim_s'] / r['env_wall']:.1f} simulated s per wall s")  # fmt: skip
+    engines = list(ENGINES) if args.engine == "both" else [args.engine]
+    action = np.asarray(nao_walk_env.GAITS[args.gait], dtype=np.float32)
+    kw = {"trial_seconds": args.trial_seconds}
+    benches = [EngineBench(e, kw, action, args.version) for e in engines]
+    for k in range(args.repeats):  # interleaved: drifts of the machine hit every engine alike
+        for b in benches:
+            b.repeat(args.seed + k)
+    results = [b.medians() for b in benches]
+    print(
+        f"gait {args.gait}, NaoWalk-{args.version}, medians of {args.repeats} interleaved repeats"
+    )
+    for b, r in zip(benches, results, strict=True):
+        _print_engine(b, r)
+    if len(benches) == 2:
+        (pb, mj) = results
+        print("\npybullet / mujoco, cpu:")
+        print(f"  whole trials per second x{pb['env_cpu'] / mj['env_cpu']:.1f}")
+        print(f"  raw physics x{pb['step_cpu'] / mj['step_cpu']:.1f}")
+        print(f"  residual env steps per second x{pb['res_cpu'] / mj['res_cpu']:.1f}")
+    for b in benches:
+        b.close()
 
 
 if __name__ == "__main__":

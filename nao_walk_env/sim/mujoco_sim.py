@@ -69,11 +69,6 @@ _BELOW = (0.0, 0.0, -10.0)
 _HFIELD_BASE = 0.05
 #: Offscreen frame buffer (px): the largest frame :meth:`MuJoCoSim.frame` renders.
 _OFFSCREEN = (1280, 1024)
-_BAD_STATE = (
-    mujoco.mjtWarning.mjWARN_BADQPOS,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
-    mujoco.mjtWarning.mjWARN_BADQACC,
-)
 
 
 class MuJoCoSim(Simulation):
@@ -123,7 +118,6 @@ class MuJoCoSim(Simulation):
         self._renderer_size = (0, 0)
         self._viewer = None
         self._push: tuple[float, float, float] | None = None
-        self._warnings = 0
         self._diverged = False
         spec = mujoco.MjSpec.from_file(str(model_path("nao.xml")))
         spec.option.timestep = self.time_step
@@ -284,7 +278,8 @@ class MuJoCoSim(Simulation):
         self.joint_high = m.jnt_range[jids, 1].copy()
         self._torso = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "torso")
         touch = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"{f}_touch") for f in FOOT_LINKS]
-        self._touch = tuple(int(m.sensor_adr[s]) for s in touch)
+        left, right = (int(m.sensor_adr[s]) for s in touch)
+        self._touch = slice(left, left + 2) if right == left + 1 else [left, right]
         ground_ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, g) for g in self._grounds]
         self._mocap = {
             g: int(m.body_mocapid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, g)])
@@ -300,7 +295,7 @@ class MuJoCoSim(Simulation):
         kind = np.zeros(m.ngeom, dtype=np.int8)
         kind[ground_ids] = 1
         kind[[g for g in self._robot_geoms if int(m.geom_bodyid[g]) not in feet]] = 2
-        self._kind = kind
+        self._kind = kind.tolist()  # read per contact in Python: a list is faster
         self._friction_geoms = np.concatenate([self._robot_geoms, ground_ids])
 
     def _place_grounds(self) -> None:
@@ -363,7 +358,6 @@ class MuJoCoSim(Simulation):
         if self.n_floors:
             self.floor = 0
         self._push = None
-        self._warnings = self._bad_count()
         self._diverged = False
         mujoco.mj_forward(m, d)
 
@@ -407,12 +401,13 @@ class MuJoCoSim(Simulation):
     def contacts(self) -> tuple[float, float, bool]:
         """Foot normal forces (N, the sole touch sensors); whether another body touches ground."""
         d = self.d
-        sd = d.sensordata
-        other = False
+        left, right = d.sensordata[self._touch].tolist()
         if d.ncon:
-            k = self._kind[d.contact.geom[: d.ncon]]  # (ncon, 2): ground 1, non-foot body 2
-            other = bool(((k[:, 0] == 1) & (k[:, 1] == 2) | (k[:, 0] == 2) & (k[:, 1] == 1)).any())
-        return float(sd[self._touch[0]]), float(sd[self._touch[1]]), other
+            kind = self._kind  # ground 1, a robot body but the feet 2: a pair summing to 3
+            for g1, g2 in d.contact.geom.tolist():
+                if kind[g1] + kind[g2] == 3:
+                    return left, right, True
+        return left, right, False
 
     def base(self) -> tuple[tuple, tuple, tuple, tuple]:
         """Torso position (m), quaternion (x, y, z, w), linear and angular velocity (world)."""
@@ -441,6 +436,7 @@ class MuJoCoSim(Simulation):
         """Run the physics substeps of one control cycle."""
         m, d = self.m, self.d
         n = self.substeps if substeps is None else substeps
+        t0 = d.time
         if self._push is not None and n > 0:
             d.xfrc_applied[self._torso, :3] = self._push
             mujoco.mj_step(m, d)
@@ -449,14 +445,8 @@ class MuJoCoSim(Simulation):
             n -= 1
         if n > 0:
             mujoco.mj_step(m, d, n)
-        count = self._bad_count()
-        if count != self._warnings:  # MuJoCo reset the data after a blow-up
-            self._warnings = count
+        if d.time < t0:  # MuJoCo reset the data after a blow-up (its time with it)
             self._diverged = True
-
-    def _bad_count(self) -> int:
-        w = self.d.warning
-        return sum(int(w[k].number) for k in _BAD_STATE)
 
     # -- views and the end --------------------------------------------------------------
 
