@@ -28,7 +28,7 @@ from nao_walk_env.params import (
     from_dict,
 )
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
     "DEFAULT_ACTION",
