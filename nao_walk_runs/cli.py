@@ -68,6 +68,44 @@ def _env_kwargs(text: str | None) -> dict[str, Any]:
         raise CliError(str(exc)) from exc
 
 
+def _with_engine(env_kwargs: dict[str, Any], engine: str | None) -> dict[str, Any]:
+    """``env_kwargs`` with ``--engine`` laid in (unchanged when no ``--engine``).
+
+    :raises CliError: ``env_kwargs`` (``--env-kwargs``) name another engine.
+    """
+    if engine is None:
+        return env_kwargs
+    given = env_kwargs.get("engine")
+    if given is not None and given != engine:
+        raise CliError(
+            f"--engine {engine} conflicts with engine {given!r} in --env-kwargs; give only one"
+        )
+    return {**env_kwargs, "engine": engine}
+
+
+def _cli_env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """``--env-kwargs`` and ``--engine`` of the command line, merged (conflicts refused)."""
+    return _with_engine(_env_kwargs(args.env_kwargs), args.engine)
+
+
+def _judge_kwargs(recorded: dict[str, Any] | None, args: argparse.Namespace) -> dict[str, Any]:
+    """The env kwargs a recorded gait or policy is judged with.
+
+    Its own env kwargs, overridden by ``--env-kwargs``; ``--engine`` overrides its
+    engine (a gait searched on MuJoCo judged on PyBullet, say).
+    """
+    env_kwargs = dict(recorded or {})
+    env_kwargs.update(_cli_env_kwargs(args))
+    return env_kwargs
+
+
+def _engine(env_kwargs: dict[str, Any]) -> str:
+    """The engine env kwargs run on (their ``engine``, else the env's default)."""
+    from .task import engine_of
+
+    return engine_of({"env_kwargs": env_kwargs})
+
+
 def _load_best(path: str) -> dict[str, Any]:
     """Read a ``best.json`` (or any JSON with a 17-long ``normalized`` list).
 
@@ -99,7 +137,22 @@ def _load_best(path: str) -> dict[str, Any]:
         or not all(isinstance(v, int | float) and math.isfinite(v) for v in x)
     ):
         raise CliError(f"{path} is corrupt: no 'normalized' list of {N_PARAMS} finite numbers")
+    _recorded_engine(data)
     return data
+
+
+def _recorded_engine(best: dict[str, Any]) -> None:
+    """Put a ``best.json``'s recorded ``engine`` into its env kwargs, if they lack it.
+
+    Runs record their engine resolved beside ``env_kwargs``; one that differs from
+    today's default (it changed since) must still judge the gait on its physics.
+    """
+    from nao_walk_env.sim import DEFAULT_ENGINE
+
+    kw = best.get("env_kwargs")
+    engine = best.get("engine")
+    if isinstance(kw, dict) and "engine" not in kw and engine not in (None, DEFAULT_ENGINE):
+        best["env_kwargs"] = {**kw, "engine": engine}
 
 
 def _check_env(env_kwargs: dict[str, Any]) -> None:
@@ -183,6 +236,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
 
     from .driver import prepare_config, run_optimization
     from .runfolder import read_config
+    from .task import engine_of
 
     if args.resume:
         if args.out:
@@ -196,8 +250,9 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         override = _resume_override(args)
         if args.backend is not None and args.backend not in ("serial", "process", "ray"):
             raise CliError(f"unknown backend {args.backend!r}; known: serial, process, ray")
+        _check_resume_engine(out, [cfg], args.engine)
     else:
-        env_kwargs = _env_kwargs(args.env_kwargs)
+        env_kwargs = _cli_env_kwargs(args)
         options = _json_arg(args.options, "--options")
         try:
             config = prepare_config(
@@ -231,8 +286,31 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         from .reports import holdout_line
 
         h = best["holdout"]
-        print(f"held-out ({h['episodes']} seeds no search used): {holdout_line(h)}")
+        print(
+            f"held-out ({h['episodes']} seeds no search used): {holdout_line(h)}; "
+            f"judged on {engine_of(cfg)}"
+        )
     return 0
+
+
+def _check_resume_engine(out: Path, configs: Sequence[dict[str, Any]], engine: str | None) -> None:
+    """Refuse ``--engine`` on a resume that would change the engine of a run.
+
+    A resumed run keeps its engine (recorded in its config): its episodes so far
+    ran on it. ``--engine`` naming that same engine is allowed.
+
+    :raises CliError: ``engine`` differs from a run's recorded engine.
+    """
+    from .task import engine_of
+
+    if engine is None:
+        return
+    recorded = sorted({engine_of(c) for c in configs})
+    if recorded != [engine]:
+        raise CliError(
+            f"{out} runs on engine {', '.join(recorded)}; a resume keeps it "
+            f"(drop --engine {engine})"
+        )
 
 
 # -- optimizers ---------------------------------------------------------------------
@@ -363,8 +441,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
     )
     if not (args.gif or args.mp4 or args.gui):
         raise CliError("give --gif PATH, --mp4 PATH or --gui")
-    env_kwargs = dict(best.get("env_kwargs") or {})
-    env_kwargs.update(_env_kwargs(args.env_kwargs))
+    env_kwargs = _judge_kwargs(best.get("env_kwargs"), args)
+    engine = _engine(env_kwargs)
     from nao_walk_env.nao_walk_residual_v0 import RESIDUAL_ENV_KWARGS
 
     base_kwargs = {k: v for k, v in env_kwargs.items() if k not in RESIDUAL_ENV_KWARGS}
@@ -384,18 +462,10 @@ def cmd_replay(args: argparse.Namespace) -> int:
             _, reward, info = _rollout(best, policy, env_kwargs, seed, "human")
         except RuntimeError as exc:  # no display
             raise CliError(f"--gui: {exc}") from exc
-        print(f"reward {reward:.4f}, distance {info['forward_distance_m']:.3f} m")
+        print(f"reward {reward:.4f}, distance {info['forward_distance_m']:.3f} m, on {engine}")
         return 0
     if args.beside:
-        # the open-loop gait on the same reset seed (the same rough floor), on the
-        # left, with its own controller (extensions) and this episode's conditions;
-        # checked before anything is rendered
-        from .conditions import CONTROLLER_KEYS, controller_kwargs
-
-        other = _load_best(args.beside)
-        other_kwargs = {k: v for k, v in base_kwargs.items() if k not in CONTROLLER_KEYS}
-        other_kwargs.update(controller_kwargs(other.get("env_kwargs")))
-        _check_env(other_kwargs)
+        other, other_kwargs = _beside(args.beside, base_kwargs)
     frames, reward, info = _rollout(best, policy, env_kwargs, seed, "rgb_array_list")
     if args.beside:
         oframes, oreward, oinfo = _rollout(other, None, other_kwargs, seed, "rgb_array_list")
@@ -408,8 +478,27 @@ def cmd_replay(args: argparse.Namespace) -> int:
     for path, kind in ((args.gif, "gif"), (args.mp4, "mp4")):
         if path:
             _write_video(frames, path, kind, fps)
-    print(f"reward {reward:.4f}, distance {info['forward_distance_m']:.3f} m, fell {info['fell']}")
+    print(
+        f"reward {reward:.4f}, distance {info['forward_distance_m']:.3f} m, "
+        f"fell {info['fell']}, on {engine} (seed {seed})"
+    )
     return 0
+
+
+def _beside(gait: str, base_kwargs: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``--beside GAIT``: the gait and its env kwargs, checked before anything is rendered.
+
+    The open-loop gait runs on the same reset seed (the same rough floor), on the
+    left, with its own controller (extensions) and this episode's conditions and
+    engine.
+    """
+    from .conditions import CONTROLLER_KEYS, controller_kwargs
+
+    other = _load_best(gait)
+    other_kwargs = {k: v for k, v in base_kwargs.items() if k not in CONTROLLER_KEYS}
+    other_kwargs.update(controller_kwargs(other.get("env_kwargs")))
+    _check_env(other_kwargs)
+    return other, other_kwargs
 
 
 # -- evaluate -----------------------------------------------------------------------
@@ -430,7 +519,8 @@ def evaluate(
     with ``holdout_seed`` = ``seed``.
 
     :param action: normalized parameters (17,).
-    :param env_kwargs: env keyword arguments (terrain, pushes, reset noise...).
+    :param env_kwargs: env keyword arguments (terrain, pushes, reset noise, engine...).
+        The held-out seeds do not depend on them: on another engine, the same seeds.
     :param episodes: number of reset seeds.
     :param seed: evaluation seed.
     :param backend: evaluation backend name.
@@ -438,11 +528,13 @@ def evaluate(
     :return: success rate (no fall), distance and speed mean and std, per-episode rows.
     """
     from .evaluation import evaluate_action, holdout_seeds
+    from .task import engine_of
 
     res = evaluate_action(
         action, env_kwargs, holdout_seeds(seed, episodes), backend_name=backend, workers=workers
     )
-    return {"seed": seed, "env_kwargs": env_kwargs, **res}
+    engine = engine_of({"env_kwargs": env_kwargs})
+    return {"seed": seed, "env_kwargs": env_kwargs, "engine": engine, **res}
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
@@ -455,8 +547,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     best = _load_best(args.best)
     if args.backend not in ("serial", "process", "ray"):
         raise CliError(f"unknown backend {args.backend!r}; known: serial, process, ray")
-    env_kwargs = dict(best.get("env_kwargs") or {})
-    env_kwargs.update(_env_kwargs(args.env_kwargs))
+    env_kwargs = _judge_kwargs(best.get("env_kwargs"), args)
     _check_env(env_kwargs)
     if args.backend == "ray":
         from .backends import import_ray
@@ -473,11 +564,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         args.backend,
         args.workers,
     )
-    print(f"episodes {res['episodes']}, env kwargs {json.dumps(env_kwargs)}")
-    print(f"success rate (no fall): {res['success_rate']:.0%} ({res['falls']} falls)")
-    print(f"distance: {res['distance_mean_m']:.3f} +- {res['distance_std_m']:.3f} m")
-    print(f"speed:    {res['speed_mean_mps']:.3f} +- {res['speed_std_mps']:.3f} m/s")
-    print(f"|drift|:  {res['abs_drift_mean_m']:.3f} m")
+    _print_eval(res, env_kwargs)
     if args.json:
         from .atomic import atomic_write_json
 
@@ -502,18 +589,34 @@ def cmd_card(args: argparse.Namespace) -> int:
     gaits = []
     for g in args.gaits:  # check every input before the first episode
         best = _load_best(g)
-        # a run's best.json carries its training distribution: keep the controller only
-        kw = controller_kwargs(best.get("env_kwargs"))
+        # a run's best.json carries its training distribution: keep the controller
+        # only, and the engine (--engine overrides it)
+        own = best.get("env_kwargs") or {}
+        kw = controller_kwargs(own)
+        if args.engine or own.get("engine"):
+            kw["engine"] = args.engine or own["engine"]
         _check_env(kw)
         gaits.append((g, np.asarray(best["normalized"]), kw))
     out: dict[str, Any] = {"episodes": args.episodes, "seed": args.seed, "gaits": {}}
-    lines = [f"Held-out seeds: --seed {args.seed}, {args.episodes} episodes per condition.", ""]
+    lines = [
+        f"Held-out seeds: --seed {args.seed}, {args.episodes} episodes per condition "
+        "(the same on every engine).",
+        "",
+    ]
     for g, x, kw in gaits:
         card = gait_card(
             x, kw, names, args.episodes, args.seed, backend=args.backend, workers=args.workers
         )
-        out["gaits"][g] = {"normalized": [float(v) for v in x], "env_kwargs": kw, "card": card}
-        block = [f"### {g}" + (f" ({json.dumps(kw)})" if kw else ""), "", *card_rows(card), ""]
+        engine = _engine(kw)
+        out["gaits"][g] = {
+            "normalized": [float(v) for v in x],
+            "env_kwargs": kw,
+            "engine": engine,
+            "card": card,
+        }
+        shown = {k: v for k, v in kw.items() if k != "engine"}
+        block = [f"### {g}" + (f" ({json.dumps(shown)})" if shown else ""), ""]
+        block += [f"Judged on {engine}.", "", *card_rows(card), ""]
         lines += block
         print("\n".join(block), flush=True)
     if args.json:
@@ -527,6 +630,7 @@ def cmd_card(args: argparse.Namespace) -> int:
 
 def _print_eval(res: dict[str, Any], env_kwargs: dict[str, Any]) -> None:
     print(f"episodes {res['episodes']}, env kwargs {json.dumps(env_kwargs)}")
+    print(f"held-out seeds of --seed {res['seed']}, judged on {_engine(env_kwargs)}")
     print(f"success rate (no fall): {res['success_rate']:.0%} ({res['falls']} falls)")
     print(f"distance: {res['distance_mean_m']:.3f} +- {res['distance_std_m']:.3f} m")
     print(f"speed:    {res['speed_mean_mps']:.3f} +- {res['speed_std_mps']:.3f} m/s")
@@ -540,8 +644,7 @@ def _evaluate_policy(args: argparse.Namespace, folder: Path) -> int:
     from .evaluation import holdout_seeds, report
 
     meta, act = _load_policy(folder)
-    env_kwargs = dict(meta["env_kwargs"])
-    env_kwargs.update(_env_kwargs(args.env_kwargs))
+    env_kwargs = _judge_kwargs(meta["env_kwargs"], args)
     try:
         env = make_env(meta["env_id"], env_kwargs, observation(meta))
     except (TypeError, ValueError) as exc:
@@ -550,6 +653,7 @@ def _evaluate_policy(args: argparse.Namespace, folder: Path) -> int:
     res = {
         "seed": args.seed,
         "env_kwargs": env_kwargs,
+        "engine": _engine(env_kwargs),
         "policy": str(folder),
         **report(seeds, run_episodes(act, env, seeds)),
     }
@@ -575,11 +679,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
         if args.out:
             raise CliError("give either --out (new comparison) or --resume DIR, not both")
         try:
-            read_comparison(Path(args.resume))
+            old = read_comparison(Path(args.resume))
         except RunError as exc:
             raise CliError(str(exc)) from exc
         out, config = Path(args.resume), None
         override = _resume_override(args)
+        _check_resume_engine(out, [r["config"] for r in old["runs"]], args.engine)
     else:
         if not args.optimizers:
             raise CliError("--optimizers is required for a new comparison")
@@ -592,7 +697,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
                 seeds=args.seeds,
                 budget=args.budget,
                 variants=variants,
-                env_kwargs=_env_kwargs(args.env_kwargs),
+                env_kwargs=_cli_env_kwargs(args),
                 options=_json_arg(args.options, "--options"),
                 **_run_settings(args),
                 seed_base=args.seed_base,
@@ -644,6 +749,19 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _engine_arg(p: argparse.ArgumentParser, what: str) -> None:
+    """``--engine {pybullet,mujoco}``: an env keyword (default: the env's, pybullet)."""
+    from nao_walk_env.sim import DEFAULT_ENGINE, ENGINES
+
+    p.add_argument(
+        "--engine",
+        choices=tuple(ENGINES),
+        default=None,
+        help=f"physics engine {what} (default: the recorded one, else {DEFAULT_ENGINE}; "
+        "mujoco: pip install 'nao-walk[mujoco]')",
+    )
+
+
 def _holdout_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--seeds-per-candidate",
@@ -670,11 +788,8 @@ def _holdout_args(p: argparse.ArgumentParser) -> None:
 # -- parser -------------------------------------------------------------------------
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``nao-walk``."""
-    p = _Parser(prog="nao-walk", description=__doc__.split("\n")[0])
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-
+def _optimize_parser(sub: Any) -> None:
+    """Add the subcommand parser(s) of ``nao-walk optimize``."""
     o = sub.add_parser("optimize", help="evolve a gait into a run folder")
     o.add_argument(
         "--optimizer", default="paper-es", help="plugin name, see nao-walk optimizers (paper-es)"
@@ -699,12 +814,16 @@ def build_parser() -> argparse.ArgumentParser:
         "--env-kwargs",
         help="env keyword arguments: a JSON object, @file, or a preset (flat, robust, rough)",
     )
+    _engine_arg(o, "of the run (an env keyword, kept on --resume)")
     _holdout_args(o)
     o.add_argument("--out", help="new run folder (default runs/NAME-seedS-TIME)")
     o.add_argument("--resume", metavar="DIR", help="continue the run in DIR")
     o.add_argument("--no-progress", action="store_true", help="no progress bar")
     o.set_defaults(func=cmd_optimize)
 
+
+def _compare_parser(sub: Any) -> None:
+    """Add the subcommand parser(s) of ``nao-walk compare``, ``report`` and ``optimizers``."""
     c = sub.add_parser("compare", help="optimizers x variants x seeds, with a report")
     c.add_argument(
         "--optimizers",
@@ -725,6 +844,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     c.add_argument("--options", help="per-optimizer options: JSON object keyed by name")
     c.add_argument("--env-kwargs", help="base env kwargs: JSON object, @file, or a preset")
+    _engine_arg(c, 'of every variant that does not set its own ({"engine": ...})')
     c.add_argument(
         "--env-id",
         default="NaoWalk-v0",
@@ -752,13 +872,16 @@ def build_parser() -> argparse.ArgumentParser:
     ls.add_argument("--json", action="store_true", help="machine-readable listing")
     ls.set_defaults(func=cmd_optimizers)
 
+
+def _replay_parser(sub: Any) -> None:
+    """Add the subcommand parser(s) of ``nao-walk replay``."""
     r = sub.add_parser("replay", help="render a trial of best.json to a video or the GUI")
     r.add_argument(
         "best", help="best.json or folder of a run (a trained policy too), or a gait name (GAITS)"
     )
     r.add_argument("--gif", help="write an animated GIF here")
     r.add_argument("--mp4", help="write an MP4 here (needs imageio-ffmpeg)")
-    r.add_argument("--gui", action="store_true", help="open the PyBullet GUI")
+    r.add_argument("--gui", action="store_true", help="open the engine's viewer (a display)")
     r.add_argument(
         "--beside",
         metavar="GAIT",
@@ -769,8 +892,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--seed", type=int, default=None, help="reset seed (default: the first held-out seed)"
     )
     r.add_argument("--env-kwargs", help="override env keyword arguments (JSON object)")
+    _engine_arg(r, "to replay on (overrides the gait's or run's)")
     r.set_defaults(func=cmd_replay)
 
+
+def _evaluate_parser(sub: Any) -> None:
+    """Add the subcommand parser(s) of ``nao-walk evaluate`` and ``card``."""
     e = sub.add_parser("evaluate", help="success rate, distance and speed over reset seeds")
     e.add_argument(
         "best", help="best.json or folder of a run (a trained policy too), or a gait name (GAITS)"
@@ -783,6 +910,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="evaluation seed (0: the held-out seeds of runs with holdout seed 0)",
     )
     e.add_argument("--env-kwargs", help="override env keyword arguments (JSON object)")
+    _engine_arg(e, "that judges (overrides the gait's or run's; the same held-out seeds)")
     e.add_argument("--backend", default="process", help="serial | process | ray")
     e.add_argument("--workers", type=int, default=2, help="workers")
     e.add_argument("--json", help="also write the figures to this JSON file")
@@ -797,11 +925,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     cd.add_argument("--episodes", type=int, default=20, help="held-out episodes per condition")
     cd.add_argument("--seed", type=int, default=123, help="evaluation seed (123)")
+    _engine_arg(cd, "that judges (overrides each gait's; the same held-out seeds)")
     cd.add_argument("--backend", default="process", help="serial | process | ray")
     cd.add_argument("--workers", type=int, default=2, help="workers")
     cd.add_argument("--json", help="also write the figures to this JSON file")
     cd.add_argument("--md", help="also write the cards as markdown to this file")
     cd.set_defaults(func=cmd_card)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``nao-walk``."""
+    p = _Parser(prog="nao-walk", description=__doc__.split("\n")[0])
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for add in (_optimize_parser, _compare_parser, _replay_parser, _evaluate_parser):
+        add(sub)
     return p
 
 

@@ -29,7 +29,9 @@ reproduces the same trials.
 
 Entries: ``--optimizers a,b,c`` runs each optimizer under every variant;
 ``name@variant`` restricts one optimizer to one variant. Variants are named
-env-keyword overrides (``--variants '{"full": {}, "no-stride": {"stride_update": false}}'``).
+env-keyword overrides (``--variants '{"full": {}, "no-stride": {"stride_update": false}}'``);
+the physics engine is one (``{"mujoco": {"engine": "mujoco"}}``): ``compare.json``
+records each variant's engine (``engines``) and the report names each entry's.
 """
 
 from __future__ import annotations
@@ -102,6 +104,15 @@ def check_variants(variants: Any) -> dict[str, dict[str, Any]]:
     return {k: dict(v) for k, v in variants.items()}
 
 
+def variant_engines(
+    env_kwargs: Mapping[str, Any], variants: Mapping[str, Mapping[str, Any]]
+) -> dict[str, str]:
+    """The physics engine of each variant (its ``engine``, else the base's, else the default)."""
+    from .task import engine_of
+
+    return {v: engine_of({"env_kwargs": {**env_kwargs, **kw}}) for v, kw in variants.items()}
+
+
 def prepare_comparison(
     optimizers: str | Sequence[str],
     *,
@@ -145,10 +156,7 @@ def prepare_comparison(
         ``NaoWalkResidual-v0`` (per-cycle policies: SB3 algorithms only).
     :raises RunError: any bad input.
     """
-    from optimizers.base import OptionsError
-    from optimizers.registry import RegistryError
-
-    from .driver import check_backend, check_env_kwargs, prepare_config
+    from .driver import check_backend, check_env_kwargs
     from .task import is_count
 
     if not is_count(seeds):
@@ -180,62 +188,19 @@ def prepare_comparison(
                 check_env_kwargs({**base_env, **kw}, ENV_IDS[env_id])
             except RunError as exc:
                 raise RunError(f"variant {v!r}: {exc}") from exc
-    runs = []
-    for e in entries:
-        ekw = {**base_env, **variants[e["variant"]]}
-        opts = options.get(e["optimizer"], {})
-        if not isinstance(opts, Mapping):
-            raise RunError(f"--options for {e['optimizer']} must be a JSON object")
-        for s in range(seed_base, seed_base + seeds):
-            common = {
-                "seeds_per_candidate": seeds_per_candidate,
-                "holdout": holdout,
-                "holdout_every": holdout_every,
-                "holdout_seed": holdout_seed,
-            }
-            if residual:
-                from baselines.sb3_residual import prepare_residual_config
-
-                try:
-                    cfg = prepare_residual_config(
-                        e["optimizer"], budget, s, ekw, dict(opts), **common
-                    )
-                except (ValueError, ImportError) as exc:
-                    raise RunError(f"entry {e['name']}: {exc}") from exc
-                kind = "sb3-residual"
-            elif e["optimizer"] in SB3_NAMES:
-                from baselines.sb3_baseline import prepare_sb3_config
-
-                try:
-                    cfg = prepare_sb3_config(e["optimizer"], budget, s, ekw, dict(opts), **common)
-                except (ValueError, ImportError) as exc:
-                    raise RunError(f"entry {e['name']}: {exc}") from exc
-                kind = "sb3"
-            else:
-                try:
-                    cfg = prepare_config(
-                        e["optimizer"], opts, budget, s, ekw, backend="serial", workers=1, **common
-                    )
-                except (RegistryError, OptionsError) as exc:
-                    raise RunError(f"entry {e['name']}: {exc}") from exc
-                except RunError as exc:
-                    raise RunError(f"entry {e['name']}: {exc}") from exc
-                kind = "optimize"
-            runs.append(
-                {
-                    "entry": e["name"],
-                    "optimizer": e["optimizer"],
-                    "variant": e["variant"],
-                    "seed": s,
-                    "kind": kind,
-                    "dir": f"runs/{e['name']}/seed{s}",
-                    "config": cfg,
-                }
-            )
+    common = {
+        "seeds_per_candidate": seeds_per_candidate,
+        "holdout": holdout,
+        "holdout_every": holdout_every,
+        "holdout_seed": holdout_seed,
+    }
+    seed_range = range(seed_base, seed_base + seeds)
+    runs = _plan_runs(entries, variants, base_env, options, budget, seed_range, common, residual)
     return {
         "format": FORMAT,
         "entries": entries,
         "variants": variants,
+        "engines": variant_engines(base_env, variants),
         "env_id": ENV_IDS[env_id],
         "env_kwargs": base_env,
         "options": options,
@@ -253,6 +218,85 @@ def prepare_comparison(
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "runs": runs,
     }
+
+
+def _plan_runs(
+    entries: Sequence[Mapping[str, Any]],
+    variants: Mapping[str, Mapping[str, Any]],
+    base_env: Mapping[str, Any],
+    options: Mapping[str, Any],
+    budget: int,
+    seed_range: range,
+    common: Mapping[str, Any],
+    residual: bool,
+) -> list[dict[str, Any]]:
+    """Every run of a comparison (entry x seed) with its validated config.
+
+    :raises RunError: bad options of an entry, or a config its driver rejects.
+    """
+    runs = []
+    for e in entries:
+        ekw = {**base_env, **variants[e["variant"]]}
+        opts = options.get(e["optimizer"], {})
+        if not isinstance(opts, Mapping):
+            raise RunError(f"--options for {e['optimizer']} must be a JSON object")
+        for s in seed_range:
+            cfg, kind = _run_config(e, s, ekw, opts, budget, common, residual)
+            runs.append(
+                {
+                    "entry": e["name"],
+                    "optimizer": e["optimizer"],
+                    "variant": e["variant"],
+                    "seed": s,
+                    "kind": kind,
+                    "dir": f"runs/{e['name']}/seed{s}",
+                    "config": cfg,
+                }
+            )
+    return runs
+
+
+def _run_config(
+    e: Mapping[str, Any],
+    s: int,
+    ekw: dict[str, Any],
+    opts: Mapping[str, Any],
+    budget: int,
+    common: Mapping[str, Any],
+    residual: bool,
+) -> tuple[dict[str, Any], str]:
+    """The config and kind (``optimize``, ``sb3``, ``sb3-residual``) of one run.
+
+    :raises RunError: the driver rejects the entry's settings (message names the entry).
+    """
+    from optimizers.base import OptionsError
+    from optimizers.registry import RegistryError
+
+    from .driver import prepare_config
+
+    if residual:
+        from baselines.sb3_residual import prepare_residual_config
+
+        try:
+            cfg = prepare_residual_config(e["optimizer"], budget, s, ekw, dict(opts), **common)
+        except (ValueError, ImportError) as exc:
+            raise RunError(f"entry {e['name']}: {exc}") from exc
+        return cfg, "sb3-residual"
+    if e["optimizer"] in SB3_NAMES:
+        from baselines.sb3_baseline import prepare_sb3_config
+
+        try:
+            cfg = prepare_sb3_config(e["optimizer"], budget, s, ekw, dict(opts), **common)
+        except (ValueError, ImportError) as exc:
+            raise RunError(f"entry {e['name']}: {exc}") from exc
+        return cfg, "sb3"
+    try:
+        cfg = prepare_config(
+            e["optimizer"], opts, budget, s, ekw, backend="serial", workers=1, **common
+        )
+    except (RegistryError, OptionsError, RunError) as exc:
+        raise RunError(f"entry {e['name']}: {exc}") from exc
+    return cfg, "optimize"
 
 
 def run_one(out_dir: str, run: Mapping[str, Any]) -> dict[str, Any]:
@@ -487,6 +531,8 @@ def _complete(d: Path) -> bool:
 
 def collect_runs(out: Path, cfg: Mapping[str, Any]) -> list[dict[str, Any]]:
     """Per-run data for :func:`nao_walk_runs.compare_report.write_report`."""
+    from .task import engine_of
+
     rows = []
     for r in cfg["runs"]:
         d = Path(out) / r["dir"]
@@ -497,6 +543,7 @@ def collect_runs(out: Path, cfg: Mapping[str, Any]) -> list[dict[str, Any]]:
                 "entry": r["entry"],
                 "optimizer": r["optimizer"],
                 "variant": r["variant"],
+                "engine": engine_of(r.get("config") or {}),
                 "seed": r["seed"],
                 "complete": bool(st.get("complete")),
                 "wall_time_s": float(st.get("wall_time_s", 0.0)),

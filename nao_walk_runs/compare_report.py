@@ -574,6 +574,100 @@ def _md_escape(s: str) -> str:
     return s.replace("|", "\\|")
 
 
+def _entries_md(groups: dict[str, list[dict[str, Any]]]) -> list[str]:
+    """The list of entries: seeds, engine, and what is missing."""
+    L: list[str] = ["## Entries and seeds", ""]
+    for entry, rs in groups.items():
+        seeds = ", ".join(str(r.get("seed")) for r in rs)
+        notes = []
+        running = sum(1 for r in rs if not r.get("complete"))
+        if running:
+            notes.append(f"{running} of {len(rs)} runs still in progress")
+        no_h = sum(1 for r in rs if not _holdouts(r))
+        if no_h:
+            notes.append(f"{no_h} of {len(rs)} runs have no held-out evaluation yet")
+        n_h = len(rs) - no_h
+        if n_h == 1:
+            notes.append("only 1 run with a held-out evaluation: no test possible")
+        elif n_h == 0:
+            notes.append("no test possible")
+        tail = f" — **{'; '.join(notes)}**" if notes else ""
+        engines = sorted({str(r["engine"]) for r in rs if r.get("engine")})
+        on = f", engine {', '.join(engines)}" if engines else ""
+        L.append(f"- `{entry}`: {len(rs)} seed{'s' if len(rs) != 1 else ''} ({seeds}){on}{tail}")
+    L.append("")
+    return L
+
+
+def _pairwise_md(pairs: Sequence[dict[str, Any]]) -> list[str]:
+    """The pairwise comparisons section (two entries or more)."""
+    L: list[str] = []
+    tested = [p for p in pairs if p["tested"]]
+    m = len(tested)
+    L += [
+        "## Pairwise comparisons",
+        "",
+        "On each run's final held-out mean distance (one value per seed). Two-sided "
+        "Mann-Whitney U test (scipy.stats.mannwhitneyu); `U` is the statistic of entry A, "
+        "`P(A>B)` = U / (n1 n2) the probability that a random run of A goes further than "
+        "a random run of B (ties count 1/2). Difference of medians A − B with a "
+        f"percentile bootstrap 95 % CI ({BOOTSTRAP_RESAMPLES} resamples, seed "
+        f"{BOOTSTRAP_SEED}).",
+        "",
+        f"**{m} comparison{'s' if m != 1 else ''} tested** out of {len(pairs)} pairs. "
+        f"Significance (`*`) is at a Holm-corrected family-wise level of {ALPHA} over "
+        f"the {m} test{'s' if m != 1 else ''}; the raw p-values are **not** corrected, use "
+        "the Holm column. The exact U test cannot give a two-sided p below "
+        "2 / C(n1 + n2, n1) (e.g. 2/252 ≈ 0.008 for 5 vs 5 seeds)"
+        + ("; for the sample sizes here:" if m else "."),
+        "",
+    ]
+    sizes = sorted({(p["n1"], p["n2"]) for p in tested})
+    for n1, n2 in sizes:
+        c = math.comb(n1 + n2, n1)
+        L.append(
+            f"- With {n1} vs {n2} seeds the smallest two-sided p the U test can give is "
+            f"2 / C({n1 + n2}, {n1}) = 2/{c} ≈ {min_two_sided_p(n1, n2):.4g}"
+            + (
+                f" — above {ALPHA}: no difference can be significant with so few seeds."
+                if min_two_sided_p(n1, n2) > ALPHA
+                else "."
+            )
+        )
+    if sizes:
+        L.append("")
+    if tested:
+        L += [
+            "| A | B | n1 | n2 | median A (m) | median B (m) | A − B [95 % CI] (m) "
+            "| U | P(A>B) | p | min p | p (Holm) | sig. |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        for p in tested:
+            L.append(
+                f"| `{_md_escape(p['entry_a'])}` | `{_md_escape(p['entry_b'])}` "
+                f"| {p['n1']} | {p['n2']} | {_num(p['median_a_m'], '.2f')} "
+                f"| {_num(p['median_b_m'], '.2f')} | {_num(p['diff_median_m'], '+.2f')} "
+                f"[{_num(p['ci_low_m'], '+.2f')}, {_num(p['ci_high_m'], '+.2f')}] "
+                f"| {p['U']:g} | {_num(p['prob_a_beats_b'], '.2f')} | {_p(p['p'])} "
+                f"| {_p(p['min_p'])} | {_p(p['p_holm'])} "
+                f"| {'*' if p['significant'] else ''} |"
+            )
+        L.append("")
+    untested = [p for p in pairs if not p["tested"]]
+    if untested:
+        L += ["Not tested:", ""]
+        for p in untested:
+            L.append(f"- `{p['entry_a']}` vs `{p['entry_b']}`: {p['reason']}.")
+        L.append("")
+    L += [
+        "Reading: a significant difference says the entries differ at this budget on "
+        "these seeds, the CI says by how much; a non-significant one with a wide CI says "
+        "more seeds are needed, not that the entries are equal.",
+        "",
+    ]
+    return L
+
+
 def _report_md(
     title: str,
     command: str | None,
@@ -600,24 +694,7 @@ def _report_md(
             "evaluation so far stands in for the final one. The results below are provisional.",
             "",
         ]
-    L += ["## Entries and seeds", ""]
-    for entry, rs in groups.items():
-        seeds = ", ".join(str(r.get("seed")) for r in rs)
-        notes = []
-        running = sum(1 for r in rs if not r.get("complete"))
-        if running:
-            notes.append(f"{running} of {len(rs)} runs still in progress")
-        no_h = sum(1 for r in rs if not _holdouts(r))
-        if no_h:
-            notes.append(f"{no_h} of {len(rs)} runs have no held-out evaluation yet")
-        n_h = len(rs) - no_h
-        if n_h == 1:
-            notes.append("only 1 run with a held-out evaluation: no test possible")
-        elif n_h == 0:
-            notes.append("no test possible")
-        tail = f" — **{'; '.join(notes)}**" if notes else ""
-        L.append(f"- `{entry}`: {len(rs)} seed{'s' if len(rs) != 1 else ''} ({seeds}){tail}")
-    L.append("")
+    L += _entries_md(groups)
 
     L += [
         "## Final held-out results",
@@ -664,69 +741,7 @@ def _report_md(
     ]
 
     if len(groups) >= 2:
-        tested = [p for p in pairs if p["tested"]]
-        m = len(tested)
-        L += [
-            "## Pairwise comparisons",
-            "",
-            "On each run's final held-out mean distance (one value per seed). Two-sided "
-            "Mann-Whitney U test (scipy.stats.mannwhitneyu); `U` is the statistic of entry A, "
-            "`P(A>B)` = U / (n1 n2) the probability that a random run of A goes further than "
-            "a random run of B (ties count 1/2). Difference of medians A − B with a "
-            f"percentile bootstrap 95 % CI ({BOOTSTRAP_RESAMPLES} resamples, seed "
-            f"{BOOTSTRAP_SEED}).",
-            "",
-            f"**{m} comparison{'s' if m != 1 else ''} tested** out of {len(pairs)} pairs. "
-            f"Significance (`*`) is at a Holm-corrected family-wise level of {ALPHA} over "
-            f"the {m} test{'s' if m != 1 else ''}; the raw p-values are **not** corrected, use "
-            "the Holm column. The exact U test cannot give a two-sided p below "
-            "2 / C(n1 + n2, n1) (e.g. 2/252 ≈ 0.008 for 5 vs 5 seeds)"
-            + ("; for the sample sizes here:" if m else "."),
-            "",
-        ]
-        sizes = sorted({(p["n1"], p["n2"]) for p in tested})
-        for n1, n2 in sizes:
-            c = math.comb(n1 + n2, n1)
-            L.append(
-                f"- With {n1} vs {n2} seeds the smallest two-sided p the U test can give is "
-                f"2 / C({n1 + n2}, {n1}) = 2/{c} ≈ {min_two_sided_p(n1, n2):.4g}"
-                + (
-                    f" — above {ALPHA}: no difference can be significant with so few seeds."
-                    if min_two_sided_p(n1, n2) > ALPHA
-                    else "."
-                )
-            )
-        if sizes:
-            L.append("")
-        if tested:
-            L += [
-                "| A | B | n1 | n2 | median A (m) | median B (m) | A − B [95 % CI] (m) "
-                "| U | P(A>B) | p | min p | p (Holm) | sig. |",
-                "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
-            ]
-            for p in tested:
-                L.append(
-                    f"| `{_md_escape(p['entry_a'])}` | `{_md_escape(p['entry_b'])}` "
-                    f"| {p['n1']} | {p['n2']} | {_num(p['median_a_m'], '.2f')} "
-                    f"| {_num(p['median_b_m'], '.2f')} | {_num(p['diff_median_m'], '+.2f')} "
-                    f"[{_num(p['ci_low_m'], '+.2f')}, {_num(p['ci_high_m'], '+.2f')}] "
-                    f"| {p['U']:g} | {_num(p['prob_a_beats_b'], '.2f')} | {_p(p['p'])} "
-                    f"| {_p(p['min_p'])} | {_p(p['p_holm'])} "
-                    f"| {'*' if p['significant'] else ''} |"
-                )
-            L.append("")
-        untested = [p for p in pairs if not p["tested"]]
-        if untested:
-            L += ["Not tested:", ""]
-            for p in untested:
-                L.append(f"- `{p['entry_a']}` vs `{p['entry_b']}`: {p['reason']}.")
-            L.append("")
-        L += [
-            "Reading: a significant difference says the entries differ at this budget on "
-            "these seeds, the CI says by how much; a non-significant one with a wide CI says "
-            "more seeds are needed, not that the entries are equal.",
-            "",
-        ]
+        L += _pairwise_md(pairs)
     return "\n".join(L)
 
 
@@ -746,7 +761,8 @@ def write_report(
 
     :param out_dir: the folder (created if missing); every file is written atomically.
     :param runs: one dict per run: ``entry``, ``optimizer``, ``variant``, ``seed``,
-        ``complete``, ``wall_time_s``, ``episodes`` and ``holdout`` (a list of held-out
+        ``complete``, ``wall_time_s``, ``episodes``, optionally ``engine`` (named in
+        the list of entries) and ``holdout`` (a list of held-out
         evaluations with ``at_episodes``, ``success_rate``, ``distance_mean_m``,
         ``speed_mean_mps``, ...).
     :param title: report title.

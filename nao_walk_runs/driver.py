@@ -44,7 +44,7 @@ from .runfolder import (
     holdout_due,
     trial_record,
 )
-from .task import ENV_ID, WalkTask, is_count, train_seed
+from .task import ENV_ID, WalkTask, is_count, run_env_kwargs, train_seed
 
 
 def min_candidates(opt: Optimizer) -> int:
@@ -269,7 +269,8 @@ def _run(
         pending = _restore(st)
     t0 = time.time()
     pbar = _progress(progress, int(cfg["budget"]), st.episodes + len(st.pool))
-    runner = EnvRunner(cfg["env_kwargs"], cfg["env_id"])
+    # the recorded engine explicitly: a resumed run keeps its physics
+    runner = EnvRunner(run_env_kwargs(cfg), cfg["env_id"])
     backend = make_backend(
         run["backend"],
         runner,

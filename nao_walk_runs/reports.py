@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from .atomic import share_mode
+from .task import engine_of
 
 
 def save_figure(fig: Any, path: Path) -> None:
@@ -120,6 +121,32 @@ def holdout_line(h: Mapping[str, Any]) -> str:
     )
 
 
+def _holdout_table(holdout: list[dict[str, Any]]) -> list[str]:
+    """The summary's table of held-out evaluations (none: no lines)."""
+    if not holdout:
+        return []
+    lines = [
+        "## Held-out evaluations of the recommendation",
+        "",
+        "| training episodes | success | distance (m) | speed (m/s) | mean abs. drift (m) |",
+        "|---|---|---|---|---|",
+    ]
+    shown = [
+        h
+        for i, h in enumerate(holdout)
+        if i == 0 or h["at_episodes"] != holdout[i - 1]["at_episodes"]
+    ]  # the final evaluation reuses the last due one when nothing changed since
+    for h in shown:
+        lines.append(
+            f"| {h['at_episodes']} | {h['episodes'] - h['falls']}/{h['episodes']} | "
+            f"{h['distance_mean_m']:.3f} +- {h['distance_std_m']:.3f} | "
+            f"{h['speed_mean_mps']:.3f} +- {h['speed_std_mps']:.3f} | "
+            f"{h['abs_drift_mean_m']:.3f} |"
+        )
+    lines.append("")
+    return lines
+
+
 def summary_md(
     config: Mapping[str, Any],
     records: list[dict[str, Any]],
@@ -146,7 +173,10 @@ def summary_md(
     else:
         lines += ["**No held-out evaluation** (holdout 0): this run has no result to report.", ""]
     lines += ["| setting | value |", "|---|---|"]
-    for k in ("optimizer", "budget", "seeds_per_candidate", "seed", "env_kwargs", "options"):
+    for k in ("optimizer", "budget", "seeds_per_candidate", "seed"):
+        lines.append(f"| {k} | {_fmt(config.get(k))} |")
+    lines.append(f"| engine | {engine_of(config)} |")
+    for k in ("env_kwargs", "options"):
         lines.append(f"| {k} | {_fmt(config.get(k))} |")
     for k in ("holdout", "holdout_every", "holdout_seed"):
         lines.append(f"| {k} | {_fmt(config.get(k))} |")
@@ -156,26 +186,7 @@ def summary_md(
     falls = sum(bool(e["info"].get("fell")) for e in eps)
     lines.append(f"| training episodes that fell | {falls} of {len(eps)} |")
     lines.append("")
-    if holdout:
-        lines += [
-            "## Held-out evaluations of the recommendation",
-            "",
-            "| training episodes | success | distance (m) | speed (m/s) | mean abs. drift (m) |",
-            "|---|---|---|---|---|",
-        ]
-        shown = [
-            h
-            for i, h in enumerate(holdout)
-            if i == 0 or h["at_episodes"] != holdout[i - 1]["at_episodes"]
-        ]  # the final evaluation reuses the last due one when nothing changed since
-        for h in shown:
-            lines.append(
-                f"| {h['at_episodes']} | {h['episodes'] - h['falls']}/{h['episodes']} | "
-                f"{h['distance_mean_m']:.3f} +- {h['distance_std_m']:.3f} | "
-                f"{h['speed_mean_mps']:.3f} +- {h['speed_std_mps']:.3f} | "
-                f"{h['abs_drift_mean_m']:.3f} |"
-            )
-        lines.append("")
+    lines += _holdout_table(holdout)
     if best is not None:
         lines += [
             "## Recommended parameters",

@@ -4,8 +4,10 @@ A run folder holds:
 
 - ``config.json``: everything needed to repeat the run (optimizer and all its
   options, budget in episodes, seeds per candidate, run seed, the task: env id
-  and keyword arguments, box and start; held-out settings; backend and
-  workers; package versions; the command line).
+  and keyword arguments, the physics engine (``engine``, resolved: also when
+  the env's default ran), box and start; held-out settings; backend and
+  workers; package versions, ``mujoco`` among them (None: not installed);
+  the command line).
 - ``trials.jsonl``: one line per trial (candidate), in trial order: generation,
   candidate index, normalized and physical parameters, the value, metrics and
   fitness the optimizer saw, and each of its K episodes (reset seed, reward,
@@ -49,6 +51,7 @@ from .atomic import (  # noqa: F401  (re-exported)
     share_mode,
 )
 from .lock import LOCK, FolderLock
+from .task import engine_of
 
 CONFIG = "config.json"
 TRIALS = "trials.jsonl"
@@ -72,7 +75,17 @@ def package_versions(extra: Sequence[str] = ()) -> dict[str, str | None]:
     from importlib import metadata
 
     out: dict[str, str | None] = {"python": platform.python_version()}
-    names = ("nao-walk", "gymnasium", "pybullet", "numpy", "cma", "ray", "matplotlib", *extra)
+    names = (
+        "nao-walk",
+        "gymnasium",
+        "pybullet",
+        "mujoco",
+        "numpy",
+        "cma",
+        "ray",
+        "matplotlib",
+        *extra,
+    )
     for name in names:
         try:
             out[name] = metadata.version(name)
@@ -222,6 +235,7 @@ def best_record(
         "seed": config["seed"],
         "env_id": config["env_id"],
         "env_kwargs": config["env_kwargs"],
+        "engine": engine_of(config),
         "seeds_per_candidate": config.get("seeds_per_candidate", 1),
         "what": "the optimizer's recommendation, judged on held-out reset seeds",
         "normalized": [float(v) for v in x],

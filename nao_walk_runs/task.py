@@ -4,7 +4,9 @@ The optimizer core (:mod:`optimizers`) knows nothing of the env: it sees a
 box of ``dim`` numbers, values to maximize and optional named metrics. This
 module is the one place that holds the env's side of the seam:
 
-- env id and keyword arguments (with named robustness presets),
+- env id and keyword arguments (with named robustness presets), among
+  them the physics engine (``engine``: ``pybullet``, the default, or
+  ``mujoco``), which a run's config records resolved (:func:`engine_of`);
   the dimension (17), the box (the normalized ``[-1, 1]^17``), the default
   start (``nao_walk_env.DEFAULT_ACTION``) and the mapping to physical
   parameters (``nao_walk_env.decode``);
@@ -139,6 +141,45 @@ def resolve_env_kwargs(spec: str | Mapping[str, Any] | None) -> dict[str, Any]:
     return out
 
 
+def check_engine_kwarg(env_kwargs: Mapping[str, Any]) -> None:
+    """Validate the ``engine`` entry of env kwargs, if there is one.
+
+    :raises RunError: an unknown engine (the message names the known ones).
+    """
+    if not isinstance(env_kwargs, Mapping) or "engine" not in env_kwargs:
+        return
+    from nao_walk_env.sim import check_engine
+
+    try:
+        check_engine(env_kwargs["engine"])
+    except ValueError as exc:
+        raise RunError(str(exc)) from exc
+
+
+def engine_of(cfg: Mapping[str, Any]) -> str:
+    """The physics engine of a run config, ``best.json`` or env kwargs mapping.
+
+    The ``engine`` of its ``env_kwargs`` (what the envs are made with), else
+    its recorded ``engine``, else the env's default (``pybullet``: every run
+    folder older than the ``engine`` keyword ran on it).
+    """
+    from nao_walk_env.sim import DEFAULT_ENGINE
+
+    kw = cfg.get("env_kwargs")
+    if isinstance(kw, Mapping) and kw.get("engine") is not None:
+        return str(kw["engine"])
+    return str(cfg.get("engine") or DEFAULT_ENGINE)
+
+
+def run_env_kwargs(cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """The env kwargs a run's envs are made with: its ``env_kwargs`` and its engine.
+
+    The recorded engine is passed explicitly, so a resumed run keeps its
+    physics even if the env's default engine changes.
+    """
+    return {**dict(cfg.get("env_kwargs") or {}), "engine": engine_of(cfg)}
+
+
 def summarize(episodes: Sequence[tuple[float, Mapping[str, Any]]]) -> dict[str, Any]:
     """Success rate, distance, speed and drift over episodes ``(reward, info)``.
 
@@ -191,6 +232,7 @@ class WalkTask:
     start: Sequence[float] | None = None
 
     def __post_init__(self) -> None:
+        check_engine_kwarg(self.env_kwargs)
         k = self.seeds_per_candidate
         if not is_count(k):
             raise RunError(f"seeds per candidate must be a positive integer, got {k!r}")
@@ -281,11 +323,17 @@ class WalkTask:
             info["non_finite"] = True
         return TrialResult(value=value, metrics=metrics, info=info)
 
+    @property
+    def engine(self) -> str:
+        """The physics engine: ``env_kwargs["engine"]``, else the env's default."""
+        return engine_of({"env_kwargs": self.env_kwargs})
+
     def config(self) -> dict[str, Any]:
-        """The task's part of a run's ``config.json``."""
+        """The task's part of a run's ``config.json`` (``engine`` resolved, for readers)."""
         return {
             "env_id": self.env_id,
             "env_kwargs": dict(self.env_kwargs),
+            "engine": self.engine,
             "seeds_per_candidate": self.seeds_per_candidate,
             "dim": self.dim,
             "bounds": list(self.bounds),

@@ -163,6 +163,7 @@ def test_optimize_prints_result_and_resume_of_finished_run_is_a_no_op(tiny_run, 
     assert f"run folder: {tiny_run}" in out
     assert "episodes: 6 of 6 (6 candidates x 1 seeds)" in out
     assert "held-out (2 seeds no search used): " in out and "without a fall" in out
+    assert "; judged on pybullet" in out
     assert (tiny_run / "trials.jsonl").read_text() == before
     assert (tiny_run / "holdout.jsonl").read_text() == hold
     events = (tiny_run / "events.jsonl").read_text()
@@ -199,6 +200,7 @@ def test_evaluate_reproduces_the_runs_holdout_and_takes_overrides(tiny_run, caps
     assert rc == 0
     out = capsys.readouterr().out
     assert "success rate (no fall)" in out and "distance:" in out and "speed:" in out
+    assert "held-out seeds of --seed 1, judged on pybullet" in out
     res = json.loads(js.read_text())
     assert res["episodes"] == 3 and len(res["per_episode"]) == 3
     assert res["env_kwargs"] == {**SHORT, "reset_noise": 0.01}

@@ -66,12 +66,14 @@ def test_run_folder_contents(tmp_path):
     assert config["options"]["crossover_rate"] == 0.05  # defaults are stored too
     assert config["options"]["init_threshold"] is None  # the user's null beats the task's 0.3
     assert config["env_kwargs"] == SHORT and config["env_id"] == "nao_walk_env:NaoWalk-v0"
+    assert config["engine"] == "pybullet"  # resolved: the env's default ran
     assert config["seeds_per_candidate"] == 1 and config["dim"] == 17
     assert config["bounds"] == [-1.0, 1.0] and len(config["x0"]) == 17
     assert len(config["param_names"]) == 17
     assert (config["holdout"], config["holdout_every"], config["holdout_seed"]) == (2, None, 0)
     assert config["backend"] == "serial" and config["workers"] == 1
     assert config["versions"]["numpy"] and config["versions"]["cma"]
+    assert "mujoco" in config["versions"]  # None when not installed
     trials = read_trials(out)
     assert [t["trial"] for t in trials] == list(range(13))
     assert [t["generation"] for t in trials] == [0] * 5 + [1] * 4 + [2] * 4

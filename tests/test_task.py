@@ -126,6 +126,7 @@ def test_box_start_and_config_round_trip():
     assert list(phys) == task.param_names() and len(phys) == 17
     cfg = task.config()
     assert cfg["env_id"] == ENV_ID and cfg["seeds_per_candidate"] == 2 and cfg["dim"] == 17
+    assert cfg["engine"] == "pybullet"  # resolved when the env kwargs do not name it
     again = WalkTask.from_config(json.loads(json.dumps(cfg)))
     assert again.config() == cfg and again.env_kwargs == task.env_kwargs
     # a recorded start point wins over the shipped default (which may change)
