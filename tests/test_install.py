@@ -21,9 +21,10 @@ def test_plain_install_finds_its_urdf(tmp_path):
         check=True,
     )  # fmt: skip
     code = (
-        "import gymnasium as gym, nao_walk_env, nao_walk_env.robot as r;"
-        f"assert str(r.urdf_path()).startswith({str(target)!r}), r.urdf_path();"
-        "e = gym.make('NaoWalk-v0', trial_seconds=0.1); e.reset(seed=0);"
+        "import gymnasium as gym, nao_walk_env, nao_walk_env.sim.base as b;"
+        f"assert str(b.model_path('nao.urdf')).startswith({str(target)!r});"
+        f"assert str(b.model_path('nao.xml')).startswith({str(target)!r});"
+        "e = gym.make('NaoWalk-v1', trial_seconds=0.1); e.reset(seed=0);"
         "print(e.step(nao_walk_env.DEFAULT_ACTION)[4]['sim_time_s'])"
     )
     if not os.environ.get("NAO_WALK_PURE_PYTHON"):

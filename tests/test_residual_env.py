@@ -319,6 +319,7 @@ def test_gymnasium_and_sb3_check_env_at_default_kwargs_without_warnings():
         str(w.message)
         for w in caught
         if any(s in w.filename for s in ("gymnasium", "stable_baselines3", "nao_walk"))
+        and "is out of date" not in str(w.message)  # v0 is superseded by v1
     ]
     assert not ours
 
