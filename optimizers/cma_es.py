@@ -6,15 +6,15 @@
 - Start: the constructor's ``x0`` (mapped to the unit box), the box centre
   when None.
 - ``popsize`` 0 (default) means pycma's own default for the dimension,
-  ``4 + floor(3 ln dim)`` (12 for 17 dimensions, 4 for 1).
+  ``4 + floor(3 ln dim)``.
 - Seeded privately: start ``k`` (0 the first, ``k`` the ``k``-th restart) uses
   ``randn=np.random.RandomState(restart_seed(seed, k)).randn`` with
   :func:`restart_seed` drawn from ``np.random.SeedSequence(seed, spawn_key=(0, k))``,
-  so no two (seed, start) pairs share a stream (``seed + 1000 k`` did), and
-  ``seed=nan``, so pycma never seeds or draws from the global ``np.random``;
-  ``verb_log=0`` and ``verbose=-9`` keep it from writing ``outcmaes/`` or
-  printing. Its own state is a pickle, so runs resume by replaying the trial
-  log (ask/tell is deterministic).
+  so no two (seed, start) pairs share a stream, and ``seed=nan``, so pycma
+  never seeds or draws from the global ``np.random``; ``verb_log=0`` and
+  ``verbose=-9`` keep it from writing ``outcmaes/`` or printing. Its own state
+  is a pickle, so runs resume by replaying the trial log (ask/tell is
+  deterministic).
 - pycma minimizes; it is told ``-fitness`` (fitness = ``value``). Invalid
   (non-finite) trials are told as worse than the batch's worst valid one.
 - Stopping: pycma stops on its own criteria, for example after a single

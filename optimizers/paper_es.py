@@ -1,7 +1,9 @@
 """``paper-es``: the (mu+lambda)-ES of Uchitane & Hatanaka (docs/method.md section 4).
 
 What the paper states, and how it is implemented here (env-agnostic: every
-number comes from the trials' :class:`~optimizers.base.TrialResult`):
+number comes from the trials' :class:`~optimizers.base.TrialResult`). The
+measurements behind the defaults the paper leaves open (``sigma``, the
+crossover reading) are in ``docs/results/optimizers-notes.md``.
 
 - (40+40)-ES: ``mu = 40`` parents, ``lam = 40`` offspring per generation, the
   best ``mu`` of the ``mu + lam`` survive (plus-selection; parents first on ties).
@@ -16,29 +18,19 @@ number comes from the trials' :class:`~optimizers.base.TrialResult`):
   needed: then the best ``mu`` of all accepted ones (by fitness) are kept. If
   the budget runs out first, ``best()`` is the best draw.
 - Mutation: zero-mean normal noise, standard deviation ``sigma`` in units of
-  the box's half-width (the paper gives no step size), added to one parent
-  drawn uniformly; the child is clipped to the box. Default 0.2: at the
-  default 600-trial env budget it found 0.47 and 0.42 m/s gaits (seeds 0, 1)
-  where 0.1 found 0.41 and 0.33 m/s (README, "Optimizers at the default budget").
+  the box's half-width, added to one parent drawn uniformly; the child is
+  clipped to the box. The paper gives no step size; the default 0.2 was
+  chosen by measurement on the walking task.
 - Crossover with probability ``crossover_rate`` (5%): the child is the
   centroid of parents. **Reading:** the paper does not give the number of
   parents; its word (重心, centre of mass) reads most naturally as the
   centroid of the whole parent set, ``crossover_parents = 0`` (the default);
   ``k >= 2`` averages ``k`` distinct parents drawn uniformly. The paper does
   not say that the centroid child is mutated: ``mutate_after_crossover``
-  False (default) leaves it as is. Defaults chosen by measurement
-  (``benchmarks/bench_crossover.py``, BENCHMARKS.md "paper-es crossover
-  variants"; shifted sphere, Rastrigin and Rosenbrock, 17-D, 30 seeds): at
-  600 evaluations (the env runs' default budget) the paper's reading (centroid
-  of all parents, not mutated) is the best or tied best on all three
-  (sphere median 0.53 against 1.07 for the former default of 2 parents,
-  mutated, p < 1e-9; Rosenbrock 534 against 805, p < 1e-3; Rastrigin tied);
-  at 2000 evaluations it still beats the former default on sphere and
-  Rastrigin (ties on Rosenbrock), while 2 parents unmutated is better on
-  sphere and Rosenbrock there. The paper's reading beats ``crossover_rate``
-  0 in 5 of the 6 cases (tied in the sixth). So the paper's reading is kept;
-  an all-parent centroid child is one point per generation (several such
-  children of one generation coincide).
+  False (default) leaves it as is. This reading is also the best or tied
+  best of the variants measured (``benchmarks/bench_crossover.py``), so it is
+  kept. An all-parent centroid child is one point per generation (several
+  such children of one generation coincide).
 - Fitness, eq. (8), from each trial's metrics::
 
       f_i = d_i                 if d_ave < s
