@@ -171,9 +171,10 @@ def run_sb3_config(out: Path, cfg: Mapping[str, Any], progress: bool = True) -> 
             res = task.result([(e["reward"], e["info"]) for e in eps])
             x = a.astype(np.float64)
             n = run.trials
-            rec = trial_record(n, n, 0, x, task.physical(x), eps, res.value, res.metrics, res.value)
+            value = -res.loss  # the mean reward
+            rec = trial_record(n, n, 0, x, task.physical(x), eps, value, res.metrics, value)
             run.log_trial(rec)
-            return obs, float(res.value), terminated, truncated, info
+            return obs, float(value), terminated, truncated, info
 
     logged = TrialLogger(env)
     settings = copy.deepcopy(dict(cfg["options"]))  # SB3 edits policy_kwargs in place

@@ -480,7 +480,7 @@ def run_residual_config(
                 n = run.trials
                 eps = [{"k": 0, "reset_seed": self._seed, "reward": r, "info": inf}]
                 run.log_trial(
-                    trial_record(n, n, 0, base, phys, eps, res.value, res.metrics, res.value)
+                    trial_record(n, n, 0, base, phys, eps, -res.loss, res.metrics, -res.loss)
                 )
                 run.evaluate(final=False)
             return obs, reward, term, trunc, info

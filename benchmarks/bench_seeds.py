@@ -48,8 +48,8 @@ class ConstantOptimizer(Optimizer):
     def _ask(self, max_n: int) -> np.ndarray:
         return np.repeat(self.to_unit(self.x0)[None, :], min(2, max_n), axis=0)
 
-    def _tell(self, candidates, results, fitness) -> None:
-        del candidates, results, fitness
+    def _tell(self, candidates, results, losses) -> None:
+        del candidates, results, losses
 
 
 _IN_ENV = [0.0]  # CPU seconds spent inside episodes (reset + step) in this process

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from optimizers.base import Optimizer, ReplayMismatch, check_candidates, replay
+from optimizers.base import Optimizer, ReplayMismatch, TrialResult, check_candidates, replay
 from optimizers.registry import Registry, default_registry
 
 from .backends import BACKENDS, EnvRunner, Job, import_ray, make_backend
@@ -376,7 +376,7 @@ def _generation(st: _Run, backend: Any, cands: np.ndarray, pbar: Any) -> None:
         eps = [episodes[(start + c, j)] for j in range(k)]
         gen_eps.append(eps)
         results.append(task.result([(e["reward"], e["info"]) for e in eps]))
-    fit = opt.tell(cands, results)
+    ranked = opt.tell(cands, results)  # losses; the run folder keeps rewards and fitness
     recs = [
         trial_record(
             start + c,
@@ -385,9 +385,9 @@ def _generation(st: _Run, backend: Any, cands: np.ndarray, pbar: Any) -> None:
             cands[c],
             task.physical(cands[c]),
             [{kk: e[kk] for kk in ("k", "reset_seed", "reward", "info")} for e in gen_eps[c]],
-            results[c].value,
+            -results[c].loss,
             results[c].metrics,
-            fit[c],
+            -ranked[c],
             origins[c] if origins else None,
         )
         for c in range(len(cands))
@@ -458,7 +458,15 @@ def _write_best(st: _Run) -> dict[str, Any] | None:
 
 
 def _checkpoint(opt: Optimizer) -> dict[str, Any]:
-    return {"format": 2, "trials_committed": opt.n_told, "state": opt.state_dict()}
+    # format 3: the optimizers' state in losses (nao-walk 0.2); 2 held 0.1's best_fitness
+    return {"format": 3, "trials_committed": opt.n_told, "state": opt.state_dict()}
+
+
+def _told(record: Mapping[str, Any]) -> tuple[TrialResult, float | None]:
+    """A trial record as replay tells it: the loss -value and the logged ranked loss."""
+    fitness = record.get("fitness")
+    result = TrialResult.from_reward(record["value"], record.get("metrics"), record.get("info"))
+    return result, None if fitness is None else -float(fitness)
 
 
 def _restore(st: _Run) -> np.ndarray | None:
@@ -473,7 +481,7 @@ def _restore(st: _Run) -> np.ndarray | None:
 
     def compare(o: Optimizer) -> None:
         # The checkpoint is written after a generation's tell, before the next ask.
-        if ck is not None and ck.get("trials_committed") == o.n_told:
+        if ck is not None and ck.get("format") == 3 and ck.get("trials_committed") == o.n_told:
             if json.loads(json.dumps(_checkpoint(o))) != ck:
                 raise ReplayMismatch(
                     f"the replayed optimizer state differs from {CHECKPOINT} "
@@ -481,7 +489,7 @@ def _restore(st: _Run) -> np.ndarray | None:
                 )
 
     try:
-        used, pending = replay(opt, committed, on_told=compare, x_key="normalized")
+        used, pending = replay(opt, committed, on_told=compare, x_key="normalized", read=_told)
     except (ReplayMismatch, KeyError, TypeError, ValueError) as exc:
         raise RunError(f"cannot resume {folder.dir}: {exc}") from exc
     for r in used:

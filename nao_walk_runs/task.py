@@ -301,7 +301,7 @@ class WalkTask:
         }
 
     def result(self, episodes: Sequence[tuple[float, Mapping[str, Any]]]) -> TrialResult:
-        """One candidate's result from its K episodes: mean reward and mean metrics.
+        """One candidate's result from its K episodes: loss -(mean reward), mean metrics.
 
         ``info`` holds the means of the episode figures and the fall count, for reports.
         """
@@ -321,7 +321,7 @@ class WalkTask:
         }
         if not all(math.isfinite(v) for v in (value, *metrics.values())):
             info["non_finite"] = True
-        return TrialResult(value=value, metrics=metrics, info=info)
+        return TrialResult.from_reward(value, metrics=metrics, info=info)  # loss = -reward
 
     @property
     def engine(self) -> str:

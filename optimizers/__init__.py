@@ -2,14 +2,17 @@
 
 ``paper-es`` (the paper's (40+40)-ES with eq. (8)), ``cma`` (pycma) and
 ``random`` are built in; plugins register through the ``nao_walk_env.optimizers``
-entry-point group. Importing this package imports neither gymnasium, pybullet
-nor :mod:`nao_walk_env`.
+entry-point group. Every optimizer minimizes: ``tell`` takes losses, as
+:func:`minimize`, pycma, nevergrad and evosax do (:mod:`optimizers.base`).
+Importing this package imports neither gymnasium, pybullet nor
+:mod:`nao_walk_env`.
 """
 
 from .api import MinimizeResult, make, minimize
 from .base import (
-    FLOOR,
+    INVALID_LOSS,
     BaseOptions,
+    Best,
     Optimizer,
     OptionsError,
     ReplayMismatch,
@@ -18,14 +21,16 @@ from .base import (
     describe_options,
     option,
     options_from_dict,
+    read_record,
     replay,
 )
 from .registry import GROUP, Registry, RegistryError, default_registry
 
 __all__ = [
-    "FLOOR",
     "GROUP",
+    "INVALID_LOSS",
     "BaseOptions",
+    "Best",
     "MinimizeResult",
     "Optimizer",
     "OptionsError",
@@ -40,5 +45,6 @@ __all__ = [
     "minimize",
     "option",
     "options_from_dict",
+    "read_record",
     "replay",
 ]

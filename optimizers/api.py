@@ -54,7 +54,7 @@ def make(
 class MinimizeResult:
     """Outcome of :func:`minimize`.
 
-    :param x: the best evaluated point (float64, ``(dim,)``).
+    :param x: the best evaluated point (float64, ``(dim,)``), a valid one when any was.
     :param fun: ``fun(x)`` at that point.
     :param nfev: number of evaluations.
     :param optimizer: the optimizer's name.
@@ -79,7 +79,11 @@ def minimize(
     bounds: Any = (-1.0, 1.0),
     x0: Any = None,
 ) -> MinimizeResult:
-    """Minimize ``fun`` over the box with a registered optimizer (told ``value = -fun(x)``).
+    """Minimize ``fun`` over the box with a registered optimizer (told ``fun(x)`` as the loss).
+
+    A NaN or infinite ``fun(x)`` makes the trial invalid: it never becomes the
+    result while a valid point exists; ``fun`` is NaN (or inf) only when no
+    evaluation was finite.
 
     :param fun: the objective, called with a float64 array of shape ``(dim,)``.
     :param dim: dimension.
@@ -96,8 +100,8 @@ def minimize(
         xs = opt.ask()
         f = [float(fun(x.copy())) for x in xs]
         fs.extend(f)
-        opt.tell(xs, [-v for v in f])
-    x, _, _ = opt.best()
+        opt.tell(xs, f)
+    x = opt.best().x
     assert opt.best_trial is not None
     return MinimizeResult(
         x=x, fun=fs[opt.best_trial], nfev=opt.n_told, optimizer=optimizer, nit=opt.generation

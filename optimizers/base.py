@@ -1,28 +1,33 @@
 """The ask/tell contract every optimizer implements (env-agnostic: numpy only).
 
 An optimizer proposes batches of candidates in a box ``[lower, upper]``
-(``ask``), receives the trials' results back (``tell``) and reports whether it
+(``ask``), receives the trials' losses back (``tell``) and reports whether it
 is finished (``done``), its best evaluated candidate (``best``) and the point
-it would deploy now (``recommend``). It is maximizing: larger is better.
+it would deploy now (``recommend``). It **minimizes**, like
+:func:`optimizers.minimize`, pycma, nevergrad and evosax: smaller is better.
+To maximize a reward, tell its negation (:meth:`TrialResult.from_reward`).
 
-A trial's result is a :class:`TrialResult`: ``value`` (the figure to maximize:
-an env's reward, or ``-f(x)`` for a function to minimize), optional named
-``metrics`` an optimizer may use, and an opaque ``info`` mapping carried for
-reports and never read by an optimizer. Metric names the built-ins understand:
+A trial's result is a :class:`TrialResult`: ``loss`` (the figure to minimize),
+optional named ``metrics`` an optimizer may use, and an opaque ``info``
+mapping carried for reports and never read by an optimizer. Metric names the
+built-ins understand (they keep their physical sign; only ``loss`` has a
+direction):
 
-- ``"distance"``: eq. (8)'s ``d_i`` (``paper-es``; ``value`` when absent);
+- ``"distance"``: eq. (8)'s ``d_i``, larger is better (``paper-es``;
+  ``-loss`` when absent);
 - ``"penalty"``: eq. (8)'s ``c1 |d_iy| + c2 sum_t |g_iy| dt``, already weighted
   by whoever supplies it, ``>= 0`` (``paper-es``; 0 when absent).
 
-A problem that gives no metrics is scored by ``value`` alone.
+A problem that gives no metrics is ranked by ``loss`` alone.
 
-Non-finite numbers: a trial whose ``value`` or any metric is NaN or infinite
-is *invalid*. Its fitness is :data:`FLOOR` (``-1e9``); every comparison ranks
-valid trials first, so an invalid trial never becomes ``best()`` (or a
-``paper-es`` parent) ahead of a valid one, whatever the valid one's fitness.
-Optimizers only see cleaned numbers: an invalid trial reaches ``fitness`` and
-``_tell`` with its non-finite entries replaced by ``FLOOR`` and is flagged in
-``self._valid`` (bool array of the batch).
+Non-finite numbers: a trial whose ``loss`` or any metric is NaN or infinite
+is *invalid*. The loss it is ranked by is :data:`INVALID_LOSS` (``1e9``);
+every comparison ranks valid trials first, so an invalid trial never becomes
+``best()`` (or a ``paper-es`` parent) ahead of a valid one, whatever the
+valid one's loss. Optimizers only see cleaned numbers: an invalid trial
+reaches :meth:`Optimizer.rank_losses` and ``_tell`` with its loss replaced by
+``INVALID_LOSS`` and its non-finite metrics by 0, and is flagged in
+``self._valid`` (bool array of the batch): use the flag, not the numbers.
 
 Coordinates: internally every optimizer works in the unit box ``[-1, 1]^dim``
 (``_ask`` returns unit-box points, ``_tell`` receives them); the base class maps
@@ -41,21 +46,35 @@ Every optimizer draws its random numbers from a private
 spawn_key=(0,))``), so ask/tell is deterministic: the state is restored by
 replaying a trial log through a fresh optimizer of the same arguments
 (:func:`replay`). Replayed candidates are checked bit for bit.
+
+Until 0.1 the contract maximized (``tell`` took values, ``TrialResult.value``,
+the hook ``fitness``). Code written for it fails loudly where that can be
+detected: ``TrialResult(x)`` and ``TrialResult(value=...)`` raise, reading
+``.value`` raises, and a subclass that overrides ``fitness`` or names
+``_tell``'s third argument ``fitness`` is refused when it is defined. Plain
+numbers told to :meth:`Optimizer.tell` cannot be checked: they are losses.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from numbers import Real
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
-#: Fitness of an invalid (non-finite) trial.
-FLOOR = -1e9
+#: The loss an invalid (non-finite) trial is ranked by (valid trials always rank first).
+INVALID_LOSS = 1e9
+
+_OLD_VALUE = (
+    "TrialResult.value (a figure to maximize) was replaced in nao-walk 0.2 by "
+    "TrialResult.loss (a figure to minimize): write TrialResult(loss=-value, ...) or "
+    "TrialResult.from_reward(value, ...), and read -result.loss"
+)
 
 
 def option(default: Any, doc: str) -> Any:
@@ -70,46 +89,99 @@ def option(default: Any, doc: str) -> Any:
     return field(default=default, metadata={"doc": doc})
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class TrialResult:
-    """What one trial returned.
+    """What one trial returned: a loss to minimize, metrics and info.
 
-    :param value: the figure to maximize (an env's reward, or ``-f(x)``).
+    Keyword-only, so that a 0.1 call ``TrialResult(reward)`` (then a value to
+    maximize) fails instead of being read as a loss.
+
+    :param loss: the figure to minimize (``f(x)``, or ``-reward``).
     :param metrics: optional named figures an optimizer may use (see the module doc).
     :param info: opaque JSON-friendly data for reports; never read by optimizers.
+    :raises TypeError: on a positional argument or the 0.1 keyword ``value``.
     """
 
-    value: float
-    metrics: Mapping[str, float] = field(default_factory=dict)
-    info: Mapping[str, Any] = field(default_factory=dict)
+    loss: float
+    metrics: Mapping[str, float]
+    info: Mapping[str, Any]
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "value", float(self.value))
+    def __init__(
+        self,
+        *args: Any,
+        loss: float | None = None,
+        metrics: Mapping[str, float] | None = None,
+        info: Mapping[str, Any] | None = None,
+        **kwargs: Any,
+    ) -> None:
+        if "value" in kwargs or args:
+            raise TypeError(_OLD_VALUE)
+        if kwargs:
+            raise TypeError(f"TrialResult() got unexpected keyword(s) {', '.join(sorted(kwargs))}")
+        if loss is None:
+            raise TypeError("TrialResult() needs loss= (the figure to minimize)")
+        object.__setattr__(self, "loss", float(loss))
         object.__setattr__(
-            self, "metrics", {str(k): float(v) for k, v in dict(self.metrics).items()}
+            self, "metrics", {str(k): float(v) for k, v in dict(metrics or {}).items()}
         )
-        object.__setattr__(self, "info", dict(self.info))
+        object.__setattr__(self, "info", dict(info or {}))
+
+    @classmethod
+    def from_reward(
+        cls,
+        reward: float,
+        metrics: Mapping[str, float] | None = None,
+        info: Mapping[str, Any] | None = None,
+    ) -> TrialResult:
+        """The result of a trial whose figure is to be maximized: ``loss = -reward``.
+
+        :param reward: the figure to maximize (e.g. an env's episode reward).
+        :param metrics: as for :class:`TrialResult`.
+        :param info: as for :class:`TrialResult`.
+        """
+        return cls(loss=-float(reward), metrics=metrics, info=info)
+
+    @property
+    def value(self) -> float:
+        """Removed in 0.2 (it was the figure to maximize); raises with the replacement."""
+        raise AttributeError(_OLD_VALUE)
 
     @property
     def finite(self) -> bool:
-        """True when ``value`` and every metric are finite."""
-        return math.isfinite(self.value) and all(math.isfinite(v) for v in self.metrics.values())
+        """True when ``loss`` and every metric are finite."""
+        return math.isfinite(self.loss) and all(math.isfinite(v) for v in self.metrics.values())
 
     def to_json(self) -> dict[str, Any]:
-        """JSON-friendly form ``{"value": ..., "metrics": {...}, "info": {...}}``."""
-        return {"value": self.value, "metrics": dict(self.metrics), "info": dict(self.info)}
+        """JSON-friendly form ``{"loss": ..., "metrics": {...}, "info": {...}}``."""
+        return {"loss": self.loss, "metrics": dict(self.metrics), "info": dict(self.info)}
 
     @classmethod
     def from_json(cls, data: Mapping[str, Any]) -> TrialResult:
         """Inverse of :meth:`to_json` (``metrics`` and ``info`` may be missing).
 
-        :param data: a mapping with ``value`` and optionally ``metrics`` and ``info``.
+        :param data: a mapping with ``loss`` and optionally ``metrics`` and ``info``.
+        :raises ValueError: when ``loss`` is missing (a 0.1 mapping holds ``value``).
         """
+        if "loss" not in data:
+            raise ValueError(_OLD_VALUE if "value" in data else "a TrialResult needs 'loss'")
         return cls(
-            value=float(data["value"]),
+            loss=float(data["loss"]),
             metrics=dict(data.get("metrics") or {}),
             info=dict(data.get("info") or {}),
         )
+
+
+class Best(NamedTuple):
+    """What :meth:`Optimizer.best` returns.
+
+    :param x: the best evaluated candidate (float64, ``(dim,)``, in the bounds).
+    :param loss: the loss the optimizer ranked it by (:data:`INVALID_LOSS` if invalid).
+    :param result: its trial result as told (None for a plugin that sets none).
+    """
+
+    x: np.ndarray
+    loss: float
+    result: TrialResult | None
 
 
 class OptionsError(ValueError):
@@ -117,7 +189,7 @@ class OptionsError(ValueError):
 
 
 class ReplayMismatch(RuntimeError):
-    """Replaying a trial log did not reproduce the logged candidates or fitness."""
+    """Replaying a trial log did not reproduce the logged candidates or ranked losses."""
 
 
 @dataclass(frozen=True)
@@ -209,12 +281,14 @@ def _bound(v: Any, dim: int, what: str) -> np.ndarray:
 
 
 class Optimizer:
-    """Base class of the ask/tell contract (maximizing).
+    """Base class of the ask/tell contract (minimizing).
 
     Subclasses set ``Options`` and implement :meth:`_ask` and :meth:`_tell`
     (unit-box coordinates); they may override :meth:`validate`,
-    :meth:`fitness` (default: ``value``), :meth:`_recommend_unit`,
-    :meth:`_stopped`, :meth:`state_dict` and :meth:`report`.
+    :meth:`rank_losses` (default: each result's ``loss``), :meth:`_recommend_unit`,
+    :meth:`_stopped`, :meth:`state_dict` and :meth:`report`. A subclass written
+    for 0.1's maximizing hooks (``fitness``, ``_tell(..., fitness)``) is refused
+    when it is defined (:class:`TypeError`).
 
     :param dim: dimension of the search space (``>= 1``).
     :param seed: seed (``>= 0``); the private generator is derived from it.
@@ -230,6 +304,23 @@ class Optimizer:
     Options: ClassVar[type] = BaseOptions
     #: One line shown by option listings (defaults to the docstring's first line).
     summary: ClassVar[str] = ""
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """Refuse 0.1's maximizing hooks, which would now rank the batch backwards."""
+        super().__init_subclass__(**kwargs)
+        if "fitness" in vars(cls):
+            raise TypeError(
+                f"{cls.__qualname__} overrides fitness(), nao-walk 0.1's hook (a figure to "
+                "maximize); since 0.2 optimizers minimize: override rank_losses(results) "
+                "and return losses"
+            )
+        tell = vars(cls).get("_tell")
+        if tell is not None and "fitness" in inspect.signature(tell).parameters:
+            raise TypeError(
+                f"{cls.__qualname__}._tell takes 'fitness', nao-walk 0.1's argument (a figure "
+                "to maximize); since 0.2 it is _tell(candidates, results, losses), losses to "
+                "minimize"
+            )
 
     def __init__(
         self,
@@ -289,7 +380,7 @@ class Optimizer:
         self._valid = np.empty(0, dtype=bool)
         self._best_x: np.ndarray | None = None
         self._best_u: np.ndarray | None = None
-        self._best_fitness = -math.inf
+        self._best_loss = math.inf
         self._best_valid = False
         self._best_result: TrialResult | None = None
         self._best_trial: int | None = None
@@ -324,12 +415,11 @@ class Optimizer:
         """Return at most ``max_n`` candidates, shape ``(n, dim)``, float64 in [-1, 1]."""
         raise NotImplementedError
 
-    def _tell(
-        self, candidates: np.ndarray, results: list[TrialResult], fitness: np.ndarray
-    ) -> None:
-        """Update the state with one asked batch (unit box), its cleaned results and fitness.
+    def _tell(self, candidates: np.ndarray, results: list[TrialResult], losses: np.ndarray) -> None:
+        """Update the state with one asked batch (unit box), its cleaned results and losses.
 
-        ``self._valid`` flags the batch's valid (finite) trials.
+        ``losses`` are :meth:`rank_losses`'s (:data:`INVALID_LOSS` for an invalid
+        trial); ``self._valid`` flags the batch's valid (finite) trials.
         """
         raise NotImplementedError
 
@@ -362,14 +452,15 @@ class Optimizer:
         self.n_asked += len(u)
         return self._pending.copy()
 
-    def tell(self, candidates: np.ndarray, results: Sequence[TrialResult | float]) -> list[float]:
-        """Return the results of the last asked batch, in the asked order.
+    def tell(self, candidates: np.ndarray, losses: Sequence[TrialResult | float]) -> list[float]:
+        """Return the losses of the last asked batch, in the asked order (minimized).
 
         :param candidates: the array :meth:`ask` returned (checked bit for bit).
-        :param results: one :class:`TrialResult` or plain number (its ``value``)
-            per candidate.
-        :return: the fitness this optimizer assigned to each candidate (maximized;
-            :data:`FLOOR` for an invalid trial).
+        :param losses: per candidate, a :class:`TrialResult` or a plain number, its
+            loss: the figure to **minimize** (tell ``-reward`` for a reward).
+        :return: the loss this optimizer ranked each candidate by (minimized; the
+            told loss, or e.g. ``paper-es``'s eq. (8) negated; :data:`INVALID_LOSS`
+            for an invalid trial).
         """
         if self._pending is None:
             raise RuntimeError("tell() without a pending ask()")
@@ -378,34 +469,39 @@ class Optimizer:
             cand.view(np.uint64), self._pending.view(np.uint64)
         ):
             raise ValueError("tell() candidates differ from the ones ask() returned")
-        results = [_as_result(r) for r in results]
+        results = [_as_result(r) for r in losses]
         if len(results) != len(cand):
-            raise ValueError(f"tell() got {len(results)} results for {len(cand)} candidates")
+            raise ValueError(f"tell() got {len(results)} losses for {len(cand)} candidates")
         valid = np.array([r.finite for r in results], dtype=bool)
         clean = [r if ok else _cleaned(r) for r, ok in zip(results, valid, strict=True)]
         self._valid = valid
-        fit = np.asarray(self.fitness(clean), dtype=np.float64)
-        valid = valid & np.isfinite(fit)
+        ranked = np.asarray(self.rank_losses(clean), dtype=np.float64)
+        valid = valid & np.isfinite(ranked)
         self._valid = valid
-        fit = np.where(valid, fit, FLOOR)
+        ranked = np.where(valid, ranked, INVALID_LOSS)
         unit = self._pending_unit
         self._pending = self._pending_unit = None
-        self._tell(unit, clean, fit)
+        self._tell(unit, clean, ranked)
         first = self.n_told
         self.n_told += len(cand)
         self.generation += 1
-        self._update_best(unit, cand, results, fit, valid, first)
-        return [float(f) for f in fit]
+        self._update_best(unit, cand, results, ranked, valid, first)
+        return [float(f) for f in ranked]
 
     def done(self) -> bool:
         """True when the budget is spent or the optimizer has stopped."""
         return self.n_asked >= self.budget or self._stopped()
 
-    def best(self) -> tuple[np.ndarray, float, TrialResult | None]:
-        """The best evaluated candidate so far: ``(x (dim,) in the bounds, fitness, result)``."""
+    def best(self) -> Best:
+        """The best evaluated candidate so far (the smallest loss, valid trials first).
+
+        :return: ``Best(x, loss, result)``; ``x`` is an invalid trial's only while
+            no valid trial was told (then ``loss`` is :data:`INVALID_LOSS`).
+        :raises RuntimeError: before any tell.
+        """
         if self._best_x is None:
             raise RuntimeError("best() before any tell()")
-        return self._best_x.copy(), self._best_fitness, self._best_result
+        return Best(self._best_x.copy(), self._best_loss, self._best_result)
 
     def recommend(self) -> np.ndarray:
         """The point this optimizer would deploy now, float64 ``(dim,)`` inside the bounds.
@@ -424,36 +520,37 @@ class Optimizer:
         """Global trial index of :meth:`best` (0-based), or None before any tell."""
         return self._best_trial
 
-    def fitness(self, results: Sequence[TrialResult]) -> np.ndarray:
-        """Fitness of a batch of cleaned results (maximized). Default: ``value``.
+    def rank_losses(self, results: Sequence[TrialResult]) -> np.ndarray:
+        """The losses a batch of cleaned results is ranked by (minimized). Default: ``loss``.
 
         :param results: the batch's trial results.
         """
-        return np.array([r.value for r in results], dtype=np.float64)
+        return np.array([r.loss for r in results], dtype=np.float64)
 
     def _update_best(
         self,
         unit: np.ndarray,
         cand: np.ndarray,
         results: list[TrialResult],
-        fit: np.ndarray,
+        losses: np.ndarray,
         valid: np.ndarray,
         first: int,
     ) -> None:
-        """Track the best-ever candidate (valid first; strictly better replaces)."""
-        for i in range(len(fit)):
-            key = (bool(valid[i]), float(fit[i]))
-            if self._best_x is None or key > (self._best_valid, self._best_fitness):
+        """Track the best-ever candidate (valid first; strictly smaller loss replaces)."""
+        for i in range(len(losses)):
+            if self._best_x is None or _better(
+                bool(valid[i]), float(losses[i]), self._best_valid, self._best_loss
+            ):
                 self._set_best(
-                    unit[i], cand[i], float(fit[i]), bool(valid[i]), results[i], first + i
+                    unit[i], cand[i], float(losses[i]), bool(valid[i]), results[i], first + i
                 )
 
     def _set_best(
-        self, u: np.ndarray, x: np.ndarray, f: float, valid: bool, r: TrialResult, trial: int
+        self, u: np.ndarray, x: np.ndarray, loss: float, valid: bool, r: TrialResult, trial: int
     ) -> None:
         self._best_u = np.array(u, dtype=np.float64)
         self._best_x = np.array(x, dtype=np.float64)
-        self._best_fitness = f
+        self._best_loss = loss
         self._best_valid = valid
         self._best_result = r
         self._best_trial = trial
@@ -464,7 +561,7 @@ class Optimizer:
             "n_asked": self.n_asked,
             "n_told": self.n_told,
             "generation": self.generation,
-            "best_fitness": None if self._best_x is None else self._best_fitness,
+            "best_loss": None if self._best_x is None else self._best_loss,
             "best_trial": self._best_trial,
             "rng": _jsonable(self.rng.bit_generator.state),
         }
@@ -474,18 +571,26 @@ class Optimizer:
         return {}
 
 
+def _better(valid: bool, loss: float, best_valid: bool, best_loss: float) -> bool:
+    """True when (valid, loss) ranks strictly ahead of (best_valid, best_loss)."""
+    return (valid, -loss) > (best_valid, -best_loss)
+
+
 def _as_result(r: Any) -> TrialResult:
     if isinstance(r, TrialResult):
         return r
     if isinstance(r, Real | np.floating | np.integer) and not isinstance(r, bool | np.bool_):
-        return TrialResult(value=float(r))
-    raise TypeError(f"tell() results must be TrialResult or numbers, got {r!r}")
+        return TrialResult(loss=float(r))
+    raise TypeError(f"tell() losses must be TrialResult or numbers, got {r!r}")
 
 
 def _cleaned(r: TrialResult) -> TrialResult:
-    """The result with every non-finite number replaced by FLOOR (info untouched)."""
-    fix = lambda v: v if math.isfinite(v) else FLOOR  # noqa: E731
-    return TrialResult(fix(r.value), {k: fix(v) for k, v in r.metrics.items()}, r.info)
+    """The result with a non-finite loss set to INVALID_LOSS, non-finite metrics to 0."""
+    return TrialResult(
+        loss=r.loss if math.isfinite(r.loss) else INVALID_LOSS,
+        metrics={k: v if math.isfinite(v) else 0.0 for k, v in r.metrics.items()},
+        info=r.info,
+    )
 
 
 def _jsonable(obj: Any) -> Any:
@@ -502,25 +607,40 @@ def _jsonable(obj: Any) -> Any:
     return obj
 
 
+def read_record(record: Mapping[str, Any]) -> tuple[TrialResult, float | None]:
+    """How :func:`replay` reads a record by default: ``(result, logged ranked loss)``.
+
+    :param record: :meth:`TrialResult.to_json`'s keys (``loss``, optional ``metrics``
+        and ``info``) and optionally ``ranked_loss``, what :meth:`Optimizer.tell`
+        returned for the trial.
+    """
+    logged = record.get("ranked_loss")
+    return TrialResult.from_json(record), None if logged is None else float(logged)
+
+
 def replay(
     optimizer: Optimizer,
     records: Iterable[Mapping[str, Any]],
     on_told: Callable[[Optimizer], None] | None = None,
     x_key: str = "x",
+    read: Callable[[Mapping[str, Any]], tuple[TrialResult, float | None]] = read_record,
 ) -> tuple[list[Mapping[str, Any]], np.ndarray | None]:
     """Replay logged trials through a fresh optimizer (resume by replay).
 
     Each asked batch must be fully present in ``records`` (keyed by ``trial``);
     replay stops at the first batch that is not. The replayed candidates must
-    match the logged ones bit for bit (float64) and the recomputed fitness
-    must match the logged ``fitness`` (when logged).
+    match the logged ones bit for bit (float64) and the losses ``tell``
+    returns must equal the logged ones (when logged).
 
     :param optimizer: a fresh optimizer of the logged arguments.
     :param records: trial records with ``trial`` (int), ``x_key`` (the candidate
-        as asked, user space), ``value``, optional ``metrics``, ``info`` and ``fitness``.
+        as asked, user space) and what ``read`` reads.
     :param on_told: called with the optimizer after each replayed ``tell``
         (before the next ``ask``), e.g. to compare its state with a checkpoint.
     :param x_key: the records' key of the candidate.
+    :param read: turns a record into the :class:`TrialResult` to tell and the
+        ranked loss ``tell`` returned for it (None: not logged); default
+        :func:`read_record`. A log that keeps a reward converts here.
     :return: ``(consumed, pending)``: the records told, in trial order, and the
         candidates of the first batch not fully logged (asked, not yet told;
         the caller evaluates its missing trials and tells), or None when the
@@ -539,16 +659,13 @@ def replay(
             return used, cand
         batch = [by_index[i] for i in idx]
         check_candidates(cand, batch, start, x_key=x_key)
-        results = [
-            TrialResult(float(r["value"]), dict(r.get("metrics") or {}), dict(r.get("info") or {}))
-            for r in batch
-        ]
-        fit = optimizer.tell(cand, results)
-        for i, (f, r) in enumerate(zip(fit, batch, strict=True)):
-            if r.get("fitness") is not None and float(r["fitness"]) != f:
+        told = [read(r) for r in batch]
+        ranked = optimizer.tell(cand, [result for result, _ in told])
+        for i, (loss, (_, logged)) in enumerate(zip(ranked, told, strict=True)):
+            if logged is not None and logged != loss:
                 raise ReplayMismatch(
-                    f"trial {start + i}: replayed fitness {f!r} differs from logged "
-                    f"{r['fitness']!r}"
+                    f"trial {start + i}: replayed ranked loss {loss!r} differs from the "
+                    f"logged {logged!r}"
                 )
         used.extend(batch)
         if on_told is not None:

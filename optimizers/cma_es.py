@@ -15,10 +15,10 @@
   ``verbose=-9`` keep it from writing ``outcmaes/`` or printing. Its own state
   is a pickle, so runs resume by replaying the trial log (ask/tell is
   deterministic).
-- pycma minimizes; it is told ``-fitness`` (fitness = ``value``). Invalid
-  (non-finite) trials are told as worse than the batch's worst valid one.
+- pycma minimizes and is told the losses as they are. Invalid (non-finite)
+  trials are told as worse than the batch's worst valid one.
 - Stopping: pycma stops on its own criteria, for example after a single
-  iteration when every candidate has the same fitness (``tolfun``/
+  iteration when every candidate has the same loss (``tolfun``/
   ``tolflatfitness``). While budget remains and fewer than ``restarts``
   restarts were made, a fresh CMA-ES is started from the best candidate so
   far (from the start point when none is better), with ``sigma0`` and the
@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from .base import FLOOR, BaseOptions, Optimizer, OptionsError, TrialResult, option
+from .base import INVALID_LOSS, BaseOptions, Optimizer, OptionsError, TrialResult, _better, option
 
 
 def restart_seed(seed: int, k: int) -> int:
@@ -118,18 +118,16 @@ class CMAES(Optimizer):
         self.last_origins = ["cma"] * len(out)
         return out
 
-    def _tell(
-        self, candidates: np.ndarray, results: list[TrialResult], fitness: np.ndarray
-    ) -> None:
+    def _tell(self, candidates: np.ndarray, results: list[TrialResult], losses: np.ndarray) -> None:
         assert self._asked is not None
         if len(candidates) < len(self._asked):
             self._asked = None  # partial last batch: best() only
             return
         valid = self._valid
-        loss = -fitness
+        loss = np.array(losses, dtype=np.float64)
         if not np.all(valid):
-            worst = float(np.max(loss[valid])) if np.any(valid) else -FLOOR
-            loss = np.where(valid, loss, max(-FLOOR, worst + 1.0))
+            worst = float(np.max(loss[valid])) if np.any(valid) else INVALID_LOSS
+            loss = np.where(valid, loss, max(INVALID_LOSS, worst + 1.0))
         self._es.tell(self._asked, loss.tolist())
         self._asked = None
         stop = self._es.stop()
@@ -141,10 +139,10 @@ class CMAES(Optimizer):
             self.restart_count += 1
             # Best so far includes this batch: the base updates it after _tell, so look here too.
             start = self._start if self._best_u is None else self._best_u
-            key = (self._best_valid, self._best_fitness)
-            for i in range(len(fitness)):
-                if (bool(valid[i]), float(fitness[i])) > key:
-                    start, key = candidates[i], (bool(valid[i]), float(fitness[i]))
+            key = (self._best_valid, self._best_loss)
+            for i in range(len(losses)):
+                if _better(bool(valid[i]), float(losses[i]), *key):
+                    start, key = candidates[i], (bool(valid[i]), float(losses[i]))
             self._es = self._new_es(np.array(start, dtype=np.float64))
 
     def _stopped(self) -> bool:

@@ -31,29 +31,30 @@ crossover reading) are in ``docs/results/optimizers-notes.md``.
   best of the variants measured (``benchmarks/bench_crossover.py``), so it is
   kept. An all-parent centroid child is one point per generation (several
   such children of one generation coincide).
-- Fitness, eq. (8), from each trial's metrics::
+- Fitness, eq. (8), from each trial's metrics (maximized, as in the paper)::
 
       f_i = d_i                 if d_ave < s
             d_i - penalty_i     otherwise
 
-  with ``d_i`` = ``metrics["distance"]`` (``value`` when absent) and
+  with ``d_i`` = ``metrics["distance"]`` (``-loss`` when absent) and
   ``penalty_i`` = ``metrics["penalty"]`` (0 when absent), the problem's
   already weighted ``c1 |d_iy| + c2 sum_t |g_iy| dt`` (so the weights have one
   source: whoever supplies the penalty). For a problem without a penalty the
-  two branches agree and ``s`` is irrelevant. **Reading:** ``d_ave`` is "the
-  average over all individuals of that generation": with plus-selection the
-  generation is the ``mu`` current parents and the ``lam`` offspring just
-  evaluated, so ``d_ave`` is the mean distance over both (valid trials only);
-  for the first parents, the mean over the accepted initial individuals. At
-  selection the parents are re-scored under the same branch as the
-  offspring, so parents and offspring are always compared by one rule.
-  During the initial draws fitness is distance alone. With ``latch_switch``
-  the penalized branch, once reached, is kept even if the mean falls back
-  below ``s``.
-- Non-finite trials (value or a metric NaN/inf) are invalid: fitness
-  ``FLOOR``, never a parent ahead of a valid trial, never accepted into the
-  initial population, and left out of ``d_ave`` (they cannot switch the
-  branch). Scoring only uses the base class's cleaned numbers.
+  two branches agree and ``s`` is irrelevant. ``tell`` returns (and
+  ``best()`` reports) the loss ``-f_i``, like every optimizer. **Reading:**
+  ``d_ave`` is "the average over all individuals of that generation": with
+  plus-selection the generation is the ``mu`` current parents and the
+  ``lam`` offspring just evaluated, so ``d_ave`` is the mean distance over
+  both (valid trials only); for the first parents, the mean over the
+  accepted initial individuals. At selection the parents are re-scored under
+  the same branch as the offspring, so parents and offspring are always
+  compared by one rule. During the initial draws fitness is distance alone.
+  With ``latch_switch`` the penalized branch, once reached, is kept even if
+  the mean falls back below ``s``.
+- Non-finite trials (loss or a metric NaN/inf) are invalid: loss
+  ``INVALID_LOSS``, never a parent ahead of a valid trial, never accepted
+  into the initial population, and left out of ``d_ave`` (they cannot switch
+  the branch). Scoring only uses the base class's cleaned numbers.
 - ``best()`` and ``recommend()`` are the elite (best parent under the current
   branch) once the first parents exist, the best initial draw before that.
   Under a fixed branch plus-selection never loses it.
@@ -66,7 +67,10 @@ from typing import Any
 
 import numpy as np
 
-from .base import FLOOR, BaseOptions, Optimizer, OptionsError, TrialResult, option
+from .base import INVALID_LOSS, BaseOptions, Optimizer, OptionsError, TrialResult, option
+
+#: eq. (8)'s fitness of an invalid trial (the loss INVALID_LOSS, negated).
+_INVALID_FITNESS = -INVALID_LOSS
 
 
 @dataclass(frozen=True)
@@ -94,8 +98,8 @@ class PaperESOptions(BaseOptions):
 
 
 def _distance_penalty(results: list[TrialResult]) -> tuple[np.ndarray, np.ndarray]:
-    """Per trial: eq. (8)'s d_i (metric ``distance``, else ``value``) and weighted penalty."""
-    d = np.array([r.metrics.get("distance", r.value) for r in results], dtype=np.float64)
+    """Per trial: eq. (8)'s d_i (metric ``distance``, else ``-loss``) and weighted penalty."""
+    d = np.array([r.metrics.get("distance", -r.loss) for r in results], dtype=np.float64)
     p = np.array([r.metrics.get("penalty", 0.0) for r in results], dtype=np.float64)
     return d, p
 
@@ -154,7 +158,7 @@ class PaperES(Optimizer):
     @staticmethod
     def _score(d: np.ndarray, p: np.ndarray, valid: np.ndarray, penalized: bool) -> np.ndarray:
         f = d - p if penalized else d.copy()
-        return np.where(valid & np.isfinite(f), f, FLOOR)
+        return np.where(valid & np.isfinite(f), f, _INVALID_FITNESS)
 
     def _branch(self, d_ave: float) -> bool:
         self.d_ave = d_ave
@@ -163,17 +167,20 @@ class PaperES(Optimizer):
             pen = True
         return pen
 
-    def fitness(self, results: list[TrialResult]) -> np.ndarray:
-        """Eq. (8) over one generation (distance alone during the initial draws)."""
+    def rank_losses(self, results: list[TrialResult]) -> np.ndarray:
+        """Eq. (8) over one generation, negated (distance alone during the initial draws).
+
+        :param results: the batch's cleaned trial results.
+        """
         d, p = _distance_penalty(list(results))
         valid = self._valid
         if self.initializing:
             self._batch_penalized = False
-            return self._score(d, p, valid, False)
+            return -self._score(d, p, valid, False)
         # d_ave: the generation is the mu parents and the lam offspring (valid ones).
         pool = np.concatenate([self.parent_distance, d[valid]])
         self._batch_penalized = self._branch(float(np.mean(pool)))
-        return self._score(d, p, valid, self._batch_penalized)
+        return -self._score(d, p, valid, self._batch_penalized)
 
     # -- ask / tell --------------------------------------------------------------
     def _ask(self, max_n: int) -> np.ndarray:
@@ -209,9 +216,8 @@ class PaperES(Optimizer):
         self.n_crossover += origins.count("crossover")
         return np.clip(children, -1.0, 1.0)
 
-    def _tell(
-        self, candidates: np.ndarray, results: list[TrialResult], fitness: np.ndarray
-    ) -> None:
+    def _tell(self, candidates: np.ndarray, results: list[TrialResult], losses: np.ndarray) -> None:
+        del losses  # eq. (8) is recomputed at selection, parents and offspring under one branch
         o = self.options
         d, p = _distance_penalty(results)
         valid = self._valid
@@ -273,17 +279,17 @@ class PaperES(Optimizer):
         unit: np.ndarray,
         cand: np.ndarray,
         results: list[TrialResult],
-        fit: np.ndarray,
+        losses: np.ndarray,
         valid: np.ndarray,
         first: int,
     ) -> None:
         if self.initializing:
-            super()._update_best(unit, cand, results, fit, valid, first)
+            super()._update_best(unit, cand, results, losses, valid, first)
             return
         self._set_best(
             self.parents[0],
             self.from_unit(self.parents[0]),
-            float(self.parent_fitness[0]),
+            -float(self.parent_fitness[0]),
             True,
             self.parent_results[0],
             self.parent_trials[0],

@@ -4,8 +4,8 @@ Candidates are drawn independently and uniformly (in the unit box, mapped
 affinely to ``[lower, upper]``) from the optimizer's private generator,
 ``batch_size`` at a time (the batch only sets how many trials run in
 parallel; results do not depend on it other than through the draw order,
-which is fixed by the seed). Fitness is ``value``; ``best()`` (and
-``recommend()``) is the best trial so far. ``x0`` is ignored.
+which is fixed by the seed). Trials are ranked by their ``loss``; ``best()``
+(and ``recommend()``) is the best valid trial so far. ``x0`` is ignored.
 """
 
 from __future__ import annotations
@@ -40,10 +40,8 @@ class RandomSearch(Optimizer):
         self.last_origins = ["random"] * n
         return self.rng.uniform(-1.0, 1.0, size=(n, self.dim))
 
-    def _tell(
-        self, candidates: np.ndarray, results: list[TrialResult], fitness: np.ndarray
-    ) -> None:
-        del candidates, results, fitness  # stateless apart from best(), kept by the base
+    def _tell(self, candidates: np.ndarray, results: list[TrialResult], losses: np.ndarray) -> None:
+        del candidates, results, losses  # stateless apart from best(), kept by the base
 
     def report(self) -> dict[str, Any]:
         return {}

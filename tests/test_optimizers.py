@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import optimizers
-from optimizers import FLOOR, OptionsError, ReplayMismatch, TrialResult, replay
+from optimizers import INVALID_LOSS, OptionsError, ReplayMismatch, TrialResult, replay
 from optimizers.base import describe_options, options_from_dict
 from optimizers.cma_es import CMAES, default_popsize, restart_seed
 from optimizers.paper_es import PaperES
@@ -22,10 +22,10 @@ TARGET = np.linspace(-0.5, 0.5, DIM)
 
 
 def fake_result(x: np.ndarray, penalty: float = 0.0) -> TrialResult:
-    """A trial whose distance is a smooth function of x (peak 3 at TARGET)."""
+    """A trial whose distance is a smooth function of x (peak 3 at TARGET); loss -(d - penalty)."""
     x = np.asarray(x, dtype=np.float64)
     d = 3.0 - float(np.sum((x - TARGET[: len(x)]) ** 2))
-    return TrialResult(value=d - penalty, metrics={"distance": d, "penalty": penalty})
+    return TrialResult(loss=penalty - d, metrics={"distance": d, "penalty": penalty})
 
 
 def drive(opt, result_fn=fake_result, max_batches: int = 10_000):
@@ -42,10 +42,8 @@ def drive(opt, result_fn=fake_result, max_batches: int = 10_000):
                 {
                     "trial": len(records),
                     "x": [float(v) for v in x[k]],
-                    "value": res[k].value,
-                    "metrics": dict(res[k].metrics),
-                    "info": dict(res[k].info),
-                    "fitness": fit[k],
+                    **res[k].to_json(),
+                    "ranked_loss": fit[k],
                 }
             )
     return records
@@ -136,8 +134,8 @@ def test_replay_x_key_and_mismatch_fails_clearly():
     with pytest.raises(ReplayMismatch, match="trial 3"):
         replay(RandomSearch(dim=DIM, seed=1, budget=10), records)
     records = drive(RandomSearch(dim=DIM, seed=1, budget=10))
-    records[2]["fitness"] += 1.0
-    with pytest.raises(ReplayMismatch, match="fitness"):
+    records[2]["ranked_loss"] += 1.0
+    with pytest.raises(ReplayMismatch, match="ranked loss"):
         replay(RandomSearch(dim=DIM, seed=1, budget=10), records)
 
 
@@ -148,23 +146,56 @@ def test_tell_checks_candidates_and_counts_and_accepts_floats():
         opt.tell(x + 1e-12, [fake_result(v) for v in x])
     with pytest.raises(ValueError, match="differ"):
         opt.tell(x.astype(np.float32), [fake_result(v) for v in x])
-    with pytest.raises(ValueError, match="results"):
+    with pytest.raises(ValueError, match="losses"):
         opt.tell(x, [fake_result(v) for v in x[:2]])
     with pytest.raises(TypeError):
         opt.tell(x, ["a"] * 4)
-    fit = opt.tell(x, [1.0, 2, np.float32(3.5), -1.0])
-    assert fit == [1.0, 2.0, 3.5, -1.0]
-    assert opt.best()[1] == 3.5 and opt.best_trial == 2
-    assert opt.best()[2] == TrialResult(3.5)
-    assert np.array_equal(opt.best()[0], x[2]) and np.array_equal(opt.recommend(), x[2])
+    with pytest.raises(TypeError, match="results"):
+        opt.tell(x, results=[1.0] * 4)  # 0.1's keyword (then values to maximize)
+    fit = opt.tell(x, [1.0, 2, np.float32(-3.5), -1.0])  # plain numbers are losses
+    assert fit == [1.0, 2.0, -3.5, -1.0]
+    best = opt.best()
+    assert best.loss == best[1] == -3.5 and opt.best_trial == 2
+    assert best.result == TrialResult(loss=-3.5)
+    assert np.array_equal(best.x, x[2]) and np.array_equal(opt.recommend(), x[2])
 
 
-def test_trial_result_json_round_trip():
-    r = TrialResult(1.5, {"distance": 2}, {"fell": True})
-    assert r.to_json() == {"value": 1.5, "metrics": {"distance": 2.0}, "info": {"fell": True}}
+def test_trial_result_json_round_trip_and_from_reward():
+    r = TrialResult(loss=1.5, metrics={"distance": 2}, info={"fell": True})
+    assert r.to_json() == {"loss": 1.5, "metrics": {"distance": 2.0}, "info": {"fell": True}}
     assert TrialResult.from_json(r.to_json()) == r
-    assert TrialResult.from_json({"value": 3}) == TrialResult(3.0)
-    assert TrialResult(0.0, {"d": math.nan}).finite is False
+    assert TrialResult.from_json({"loss": 3}) == TrialResult(loss=3.0)
+    assert TrialResult(loss=0.0, metrics={"d": math.nan}).finite is False
+    assert TrialResult.from_reward(2.5, {"distance": 1.0}) == TrialResult(
+        loss=-2.5, metrics={"distance": 1.0}
+    )
+
+
+def test_maximizing_calls_of_0_1_fail_loudly():
+    """0.1's TrialResult(value) maximized; every spelling of it that can be seen is refused."""
+    with pytest.raises(TypeError, match="loss"):
+        TrialResult(1.5)  # positional: was the value to maximize
+    with pytest.raises(TypeError, match="from_reward"):
+        TrialResult(value=1.5)
+    with pytest.raises(TypeError, match="loss="):
+        TrialResult(metrics={"distance": 1.0})
+    with pytest.raises(AttributeError, match="loss"):
+        _ = TrialResult(loss=1.0).value
+    with pytest.raises(ValueError, match="loss"):
+        TrialResult.from_json({"value": 1.5, "metrics": {}})
+    with pytest.raises(TypeError, match="rank_losses"):
+
+        class OldHook(RandomSearch):  # noqa: F841 - defining it is the test
+            def fitness(self, results):
+                return np.array([r.loss for r in results])
+
+    with pytest.raises(TypeError, match="losses"):
+
+        class OldTell(optimizers.Optimizer):  # noqa: F841
+            def _tell(self, candidates, results, fitness):
+                del candidates, results, fitness
+
+    assert not hasattr(optimizers, "FLOOR")  # renamed INVALID_LOSS, of the other sign
 
 
 def test_bad_arguments_raise_options_error():
@@ -236,7 +267,7 @@ def test_points_inside_per_coordinate_bounds(cls, opts):
         x = opt.ask()
         assert np.all(x >= lo) and np.all(x <= hi)
         seen.append(x)
-        opt.tell(x, [-float(np.sum(v**2)) for v in x])
+        opt.tell(x, [float(np.sum(v**2)) for v in x])
     seen = np.concatenate(seen)
     assert np.all(seen.max(axis=0) - seen.min(axis=0) > 0.05 * (hi - lo))  # the box is used
     r = opt.recommend()
@@ -289,12 +320,12 @@ def test_paper_es_initial_population_all_pass_threshold_and_counts_draws():
     assert opt.report()["initial random draws"] == draws
 
 
-def test_paper_es_init_threshold_none_takes_first_draws_and_value_as_distance():
+def test_paper_es_init_threshold_none_takes_first_draws_and_minus_loss_as_distance():
     opt = PaperES(3, seed=0, budget=100, options={"mu": 4, "lam": 4, "init_batch": 4})
     x = opt.ask()
-    fit = opt.tell(x, [-1e6, -2e6, 5.0, 1.0])  # plain values: distance = value
+    fit = opt.tell(x, [1e6, 2e6, -5.0, -1.0])  # plain losses: distance = -loss
     assert not opt.initializing and opt.init_draws == 4
-    assert fit == [-1e6, -2e6, 5.0, 1.0]
+    assert fit == [1e6, 2e6, -5.0, -1.0]
     assert opt.parent_trials == [2, 3, 0, 1]
     assert np.array_equal(opt.recommend(), x[2]) and opt.best_trial == 2
 
@@ -303,21 +334,21 @@ def test_paper_es_budget_spent_during_init_best_is_best_draw():
     opt = PaperES(DIM, seed=0, budget=12, options={"init_threshold": 100.0, "init_batch": 5})
     recs = drive(opt)
     assert len(recs) == 12 and opt.initializing and opt.done()
-    fits = [r["fitness"] for r in recs]
-    assert opt.best()[1] == max(fits) and opt.best_trial == int(np.argmax(fits))
+    losses = [r["ranked_loss"] for r in recs]
+    assert opt.best().loss == min(losses) and opt.best_trial == int(np.argmin(losses))
     assert np.array_equal(opt.recommend(), np.array(recs[opt.best_trial]["x"]))
 
 
 def test_paper_es_elitism_never_loses_the_best():
     opt = PaperES(DIM, seed=4, budget=600, options={"mu": 8, "lam": 8, "s": 1e9, "sigma": 0.3})
-    best_ever = -math.inf
+    best_ever = math.inf
     while not opt.done():
         x = opt.ask()
         fit = opt.tell(x, [fake_result(v) for v in x])
-        best_ever = max(best_ever, max(fit))
+        best_ever = min(best_ever, min(fit))
         if not opt.initializing:
-            assert opt.parent_fitness[0] == best_ever
-            assert opt.best()[1] == best_ever
+            assert opt.parent_fitness[0] == -best_ever  # eq. (8), maximized
+            assert opt.best().loss == best_ever
             assert np.array_equal(opt.recommend(), opt.best()[0])
             assert np.all(np.diff(opt.parent_fitness) <= 0)
 
@@ -374,7 +405,7 @@ def test_paper_es_fitness_switches_when_generation_mean_crosses_s():
         x = opt.ask()
         res = [pen(v) for v in x]
         d = np.array([r.metrics["distance"] for r in res])
-        fit = np.array(opt.tell(x, res))
+        fit = -np.array(opt.tell(x, res))  # eq. (8)'s fitness: the ranked loss negated
         if init:
             np.testing.assert_array_equal(fit, d)
             continue
@@ -399,11 +430,11 @@ def test_paper_es_d_ave_counts_parents_and_offspring():
     # (The offspring alone, 0.0 < s, would give distance alone.)
     opt = PaperES(2, seed=0, budget=100, options={"mu": 2, "lam": 2, "init_batch": 2, "s": 1.0})
     x = opt.ask()
-    opt.tell(x, [TrialResult(2.0, {"distance": 2.0, "penalty": 0.5})] * 2)
+    opt.tell(x, [TrialResult(loss=-1.5, metrics={"distance": 2.0, "penalty": 0.5})] * 2)
     assert opt.d_ave == 2.0 and opt.penalized
     x = opt.ask()
-    fit = opt.tell(x, [TrialResult(0.0, {"distance": 0.0, "penalty": 0.5})] * 2)
-    assert opt.d_ave == 1.0 and opt.penalized and fit == [-0.5, -0.5]
+    fit = opt.tell(x, [TrialResult(loss=0.5, metrics={"distance": 0.0, "penalty": 0.5})] * 2)
+    assert opt.d_ave == 1.0 and opt.penalized and fit == [0.5, 0.5]
 
 
 def test_paper_es_latch_keeps_penalized_branch():
@@ -414,9 +445,9 @@ def test_paper_es_latch_keeps_penalized_branch():
     opt.tell(x, [fake_result(v, penalty=0.7) for v in x])
     assert opt.penalized
     x = opt.ask()
-    far = [TrialResult(-51.0, {"distance": -500.0, "penalty": 1.0}) for _ in x]
+    far = [TrialResult(loss=501.0, metrics={"distance": -500.0, "penalty": 1.0}) for _ in x]
     fit = opt.tell(x, far)  # mean < s, but the branch is latched
-    assert opt.penalized and fit == [-501.0, -501.0]
+    assert opt.penalized and fit == [501.0, 501.0]
 
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
@@ -424,29 +455,32 @@ def test_paper_es_non_finite_never_parent_nor_in_d_ave(bad):
     opt = PaperES(2, seed=0, budget=100, options={"mu": 2, "lam": 3, "init_batch": 4, "s": 1.0})
     x = opt.ask()
     init = [
-        TrialResult(bad, {"distance": 5.0}),  # bad value: invalid although distance is fine
-        TrialResult(0.5, {"distance": bad}),
-        TrialResult(0.4, {"distance": 0.4, "penalty": 0.1}),
-        TrialResult(0.6, {"distance": 0.6, "penalty": bad}),
+        TrialResult(loss=bad, metrics={"distance": 5.0}),  # bad loss: invalid, distance fine
+        TrialResult(loss=-0.5, metrics={"distance": bad}),
+        TrialResult(loss=-0.3, metrics={"distance": 0.4, "penalty": 0.1}),
+        TrialResult(loss=-0.6, metrics={"distance": 0.6, "penalty": bad}),
     ]
     fit = opt.tell(x, init)
-    assert fit[0] == fit[1] == fit[3] == FLOOR and fit[2] == 0.4
+    assert fit[0] == fit[1] == fit[3] == INVALID_LOSS and fit[2] == -0.4
     assert opt.initializing  # only one valid draw accepted
     x = opt.ask()
-    fit = opt.tell(x, [TrialResult(0.3, {"distance": 0.3})] + [TrialResult(-1e12)] * 3)
+    fit = opt.tell(
+        x, [TrialResult(loss=-0.3, metrics={"distance": 0.3})] + [TrialResult(loss=1e12)] * 3
+    )
     assert not opt.initializing and opt.parent_trials == [2, 4]
     # d_ave over the accepted draws: the valid ones of both batches
     assert opt.d_ave == pytest.approx((0.4 + 0.3 - 3e12) / 5) and not opt.penalized
-    assert opt.best_trial == 2 and opt.best()[1] == 0.4
+    assert opt.best_trial == 2 and opt.best().loss == -0.4
     # offspring: huge invalid distances must not flip the branch or enter the parents
     x = opt.ask()
     res = [
-        TrialResult(1e9, {"distance": bad}),
-        TrialResult(bad, {"distance": 1e9}),
-        TrialResult(-1e15, {"distance": -1e15}),  # valid but terrible: still ahead of invalid
+        TrialResult(loss=-1e9, metrics={"distance": bad}),
+        TrialResult(loss=bad, metrics={"distance": 1e9}),
+        # valid but terrible: still ahead of invalid
+        TrialResult(loss=1e15, metrics={"distance": -1e15}),
     ]
     fit = opt.tell(x, res)
-    assert fit[:2] == [FLOOR, FLOOR] and fit[2] == -1e15
+    assert fit[:2] == [INVALID_LOSS, INVALID_LOSS] and fit[2] == 1e15
     assert opt.d_ave == pytest.approx((0.4 + 0.3 - 1e15) / 3)
     assert opt.parent_trials == [2, 4] and np.all(np.isfinite(opt.parent_fitness))
     # all-invalid offspring keep the parents and d_ave over the parents alone
@@ -460,14 +494,14 @@ def test_non_finite_never_best_ahead_of_finite(cls, opts):
     opt = cls(dim=3, seed=0, budget=40, options=opts)
     x = opt.ask()
     vals = [math.nan] * len(x)
-    vals[-1] = -1e20  # the only valid trial, far below FLOOR
+    vals[-1] = 1e20  # the only valid trial, a loss far above INVALID_LOSS
     fit = opt.tell(x, vals)
-    assert fit[:-1] == [FLOOR] * (len(x) - 1)
-    assert opt.best_trial == len(x) - 1 and opt.best()[1] == -1e20
+    assert fit[:-1] == [INVALID_LOSS] * (len(x) - 1)
+    assert opt.best_trial == len(x) - 1 and opt.best().loss == 1e20
     while not opt.done():
         x = opt.ask()
-        opt.tell(x, [math.inf] * len(x))
-    assert opt.best_trial == len(vals) - 1 and opt.best()[1] == -1e20
+        opt.tell(x, [-math.inf] * len(x))  # "the smallest loss" but invalid
+    assert opt.best_trial == len(vals) - 1 and opt.best().loss == 1e20
 
 
 # -- cma ----------------------------------------------------------------------------------
@@ -479,7 +513,7 @@ def test_cma_improves_and_default_popsize():
     assert opt.popsize == 12 and len(opt.ask()) == 12
     opt = CMAES(DIM, seed=0, budget=600, options={"popsize": 10, "sigma0": 0.3})
     drive(opt)
-    assert opt.best()[1] > 2.9
+    assert opt.best().loss < -2.9
     # the mean: near the best, inside the box
     assert np.max(np.abs(opt.recommend() - TARGET)) < 0.2
 
@@ -507,7 +541,7 @@ def test_cma_asks_exactly_what_pycma_asks():
         x = opt.ask()
         ref = np.array(es.ask(), dtype=np.float64)
         assert x.dtype == np.float64 and np.array_equal(x, ref)
-        opt.tell(x, [-f(v) for v in x])
+        opt.tell(x, [f(v) for v in x])
         es.tell(list(ref), [f(v) for v in ref])
     assert opt.done()
     np.testing.assert_array_equal(opt.recommend(), np.clip(es.result.xfavorite, -1, 1))
@@ -524,7 +558,7 @@ def test_cma_restart_seeds_distinct():
 
 def test_cma_flat_fitness_restarts_then_ends_cleanly():
     opt = CMAES(DIM, seed=0, budget=1000, options={"popsize": 6, "restarts": 2})
-    recs = drive(opt, lambda x: TrialResult(0.0))
+    recs = drive(opt, lambda x: TrialResult(loss=0.0))
     assert opt.done() and opt.restart_count == 2
     assert len(recs) < 1000  # ended before the budget, without an exception
     assert opt.report()["ended before budget"] is True

@@ -162,7 +162,7 @@ def test_resume_repairs_torn_lines_and_rejects_foreign_logs(tmp_path):
     # a checkpoint that the replay does not reproduce is refused
     ck_text = (run / CHECKPOINT).read_text()
     ck = json.loads(ck_text)
-    ck["state"]["best_fitness"] += 1.0
+    ck["state"]["best_loss"] += 1.0
     (run / CHECKPOINT).write_text(json.dumps(ck))
     with pytest.raises(RunError, match="differs from checkpoint.json"):
         run_optimization(run, resume=True, progress=False)

@@ -169,7 +169,7 @@ def test_result_means_over_k_real_episodes_with_eq8_metrics():
         assert m["penalty"] == pytest.approx(want, rel=1e-12, abs=1e-15)
         assert m["penalty"] > 0.0
     res = task.result(eps)
-    assert res.value == float(np.mean(rewards))
+    assert res.loss == -float(np.mean(rewards))  # the optimizers minimize
     assert res.metrics["distance"] == float(np.mean([i["forward_distance_m"] for _, i in eps]))
     pens = [-(i["reward_drift"] + i["reward_gyro"]) for _, i in eps]
     assert res.metrics["penalty"] == float(np.mean(pens))
@@ -178,6 +178,6 @@ def test_result_means_over_k_real_episodes_with_eq8_metrics():
     assert res.info["forward_distance_m"] == res.metrics["distance"]
     # one episode: the result is that episode
     one = task.result(eps[:1])
-    assert one.value == rewards[0] and one.metrics == task.metrics(*eps[0])
+    assert one.loss == -rewards[0] and one.metrics == task.metrics(*eps[0])
     with pytest.raises(ValueError, match="at least one episode"):
         task.result([])

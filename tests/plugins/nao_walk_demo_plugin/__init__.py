@@ -39,5 +39,5 @@ class HillClimb(Optimizer):
         self.last_origins = ["mutation"]
         return (center + self.rng.normal(0.0, self.options.sigma, self.dim))[None, :]
 
-    def _tell(self, candidates, results, fitness) -> None:
-        del candidates, results, fitness  # the base class keeps the best
+    def _tell(self, candidates, results, losses) -> None:
+        del candidates, results, losses  # the base class keeps the best (smallest loss)
