@@ -16,14 +16,21 @@
   is a pickle, so runs resume by replaying the trial log (ask/tell is
   deterministic).
 - pycma minimizes and is told the losses as they are. Invalid (non-finite)
-  trials are told as worse than the batch's worst valid one.
+  trials of a batch with valid ones are told as worse than the batch's worst
+  valid one.
+- A batch with no valid trial is not told at all: it carries no ranking, and
+  told as equal values it would make pycma stop (``tolfun``/
+  ``tolflatfitness``) and spend a restart from an invalid point. The batch
+  is resampled from the unchanged distribution instead (pycma's own
+  rejection sampling, as in ``ask_and_eval``; the step size is kept, so a
+  transient failure does not blow up the search), until valid trials come
+  or the budget is spent. Such batches are counted (``resampled batches``).
 - Stopping: pycma stops on its own criteria, for example after a single
-  iteration when every candidate has the same loss (``tolfun``/
-  ``tolflatfitness``). While budget remains and fewer than ``restarts``
-  restarts were made, a fresh CMA-ES is started from the best candidate so
-  far (from the start point when none is better), with ``sigma0`` and the
-  next seed; after that the optimizer ends cleanly (``done()`` is true,
-  budget unspent).
+  iteration when every candidate has the same loss. While budget remains and
+  fewer than ``restarts`` restarts were made, a fresh CMA-ES is started from
+  the best valid candidate so far (from the start point when there is none),
+  with ``sigma0`` and the next seed; after that the optimizer ends cleanly
+  (``done()`` is true, budget unspent).
 - The last batch is cut to the remaining budget; such a partial batch updates
   ``best()`` but is not told to pycma (it requires a full population).
 - ``recommend()``: the distribution mean (``es.result.xfavorite``, the mean
@@ -83,6 +90,7 @@ class CMAES(Optimizer):
         super().__init__(dim=dim, seed=seed, budget=budget, options=options, bounds=bounds, x0=x0)
         self.popsize = self.options.popsize or default_popsize(self.dim)
         self.restart_count = 0
+        self.resampled = 0  # full batches without a valid trial, not told to pycma
         self.stop_reasons: list[dict[str, Any]] = []
         self._start = np.zeros(self.dim) if self.x0_unit is None else self.x0_unit.copy()
         self._es = self._new_es(self._start)
@@ -124,9 +132,13 @@ class CMAES(Optimizer):
             self._asked = None  # partial last batch: best() only
             return
         valid = self._valid
+        if not np.any(valid):
+            self._asked = None  # resampled at the next ask; pycma learns nothing from it
+            self.resampled += 1
+            return
         loss = np.array(losses, dtype=np.float64)
         if not np.all(valid):
-            worst = float(np.max(loss[valid])) if np.any(valid) else INVALID_LOSS
+            worst = float(np.max(loss[valid]))
             loss = np.where(valid, loss, max(INVALID_LOSS, worst + 1.0))
         self._es.tell(self._asked, loss.tolist())
         self._asked = None
@@ -137,13 +149,20 @@ class CMAES(Optimizer):
                 self._finished = True
                 return
             self.restart_count += 1
-            # Best so far includes this batch: the base updates it after _tell, so look here too.
-            start = self._start if self._best_u is None else self._best_u
-            key = (self._best_valid, self._best_loss)
-            for i in range(len(losses)):
-                if _better(bool(valid[i]), float(losses[i]), *key):
-                    start, key = candidates[i], (bool(valid[i]), float(losses[i]))
-            self._es = self._new_es(np.array(start, dtype=np.float64))
+            self._es = self._new_es(self._restart_point(candidates, losses))
+
+    def _restart_point(self, candidates: np.ndarray, losses: np.ndarray) -> np.ndarray:
+        """The best valid candidate so far, this batch included; the start point if none.
+
+        The base updates ``best()`` after ``_tell``, so this batch is looked at here.
+        """
+        start, key = self._start, (False, math.inf)
+        if self._best_u is not None and self._best_valid:
+            start, key = self._best_u, (True, self._best_loss)
+        for i in range(len(losses)):
+            if self._valid[i] and _better(True, float(losses[i]), *key):
+                start, key = candidates[i], (True, float(losses[i]))
+        return np.array(start, dtype=np.float64)
 
     def _stopped(self) -> bool:
         return self._finished
@@ -157,6 +176,7 @@ class CMAES(Optimizer):
             {
                 "popsize": self.popsize,
                 "restart_count": self.restart_count,
+                "resampled": self.resampled,
                 "finished": self._finished,
                 "cma_countiter": int(self._es.countiter),
                 "cma_sigma": float(self._es.sigma),
@@ -169,6 +189,7 @@ class CMAES(Optimizer):
         return {
             "population size": self.popsize,
             "restarts": self.restart_count,
+            "resampled batches (no valid trial)": self.resampled,
             "pycma stops": "; ".join(
                 f"gen {r['generation']}: {', '.join(r['stop'])}" for r in self.stop_reasons
             )

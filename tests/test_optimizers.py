@@ -564,6 +564,56 @@ def test_cma_flat_fitness_restarts_then_ends_cleanly():
     assert opt.report()["ended before budget"] is True
 
 
+class WarmUpNaN:
+    """The issue's objective: NaN for the first ``n_bad`` calls, then a shifted sphere."""
+
+    def __init__(self, n_bad: int = 60, optimum: float = 0.3) -> None:
+        self.calls, self.n_bad, self.optimum = 0, n_bad, optimum
+
+    def __call__(self, x: np.ndarray) -> float:
+        self.calls += 1
+        return math.nan if self.calls <= self.n_bad else float(np.sum((x - self.optimum) ** 2))
+
+
+@pytest.mark.parametrize("name", ["cma", "paper-es", "random"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_invalid_first_generations_spend_no_restart_and_the_whole_budget(name, seed):
+    # NaN for the first 60 of 400 calls, d = 2: cma used to stop with tolfun on the
+    # flat batches, restart from an invalid "best" 9 times and end at 60 calls, fun nan.
+    f = WarmUpNaN()
+    res = optimizers.minimize(f, 2, optimizer=name, budget=400, seed=seed)
+    assert res.nfev == f.calls == 400
+    assert math.isfinite(res.fun) and res.fun == float(np.sum((res.x - 0.3) ** 2))
+    assert np.max(np.abs(res.x - 0.3)) < {"cma": 1e-4, "paper-es": 0.02, "random": 0.1}[name]
+
+
+def test_cma_all_invalid_batches_are_resampled_not_told():
+    opt = CMAES(2, seed=0, budget=400)
+    assert opt.popsize == 6
+    f = WarmUpNaN()
+    ranked, asked = [], []
+    while opt.generation < 10:  # the 60 invalid calls: 10 batches of 6
+        x = opt.ask()
+        asked += [tuple(v) for v in x]
+        ranked += opt.tell(x, [f(v) for v in x])
+    assert ranked == [INVALID_LOSS] * 60
+    assert opt._es.countiter == 0 and opt.resampled == 10 and opt.restart_count == 0
+    assert not opt._best_valid and np.array_equal(opt.recommend(), np.zeros(2))
+    x = opt.ask()  # new draws from pycma's unchanged first distribution
+    asked += [tuple(v) for v in x]
+    assert len(set(asked)) == 66
+    opt.tell(x, [f(v) for v in x])
+    assert opt._es.countiter == 1 and opt._best_valid
+    assert opt.report()["resampled batches (no valid trial)"] == 10
+    assert opt.state_dict()["resampled"] == 10
+
+
+def test_cma_never_valid_spends_the_budget_and_reports_nan():
+    f = lambda x: math.nan  # noqa: E731
+    res = optimizers.minimize(f, 3, optimizer="cma", budget=100, seed=0)
+    assert res.nfev == 100 and math.isnan(res.fun)
+
+
 def test_cma_partial_last_batch():
     opt = CMAES(DIM, seed=0, budget=14, options={"popsize": 6})
     sizes = []

@@ -175,6 +175,22 @@ def test_invalid_values_rank_last_and_never_best(registry, name, dim, bad):
 
 @pytest.mark.parametrize("dim", SMALL_DIMS)
 @pytest.mark.parametrize("name", NAMES)
+def test_invalid_first_generations_do_not_end_the_run(registry, name, dim):
+    # The case in every dimension: the objective fails for its first 60 calls.
+    f, calls = sphere(dim), [0]
+
+    def result_of(v):
+        calls[0] += 1
+        return TrialResult(loss=math.nan if calls[0] <= 60 else f(v))
+
+    opt = registry.create(name, dim=dim, seed=0, budget=200)
+    drive(opt, result_of)
+    assert opt.n_told == 200 and opt.done()
+    assert opt.best().result.finite and opt.best_trial >= 60
+
+
+@pytest.mark.parametrize("dim", SMALL_DIMS)
+@pytest.mark.parametrize("name", NAMES)
 def test_checkpoint_restore_round_trip(registry, name, dim):
     lo, hi = asym_bounds(dim)
     mk = lambda: registry.create(name, dim=dim, seed=2, budget=70, bounds=(lo, hi))  # noqa: E731
