@@ -1,6 +1,6 @@
-"""Trial reward and the paper's fitness, eq. (8).
+"""Trial reward: the paper's later-stage fitness of one trial, as signed terms.
 
-The env's reward is the paper's later-stage fitness of one trial::
+The env's reward is the second line of the paper's eq. (8)::
 
     reward = d - c1 |d_y| - c2 sum_t |g_y(t)| dt  [- fall_penalty if fell]
 
@@ -8,18 +8,20 @@ The env's reward is the paper's later-stage fitness of one trial::
 sideways displacement (m), ``g_y``: the roll gyro (rad/s), so the last sum is
 the integral of the roll rate's magnitude (rad) (``docs/method.md`` section 4).
 
-Eq. (8) switches on the generation's mean distance ``d_ave``::
+Eq. (8) itself switches on the generation's mean distance ``d_ave``::
 
     fitness_i = d_i                                      if d_ave < s
                 d_i - c1 |d_iy| - c2 sum_t |g_iy(t)|     otherwise     (8)
 
-The switch depends on the whole generation, so it belongs to the optimizer;
-:func:`paper_fitness` is the pure formula it uses.
+The switch depends on the whole generation, so it is the optimizer's:
+``paper-es`` (:mod:`optimizers.paper_es`, which imports nothing of the env)
+applies it to the distance and the weighted penalty the run machinery reads
+from these terms (:meth:`nao_walk_runs.task.WalkTask.metrics`). This module
+keeps only the per-trial terms, so the weights ``c1``, ``c2`` are applied in
+one place.
 """
 
 from __future__ import annotations
-
-import numpy as np
 
 
 def reward_terms(
@@ -48,31 +50,3 @@ def reward_terms(
         "reward_gyro": -float(c2) * float(gyro_integral_rad),
         "reward_fall": -float(fall_penalty) if fell else 0.0,
     }
-
-
-def penalized_fitness(d, d_y, gyro_integral, c1: float, c2: float):
-    """Second line of eq. (8), ``d - c1 |d_y| - c2 sum |g_y|``; floats or numpy arrays.
-
-    :param d: forward distance (m).
-    :param d_y: sideways displacement (m).
-    :param gyro_integral: integral of ``|roll rate|`` (rad).
-    :param c1: drift weight; :param c2: gyro weight.
-    """
-    return d - c1 * np.abs(d_y) - c2 * gyro_integral
-
-
-def paper_fitness(
-    d: float, d_y: float, gyro_integral: float, d_ave: float, s: float, c1: float, c2: float
-) -> float:
-    """Eq. (8): distance alone while the generation's mean distance is below ``s``.
-
-    :param d: forward distance of the individual (m).
-    :param d_y: its sideways displacement (m).
-    :param gyro_integral: integral of ``|roll rate|`` (rad).
-    :param d_ave: mean forward distance over the generation (m).
-    :param s: switch threshold (m).
-    :param c1: drift weight; :param c2: gyro weight.
-    """
-    if d_ave < s:
-        return float(d)
-    return float(penalized_fitness(float(d), float(d_y), float(gyro_integral), c1, c2))

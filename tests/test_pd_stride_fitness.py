@@ -3,9 +3,12 @@
 import numpy as np
 import pytest
 
-from nao_walk_env.fitness import paper_fitness, reward_terms
+from nao_walk_env.fitness import reward_terms
 from nao_walk_env.pd import MAX_JOINT_SPEED, leg_gains, pd_velocity, pd_velocity_list
 from nao_walk_env.stride import StrideRule
+from nao_walk_runs.task import WalkTask
+from optimizers import TrialResult
+from optimizers.paper_es import PaperES
 
 
 def test_pd_law_and_clip():
@@ -83,6 +86,25 @@ def test_reward_terms_are_signed():
     assert reward_terms(2.0, 0.0, 0.0, 1.0, 0.1, fell=True, fall_penalty=3.0)["reward_fall"] == -3.0
 
 
-def test_paper_fitness_switch():
-    assert paper_fitness(2.0, 0.5, 3.0, d_ave=0.9, s=1.0, c1=1.0, c2=0.1) == 2.0
-    assert paper_fitness(2.0, -0.5, 3.0, d_ave=1.0, s=1.0, c1=1.0, c2=0.1) == pytest.approx(1.2)
+@pytest.mark.parametrize(("s", "penalized"), [(1.6, False), (1.5, True)])
+def test_eq8_is_the_env_terms_switched_by_paper_es(s, penalized):
+    """Eq. (8) end to end: the env's signed terms, the task's metrics, paper-es's switch."""
+    c1, c2 = 1.0, 0.1
+    trials = [(2.0, 0.5, 3.0), (1.0, -0.2, 1.0)]  # (d, d_y, integral of |roll rate|)
+
+    def result(d, d_y, gyro):
+        terms = reward_terms(d, d_y, gyro, c1, c2, fell=True, fall_penalty=3.0)
+        reward = sum(terms.values())
+        info = {"forward_distance_m": d, **terms}
+        return TrialResult.from_reward(reward, WalkTask.metrics(reward, info))
+
+    opt = PaperES(3, budget=10, options={"mu": 2, "lam": 2, "init_batch": 2, "s": s})
+    x = opt.ask()
+    assert opt.tell(x, [result(*t) for t in trials]) == [-2.0, -1.0]  # initial draws: -d
+    x = opt.ask()
+    ranked = opt.tell(x, [result(*t) for t in trials])  # d_ave = 1.5 over parents and offspring
+    eq8 = [d - c1 * abs(d_y) - c2 * g if penalized else d for d, d_y, g in trials]
+    assert opt.penalized is penalized and opt.d_ave == 1.5
+    assert ranked == pytest.approx(
+        [-f for f in eq8], rel=0, abs=1e-12
+    )  # the fall penalty is not in eq. (8)
