@@ -59,11 +59,11 @@ def pd_velocity_list(
     cheaper than numpy's per-call overhead, and the same IEEE operations in the
     same order give the same bits. The clip is written as conditional
     expressions (a third of the cost of ``min(max(u, -m), m)``); it picks as
-    ``np.minimum(np.maximum(u, -m), m)`` does, a NaN included.
+    ``np.minimum(np.maximum(u, -m), m)`` does, a NaN included. The parameters
+    not listed here are :func:`pd_velocity`'s, one float per joint.
 
     :param q_target_prev: the last cycle's targets (rad), or None: a target rate of 0.
     :param dt: control cycle (s); ``dq*/dt = (q_target - q_target_prev) / dt``.
-    The other parameters are :func:`pd_velocity`'s, one float per joint.
     """
     hi = max_speed
     lo = -hi
