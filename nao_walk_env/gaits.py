@@ -15,7 +15,7 @@ from nao_walk_env.params import N_PARAMS, PARAM_NAMES, encode, from_dict
 
 #: The shipped gaits, physical values. Each is the final recommendation (CMA-ES's
 #: mean) of one ``nao-walk optimize`` run, whose config, report, held-out log
-#: and trial log are in ``docs/results/<name>/``; the README has the command
+#: and trial log are in ``docs/results/<name>/``; ``docs/studies/gaits.md`` has the command
 #: that reproduces each and its held-out card (``nao-walk card``).
 #:
 #: - ``default``: the all-round gait, trained on the ``robust`` preset (flat
