@@ -5,14 +5,17 @@ trial of a 17-parameter gait) and ``NaoWalkResidual-v0``/``-v1`` (one step =
 one 20 ms control cycle, the action residuals on the CPG; v1: no
 self-collision, as in SimSpark), by string entry point so the physics engine
 loads on ``gym.make``, and exports the 17-parameter vector's names, bounds and
-encoding, the shipped gaits (:data:`GAITS`, :data:`DEFAULT_ACTION`) and the
-residual channels' names and scales.
+encoding, the shipped gaits (:data:`GAITS`, :data:`DEFAULT_ACTION`), the
+residual channels' names and scales, the controller's configuration
+(:class:`ControllerConfig`, :mod:`nao_walk_env.config`) and the presets of the
+reset distribution (:data:`PRESETS`, ``gym.make(..., preset="robust")``).
 """
 
 from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
+from nao_walk_env.config import ControllerConfig, StrideReflexConfig
 from nao_walk_env.controller import RESIDUAL_NAMES, RESIDUAL_SCALES
 from nao_walk_env.gaits import DEFAULT_ACTION, DEFAULT_GAIT, GAIT_ENV_KWARGS, GAITS
 from nao_walk_env.params import (
@@ -27,10 +30,12 @@ from nao_walk_env.params import (
     encode,
     from_dict,
 )
+from nao_walk_env.presets import PRESETS
 
 __version__ = "0.2.0"
 
 __all__ = [
+    "ControllerConfig",
     "DEFAULT_ACTION",
     "DEFAULT_GAIT",
     "GAITS",
@@ -41,8 +46,10 @@ __all__ = [
     "PARAM_LOW",
     "PARAM_NAMES",
     "PARAM_UNITS",
+    "PRESETS",
     "RESIDUAL_NAMES",
     "RESIDUAL_SCALES",
+    "StrideReflexConfig",
     "as_dict",
     "decode",
     "encode",

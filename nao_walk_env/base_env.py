@@ -1,39 +1,38 @@
-"""What ``NaoWalk-v0`` and ``NaoWalkResidual-v0`` share: keyword validation, the
-simulation, the per-reset draws (physics randomization, reset noise, pushes,
-the floor), the trial loop and rendering.
+"""What ``NaoWalk-v0`` and ``NaoWalkResidual-v0`` share: keywords, the simulation,
+the per-reset draws (physics randomization, reset noise, pushes, the floor),
+the trial loop and rendering.
 
-The keywords and their units are documented in the envs' module docstrings
-(one Arguments table each); they are validated here, once, for both.
+The keywords are declared in :mod:`nao_walk_env.config` (type, default, unit,
+meaning, check); the envs' signatures and their docstrings' Arguments tables
+are generated from those declarations, and the keywords are checked here,
+once, for every env.
 """
 
 from __future__ import annotations
 
+import inspect
 import math
 import os
 import sys
-from typing import Any
+from collections.abc import Mapping
+from types import MappingProxyType
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
 
+from nao_walk_env.config import (
+    RENDER_MODES,
+    ControllerConfig,
+    Spec,
+    controller_keys,
+    env_specs,
+    resolve_keywords,
+    signature,
+)
 from nao_walk_env.controller import CPGController
-from nao_walk_env.sim import DEFAULT_ENGINE, check_engine, make_sim
-from nao_walk_env.sim.base import DEFAULT_TORQUE_LIMIT
-from nao_walk_env.stance_profile import STANCE_PROFILES
-from nao_walk_env.stride_reflex import check_landing_window
+from nao_walk_env.sim import make_sim
 from nao_walk_env.trial import Trial
-
-
-def _check_range(name: str, value: Any) -> tuple[float, float] | None:
-    if value is None:
-        return None
-    try:
-        lo, hi = (float(v) for v in value)
-    except (TypeError, ValueError) as e:
-        raise ValueError(f"{name} must be None or (low, high), got {value!r}") from e
-    if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo <= hi):
-        raise ValueError(f"{name} must be (low, high) with 0 < low <= high, got {value!r}")
-    return lo, hi
 
 
 def validate_action(action: Any, names: tuple[str, ...], what: str = "parameter(s)") -> np.ndarray:
@@ -80,168 +79,72 @@ def validate_action_list(
 
 
 class NaoWalkBase(gym.Env):
-    """Base of the Nao walking envs; subclasses define the spaces, ``reset`` and ``step``."""
+    """Base of the Nao walking envs; subclasses define the spaces, ``reset`` and ``step``.
 
-    metadata = {"render_modes": ["human", "rgb_array", "rgb_array_list"], "render_fps": 25}
+    The keywords are :attr:`keyword_specs` (:mod:`nao_walk_env.config`): checked
+    and normalized once, kept as :attr:`keywords`, the controller's as
+    :attr:`controller_config`, the others also as attributes of the same name.
+
+    :param preset: None or a name of :data:`nao_walk_env.presets.PRESETS`,
+        whose keywords the given ones override.
+    :param kwargs: the keywords of :attr:`keyword_specs` (the module
+        docstrings' Arguments tables).
+    """
+
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 25}
     #: Whether the robot's own bodies collide (v0: yes, but ancestor pairs;
     #: v1: no, as in SimSpark, ``docs/reference/self_collision.md``).
     self_collision = True
+    #: The configuration the controller keywords build (a subclass adds keywords).
+    controller_config_class: ClassVar[type[ControllerConfig]] = ControllerConfig
+    #: The env's own keywords before :func:`~nao_walk_env.config.env_specs`.
+    own_specs: ClassVar[tuple[Spec, ...]] = ()
+    #: Every keyword of the env (without ``preset``), in the Arguments table's order.
+    keyword_specs: ClassVar[tuple[Spec, ...]] = env_specs(controller_config_class)
+    __signature__: ClassVar[inspect.Signature] = signature(keyword_specs)
 
-    def __init__(
-        self,
-        engine: str = DEFAULT_ENGINE,
-        trial_seconds: float = 10.0,
-        control_dt: float = 0.02,
-        physics_substeps: int = 4,
-        solver_iterations: int = 50,
-        torque_limit: float = DEFAULT_TORQUE_LIMIT,
-        friction: float = 1.0,
-        stride_update: bool = True,
-        touch_feedback: bool = True,
-        stance_profile: str = "cosine",
-        heading_gain: float = 0.0,
-        ankle_gain: float = 0.0,
-        reflex_threshold: float = 0.0,
-        reflex_stride: float = 0.03,
-        reflex_tau: float = 0.6,
-        reflex_landing_window: tuple[float, float] | None = None,
-        reflex_landing_after: float = 1.0,
-        reset_noise: float = 0.01,
-        terrain: str = "flat",
-        terrain_amplitude: float = 0.02,
-        terrain_seed: int | None = None,
-        rough_fraction: float = 1.0,
-        push_impulse: float = 0.0,
-        push_count: int = 0,
-        randomize_friction: tuple[float, float] | None = None,
-        randomize_torque: tuple[float, float] | None = None,
-        randomize_mass: tuple[float, float] | None = None,
-        c1: float = 1.0,
-        c2: float = 0.1,
-        fall_penalty: float = 0.0,
-        fall_height: float = 0.20,
-        fall_tilt: float = 0.8,
-        info_wall_time: bool = False,
-        render_mode: str | None = None,
-        render_width: int = 320,
-        render_height: int = 240,
-    ) -> None:
-        self.engine = check_engine(engine)
-        positive = {
-            "trial_seconds": trial_seconds,
-            "control_dt": control_dt,
-            "torque_limit": torque_limit,
-            "friction": friction,
-            "render_width": render_width,
-            "render_height": render_height,
-            "reflex_tau": reflex_tau,
-        }
-        for name, v in positive.items():
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be a positive number, got {v!r}")
-        nonneg = {
-            "reset_noise": reset_noise,
-            "terrain_amplitude": terrain_amplitude,
-            "push_impulse": push_impulse,
-            "push_count": push_count,
-            "c1": c1,
-            "c2": c2,
-            "fall_penalty": fall_penalty,
-            "fall_height": fall_height,
-            "fall_tilt": fall_tilt,
-            "heading_gain": heading_gain,
-            "ankle_gain": ankle_gain,
-            "reflex_threshold": reflex_threshold,
-            "reflex_stride": reflex_stride,
-            "reflex_landing_after": reflex_landing_after,
-        }
-        for name, v in nonneg.items():
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be a non-negative number, got {v!r}")
-        if not (isinstance(physics_substeps, int) and physics_substeps >= 1):
-            raise ValueError(f"physics_substeps must be an int >= 1, got {physics_substeps!r}")
-        if not (isinstance(solver_iterations, int) and solver_iterations >= 1):
-            raise ValueError(f"solver_iterations must be an int >= 1, got {solver_iterations!r}")
-        if stance_profile not in STANCE_PROFILES:
-            raise ValueError(
-                f"unknown stance_profile {stance_profile!r}: expected one of {STANCE_PROFILES}"
-            )
-        if terrain not in ("flat", "rough"):
-            raise ValueError(f"unknown terrain {terrain!r}: expected 'flat' or 'rough'")
-        if terrain_seed is not None and (
-            isinstance(terrain_seed, bool) or not isinstance(terrain_seed, (int, np.integer))
-        ):
-            raise ValueError(f"terrain_seed must be None or an int, got {terrain_seed!r}")
-        if not (
-            isinstance(rough_fraction, (int, float))
-            and not isinstance(rough_fraction, bool)
-            and 0.0 <= rough_fraction <= 1.0
-        ):
-            raise ValueError(f"rough_fraction must be a number in [0, 1], got {rough_fraction!r}")
-        if rough_fraction < 1.0 and (terrain != "rough" or terrain_seed is not None):
-            raise ValueError(
-                "rough_fraction < 1 mixes flat resets into the per-reset rough floors: "
-                "it needs terrain='rough' and terrain_seed=None"
-            )
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"unknown render_mode {render_mode!r}: expected one of "
-                f"{self.metadata['render_modes']}"
-            )
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        cls.keyword_specs = cls.own_specs + env_specs(cls.controller_config_class)
+        cls.__signature__ = signature(cls.keyword_specs)
+
+    def __init__(self, preset: str | None = None, **kwargs: Any) -> None:
+        self.sim = None  # close() works from here on
+        kw = resolve_keywords(self.keyword_specs, preset, kwargs, type(self).__name__)
+        #: the preset the keywords started from (None: the defaults)
+        self.preset = preset
+        #: every keyword, resolved (given, else the preset's, else the default) and checked
+        self.keywords: Mapping[str, Any] = MappingProxyType(kw)
+        keys = controller_keys(self.controller_config_class)
+        #: the controller's keywords, as :class:`~nao_walk_env.controller.CPGController` takes them
+        self.controller_config = self.controller_config_class.from_keywords(
+            {k: kw[k] for k in keys}
+        )
+        for name, value in kw.items():
+            if name not in keys:
+                setattr(self, name, value)
         if (
-            render_mode == "human"
+            self.render_mode == "human"
             and sys.platform.startswith("linux")
             and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
         ):
             # PyBullet's GUI would kill the whole process without a display
             raise RuntimeError("render_mode='human' needs a display (DISPLAY is not set)")
-        self.sim = None  # close() works from here on
-        self.trial_seconds = float(trial_seconds)
-        self.control_dt = float(control_dt)
         self.n_cycles = max(1, int(round(self.trial_seconds / self.control_dt)))
-        self.torque_limit = float(torque_limit)
-        self.friction = float(friction)
-        self.stride_update = bool(stride_update)
-        self.touch_feedback = bool(touch_feedback)
-        # controller extensions beyond the paper (off by default)
-        self.stance_profile = stance_profile
-        self.heading_gain, self.ankle_gain = float(heading_gain), float(ankle_gain)
-        self.reflex_threshold = float(reflex_threshold)
-        self.reflex_stride, self.reflex_tau = float(reflex_stride), float(reflex_tau)
-        # checked here too: the controller is built only at reset
-        self.reflex_landing_window = check_landing_window(
-            reflex_landing_window, self.reflex_threshold
-        )
-        self.reflex_landing_after = float(reflex_landing_after)
-        self.reset_noise = float(reset_noise)
-        self.terrain = terrain
-        self.terrain_seed = None if terrain_seed is None else int(terrain_seed)
-        self.rough_fraction = float(rough_fraction)
-        self.push_impulse = float(push_impulse)
-        self.push_count = int(push_count)
-        self.randomize_friction = _check_range("randomize_friction", randomize_friction)
-        self.randomize_torque = _check_range("randomize_torque", randomize_torque)
-        self.randomize_mass = _check_range("randomize_mass", randomize_mass)
-        self.c1, self.c2 = float(c1), float(c2)
-        self.fall_penalty = float(fall_penalty)
-        self.fall_height, self.fall_tilt = float(fall_height), float(fall_tilt)
-        self.info_wall_time = bool(info_wall_time)
-        self.render_mode = render_mode
-        self.render_width, self.render_height = int(render_width), int(render_height)
-
+        self._configure()
         self.sim = make_sim(
             self.engine,
-            time_step=self.control_dt / physics_substeps,
-            substeps=physics_substeps,
-            solver_iterations=solver_iterations,
+            time_step=self.control_dt / self.physics_substeps,
+            substeps=self.physics_substeps,
+            solver_iterations=self.solver_iterations,
             torque_limit=self.torque_limit,
             friction=self.friction,
-            terrain=terrain,
-            terrain_amplitude=float(terrain_amplitude),
+            terrain=self.terrain,
+            terrain_amplitude=self.terrain_amplitude,
             terrain_seed=self.terrain_seed,
             flat_resets=self.rough_fraction < 1.0,
             self_collision=self.self_collision,
-            gui=render_mode == "human",
+            gui=self.render_mode == "human",
         )
         self.trial = Trial(
             self.sim,
@@ -260,6 +163,9 @@ class NaoWalkBase(gym.Env):
         self._frames: list[np.ndarray] = []
         self._physics: dict[str, Any] = {}
         self._build_spaces()
+
+    def _configure(self) -> None:
+        """Set up the env's own keywords (:attr:`own_specs`) before the simulation (subclasses)."""
 
     def _build_spaces(self) -> None:
         """Set ``action_space`` and ``observation_space`` (subclasses)."""
@@ -331,20 +237,7 @@ class NaoWalkBase(gym.Env):
         """A fresh controller of the physical gait ``params`` and a new trial."""
         sim = self.sim
         ctrl = CPGController(
-            params,
-            self.control_dt,
-            sim.joint_low,
-            sim.joint_high,
-            touch_feedback=self.touch_feedback,
-            stride_update=self.stride_update,
-            stance_profile=self.stance_profile,
-            heading_gain=self.heading_gain,
-            ankle_gain=self.ankle_gain,
-            reflex_threshold=self.reflex_threshold,
-            reflex_stride=self.reflex_stride,
-            reflex_tau=self.reflex_tau,
-            reflex_landing_window=self.reflex_landing_window,
-            reflex_landing_after=self.reflex_landing_after,
+            params, self.control_dt, sim.joint_low, sim.joint_high, self.controller_config
         )
         self.trial.reset(ctrl, self._pushes)
 

@@ -12,11 +12,13 @@ generator's inputs each cycle; zero residuals give the paper's controller bit
 for bit.
 
 Optional extensions beyond the paper, each off by default (then the paper's
-controller, bit for bit): ``stance_profile`` (:mod:`nao_walk_env.stance_profile`),
-``heading_gain`` (:mod:`nao_walk_env.heading`), ``ankle_gain``
-(:mod:`nao_walk_env.ankle`) and ``reflex_threshold``
-(:mod:`nao_walk_env.stride_reflex`). The three feedbacks read the torso's
-IMU, passed to :meth:`CPGController.step` as ``torso``.
+controller, bit for bit), are set by a
+:class:`~nao_walk_env.config.ControllerConfig`: ``stance_profile``
+(:mod:`nao_walk_env.stance_profile`), ``heading_gain``
+(:mod:`nao_walk_env.heading`), ``ankle_gain`` (:mod:`nao_walk_env.ankle`) and
+the stride reflex, ``reflex`` (:mod:`nao_walk_env.stride_reflex`). The three
+feedbacks read the torso's IMU, passed to :meth:`CPGController.step` as
+``torso``.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ import numpy as np
 
 from nao_walk_env import cycle_kernel
 from nao_walk_env.ankle import ankle_correction, torso_tilt
+from nao_walk_env.config import ControllerConfig
 from nao_walk_env.cpg import PhaseOscillators
 from nao_walk_env.heading import (
     PITCH_COUPLING,
@@ -49,7 +52,7 @@ from nao_walk_env.params import PARAM_INDEX
 from nao_walk_env.pd import MAX_JOINT_SPEED, leg_gains, pd_velocity_list
 from nao_walk_env.stance_profile import foot_target_fn
 from nao_walk_env.stride import StrideRule
-from nao_walk_env.stride_reflex import StrideReflex, check_landing_window
+from nao_walk_env.stride_reflex import StrideReflex
 
 #: Gain holding head and arms (1/s): not evolved by the paper.
 UPPER_BODY_GAIN = 20.0
@@ -79,6 +82,9 @@ RESIDUAL_SCALES = np.array(
 )
 RESIDUAL_SCALES.setflags(write=False)
 
+#: The paper's controller (every extension off).
+DEFAULT_CONFIG = ControllerConfig()
+
 
 class CPGController:
     """Closed-loop CPG walking controller of Uchitane & Hatanaka.
@@ -87,31 +93,18 @@ class CPGController:
     :param dt: control cycle (s); the server's is 0.02.
     :param joint_low: lower joint limits (rad), order :data:`JOINT_NAMES`.
     :param joint_high: upper joint limits (rad).
-    :param touch_feedback: apply the touch phase reset of eq. (2).
-    :param stride_update: apply the stride update rule of eq. (7).
+    :param config: how the controller runs beyond the 17 parameters: the touch
+        reset of eq. (2) and the stride rule of eq. (7) (the paper's two
+        ablations) and the extensions beyond the paper, each off by default
+        (:class:`~nao_walk_env.config.ControllerConfig`; the default is the
+        paper's controller).
     :param min_air_s: a new contact counts only after the foot was off the
         ground at least this long (s), so contact chatter is not counted.
+    :param max_speed: joint speed limit for the PD output (rad/s).
 
     A touchdown (a step: the event of eq. (2) and (7)) is a new contact inside
     the oscillator's touch window (:meth:`PhaseOscillators.in_touch_window`);
     new contacts elsewhere in the cycle are counted in ``other_contacts``.
-    :param max_speed: joint speed limit for the PD output (rad/s).
-
-    Extensions beyond the paper (off by default):
-
-    :param stance_profile: ``"cosine"`` (eq. 3) or ``"linear"`` (constant
-        support speed), :mod:`nao_walk_env.stance_profile`.
-    :param heading_gain: rad of hip yaw-pitch per rad of heading error (the
-        integrated gyro yaw rate), :mod:`nao_walk_env.heading`; 0 is off.
-    :param ankle_gain: rad of support-ankle correction per rad of torso tilt,
-        :mod:`nao_walk_env.ankle`; 0 is off.
-    :param reflex_threshold: yaw-rate energy (rad^2/s^2) at which the stride
-        reflex caps the stride at ``reflex_stride`` (m) for the rest of the
-        trial, its moving average over ``reflex_tau`` (s),
-        :mod:`nao_walk_env.stride_reflex`; 0 is off.
-    :param reflex_landing_window: ``(low, high)`` landing offsets (rad) outside
-        which a landing after ``reflex_landing_after`` (s) also fires the
-        reflex (:mod:`nao_walk_env.stride_reflex`); None: off.
     """
 
     def __init__(
@@ -120,19 +113,13 @@ class CPGController:
         dt: float,
         joint_low: np.ndarray,
         joint_high: np.ndarray,
-        touch_feedback: bool = True,
-        stride_update: bool = True,
+        config: ControllerConfig = DEFAULT_CONFIG,
         min_air_s: float = 0.04,
         max_speed: float = MAX_JOINT_SPEED,
-        stance_profile: str = "cosine",
-        heading_gain: float = 0.0,
-        ankle_gain: float = 0.0,
-        reflex_threshold: float = 0.0,
-        reflex_stride: float = 0.03,
-        reflex_tau: float = 0.6,
-        reflex_landing_window: tuple[float, float] | None = None,
-        reflex_landing_after: float = 1.0,
     ) -> None:
+        if not isinstance(config, ControllerConfig):
+            raise TypeError(f"config must be a ControllerConfig, got {config!r}")
+        self.config = config
         p = np.asarray(params, dtype=np.float64)
         self.params = p
         g = PARAM_INDEX
@@ -141,12 +128,12 @@ class CPGController:
         self.h = float(p[g["h"]])
         self.gamma = float(p[g["gamma"]])
         self.roll = float(p[g["roll"]])
-        self.touch_feedback = bool(touch_feedback)
+        self.touch_feedback = config.touch_feedback
         self.max_speed = float(max_speed)
         self.joint_low = np.asarray(joint_low, dtype=np.float64)
         self.joint_high = np.asarray(joint_high, dtype=np.float64)
         self.cpg = PhaseOscillators(p[g["omega"]], p[g["K12"]], p[g["K23"]])
-        self.stride = StrideRule(p[g["stride"]], p[g["alpha_max"]], enabled=stride_update)
+        self.stride = StrideRule(p[g["stride"]], p[g["alpha_max"]], enabled=config.stride_update)
         leg_p, leg_d = leg_gains(p[g["p_gain1"] : g["d_gain4"] + 1])
         self.p_gain = np.concatenate([np.full(10, UPPER_BODY_GAIN), leg_p, leg_p])
         self.d_gain = np.concatenate([np.zeros(10), leg_d, leg_d])
@@ -160,26 +147,11 @@ class CPGController:
             min(max(v, lo), hi) for v, lo, hi in zip(pose, lows, highs, strict=True)
         ]
         self.min_air_cycles = max(1, int(round(min_air_s / self.dt)))
-        self.foot_target = foot_target_fn(stance_profile)
-        self.heading = HeadingFeedback(heading_gain, self.dt) if heading_gain > 0.0 else None
-        if not (math.isfinite(ankle_gain) and ankle_gain >= 0.0):
-            raise ValueError(f"ankle_gain must be >= 0, got {ankle_gain!r}")
-        self.ankle_gain = float(ankle_gain)
-        if not (math.isfinite(reflex_threshold) and reflex_threshold >= 0.0):
-            raise ValueError(f"reflex_threshold must be >= 0, got {reflex_threshold!r}")
-        check_landing_window(reflex_landing_window, reflex_threshold)  # not silently dropped
-        self.reflex = (
-            StrideReflex(
-                reflex_threshold,
-                reflex_stride,
-                reflex_tau,
-                self.dt,
-                reflex_landing_window,
-                reflex_landing_after,
-            )
-            if reflex_threshold > 0.0
-            else None
-        )
+        self.foot_target = foot_target_fn(config.stance_profile)
+        gain = config.heading_gain
+        self.heading = HeadingFeedback(gain, self.dt) if gain > 0.0 else None
+        self.ankle_gain = config.ankle_gain
+        self.reflex = StrideReflex(config.reflex, self.dt) if config.reflex.on else None
         #: whether :meth:`step` needs the torso IMU (``torso``)
         self.uses_torso = (
             self.heading is not None or self.ankle_gain > 0.0 or self.reflex is not None
@@ -190,7 +162,7 @@ class CPGController:
         kernel = cycle_kernel.KERNEL
         self._targets_c = (
             kernel.targets
-            if kernel is not None and stance_profile == "cosine" and not self.uses_torso
+            if kernel is not None and config.stance_profile == "cosine" and not self.uses_torso
             else None
         )
         self._pd = pd_velocity_list if kernel is None else kernel.pd

@@ -42,57 +42,42 @@ reflex"). The reflex also fires at the first landing after ``landing_after``
 seconds whose offset lies outside ``landing_window = (low, high)``; the latch
 and the cap are the same.
 
-Units: rad/s, s, m.
+Units: rad/s, s, m. The settings, their defaults and checks:
+:class:`~nao_walk_env.config.StrideReflexConfig` (env keywords ``reflex_*``).
 """
 
 from __future__ import annotations
 
-import math
+from nao_walk_env.config import StrideReflexConfig
 
 
 class StrideReflex:
     """Latched yaw-rate-energy detector; see the module docstring.
 
-    :param threshold: energy ``e`` (rad^2/s^2) above which the reflex fires (> 0).
-    :param stride: stride cap (m) once fired (>= 0).
-    :param tau: time constant of the moving average (s, > 0; below ``dt`` it
-        is ``dt``: the last cycle's square).
+    :param config: the reflex's settings, checked there
+        (:class:`~nao_walk_env.config.StrideReflexConfig`: threshold,
+        stride cap, time constant, landing window and time); the reflex
+        needs it on (``threshold > 0``). A ``tau`` below ``dt`` is ``dt``: the
+        last cycle's square.
     :param dt: control cycle (s).
-    :param landing_window: ``(low, high)`` landing offsets (rad, low < high) outside
-        which a landing fires the reflex; None: the yaw trigger only.
-    :param landing_after: trial time (s, >= 0) before which landings do not fire it
-        (the start pad and the gait's start-up).
     """
 
-    def __init__(
-        self,
-        threshold: float,
-        stride: float,
-        tau: float,
-        dt: float,
-        landing_window: tuple[float, float] | None = None,
-        landing_after: float = 1.0,
-    ) -> None:
-        for name, v, low, kind in (
-            ("reflex_threshold", threshold, 0.0, "positive"),
-            ("reflex_stride", stride, None, "non-negative"),
-            ("reflex_tau", tau, 0.0, "positive"),
-        ):
-            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-            if not (ok and (v >= 0.0 if low is None else v > low)):
-                raise ValueError(f"{name} must be a {kind} number, got {v!r}")
-        self.threshold = float(threshold)
-        self.stride = float(stride)
-        self.tau = float(tau)
+    def __init__(self, config: StrideReflexConfig, dt: float) -> None:
+        if not isinstance(config, StrideReflexConfig):
+            raise TypeError(f"config must be a StrideReflexConfig, got {config!r}")
+        if not config.on:
+            raise ValueError(
+                "reflex_threshold must be a positive number for a StrideReflex "
+                f"(0 is no reflex), got {config.threshold!r}"
+            )
+        self.config = config
+        self.threshold = config.threshold
+        self.stride = config.stride
+        self.tau = config.tau
         self.dt = float(dt)
         self._k = min(1.0, self.dt / self.tau)
-        self.landing_window = check_landing_window(landing_window)
-        ok = isinstance(landing_after, (int, float)) and not isinstance(landing_after, bool)
-        if not (ok and math.isfinite(landing_after) and landing_after >= 0.0):
-            raise ValueError(
-                f"reflex_landing_after must be a non-negative number, got {landing_after!r}"
-            )
-        self.landing_after = float(landing_after)
+        self.landing_window = config.landing_window
+        self.landing_after = config.landing_after
         # landings in cycles (1-based, as update counts them) after this one can fire it
         self._after_cycle = int(round(self.landing_after / self.dt))
         self.reset()
@@ -145,31 +130,3 @@ class StrideReflex:
     def fired_time_s(self) -> float | None:
         """Trial time (s) at the end of the cycle in which the reflex fired, or None."""
         return None if self.fired_cycle is None else self.fired_cycle * self.dt
-
-
-def check_landing_window(
-    value: object, reflex_threshold: float | None = None
-) -> tuple[float, float] | None:
-    """``reflex_landing_window`` as ``(low, high)`` floats (rad), or None; ``ValueError`` if bad.
-
-    :param reflex_threshold: if given, a window also needs the reflex on (> 0).
-    """
-    if value is not None and reflex_threshold is not None and not reflex_threshold > 0.0:
-        raise ValueError(
-            "reflex_landing_window is a trigger of the stride reflex: it needs reflex_threshold > 0"
-        )
-    if value is None:
-        return None
-    try:
-        if isinstance(value, (str, bytes)):
-            raise TypeError("a string")
-        low, high = (float(v) for v in value)  # type: ignore[union-attr]
-    except (TypeError, ValueError) as e:
-        raise ValueError(
-            f"reflex_landing_window must be None or (low, high) in rad, got {value!r}"
-        ) from e
-    if not (math.isfinite(low) and math.isfinite(high) and -math.pi <= low < high <= math.pi):
-        raise ValueError(
-            f"reflex_landing_window must be (low, high) with -pi <= low < high <= pi, got {value!r}"
-        )
-    return low, high

@@ -1,7 +1,8 @@
 """Test conditions of a gait, and its card: held-out results under each.
 
 A gait is judged by how it holds up off the floor it was tuned on. Each
-condition of :data:`CONDITIONS` is a set of env keyword arguments laid over
+condition of :data:`CONDITIONS` (defined with the envs' presets,
+:mod:`nao_walk_env.presets`) is a set of env keyword arguments laid over
 the gait's own (a gait found with a controller extension keeps it); each is
 run on the same held-out reset seeds (:func:`~nao_walk_runs.task.holdout_seed`,
 odd, never a training seed), one episode per seed.
@@ -15,56 +16,22 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from nao_walk_env.config import controller_keys
+from nao_walk_env.presets import CONDITIONS
+
 from .backends import EnvRunner, make_backend
 from .evaluation import evaluate_action, holdout_seeds
 
-_PHYSICS: dict[str, Any] = {
-    "randomize_friction": [0.6, 1.2],
-    "randomize_torque": [7.0, 13.0],
-    "randomize_mass": [0.9, 1.1],
-}
-
 #: Env kwargs that define the controller (beyond the paper's, when set), which
 #: a gait keeps in every condition; all other kwargs of a run (its training
-#: distribution) are replaced by the condition's. Every keyword the env passes
-#: on to :class:`~nao_walk_env.controller.CPGController` (a test checks that).
-CONTROLLER_KEYS = frozenset(
-    {
-        "stance_profile",
-        "heading_gain",
-        "ankle_gain",
-        "reflex_threshold",
-        "reflex_stride",
-        "reflex_tau",
-        "reflex_landing_window",
-        "reflex_landing_after",
-        "stride_update",
-        "touch_feedback",
-    }
-)
+#: distribution) are replaced by the condition's. The flat keywords of
+#: :class:`~nao_walk_env.config.ControllerConfig`, derived from its fields.
+CONTROLLER_KEYS = frozenset(controller_keys())
 
 
 def controller_kwargs(env_kwargs: Mapping[str, Any] | None) -> dict[str, Any]:
     """The :data:`CONTROLLER_KEYS` entries of a run's env kwargs (its gait's controller)."""
     return {k: v for k, v in (env_kwargs or {}).items() if k in CONTROLLER_KEYS}
-
-
-#: name -> (env kwargs, what it tests). The rows of issue 7's targets table.
-CONDITIONS: dict[str, tuple[dict[str, Any], str]] = {
-    "flat": ({}, "flat floor, reset noise 0.01 rad"),
-    "noise": ({"reset_noise": 0.03}, "flat, reset noise 0.03 rad"),
-    "rough1": (
-        {"terrain": "rough", "terrain_amplitude": 0.01},
-        "rough floor, 1 cm, a new floor per seed",
-    ),
-    "rough2": (
-        {"terrain": "rough", "terrain_amplitude": 0.02},
-        "rough floor, 2 cm, a new floor per seed",
-    ),
-    "physics": (dict(_PHYSICS), "friction 0.6-1.2, torque 7-13 N m, masses x0.9-1.1"),
-    "pushes": ({"push_impulse": 0.5, "push_count": 3}, "3 pushes of 0.5 N s"),
-    "long": ({"trial_seconds": 30.0}, "30 s trial"),
-}
 
 
 def check_conditions(names: Sequence[str]) -> list[str]:

@@ -4,7 +4,8 @@ The optimizer core (:mod:`optimizers`) knows nothing of the env: it sees a
 box of ``dim`` numbers, values to maximize and optional named metrics. This
 module is the one place that holds the env's side of the seam:
 
-- env id and keyword arguments (with named robustness presets), among
+- env id and keyword arguments (with the env package's named presets,
+  :data:`nao_walk_env.presets.PRESETS`, for ``--env-kwargs NAME``), among
   them the physics engine (``engine``: ``pybullet``, the default, or
   ``mujoco``), which a run's config records resolved (:func:`engine_of`);
   the dimension (17), the box (the normalized ``[-1, 1]^17``), the default
@@ -36,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from nao_walk_env.presets import PRESETS, preset_keywords
 from optimizers.base import TrialResult
 
 from .atomic import RunError
@@ -43,25 +45,6 @@ from .atomic import RunError
 #: The env every worker makes (module-qualified: spawned children do not
 #: inherit registrations).
 ENV_ID = "nao_walk_env:NaoWalk-v0"
-
-_ROBUST: dict[str, Any] = {
-    "reset_noise": 0.03,
-    "randomize_friction": [0.6, 1.2],
-    "randomize_torque": [7.0, 13.0],
-    "randomize_mass": [0.9, 1.1],
-    "push_impulse": 0.5,
-    "push_count": 3,
-}
-
-#: Named reset distributions for ``--env-kwargs NAME`` (or ``{"preset": NAME, ...}``).
-#: ``robust``: joint noise 0.03 rad, friction 0.6-1.2, torque limit 7-13 N m,
-#: body masses x0.9-1.1, three pushes of 0.5 N s; ``rough``: the same on a rough
-#: floor of 1 cm amplitude, a new floor per reset seed.
-PRESETS: dict[str, dict[str, Any]] = {
-    "flat": {},
-    "robust": dict(_ROBUST),
-    "rough": {**_ROBUST, "terrain": "rough", "terrain_amplitude": 0.01},
-}
 
 #: Task defaults of optimizer options (the user's ``--options`` win).
 OPTION_DEFAULTS: dict[str, dict[str, Any]] = {
@@ -122,7 +105,7 @@ def resolve_env_kwargs(spec: str | Mapping[str, Any] | None) -> dict[str, Any]:
     if isinstance(spec, str):
         text = spec.strip()
         if text in PRESETS:
-            return dict(PRESETS[text])
+            return preset_keywords(text)
         try:
             spec = json.loads(text)
         except json.JSONDecodeError as exc:
@@ -137,7 +120,7 @@ def resolve_env_kwargs(spec: str | Mapping[str, Any] | None) -> dict[str, Any]:
     if name is not None:
         if name not in PRESETS:
             raise RunError(f"unknown preset {name!r}; known: {', '.join(PRESETS)}")
-        out = {**PRESETS[name], **out}
+        out = {**preset_keywords(name), **out}
     return out
 
 

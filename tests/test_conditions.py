@@ -112,13 +112,37 @@ def test_report_exports_a_single_run_with_its_trial_log(tmp_path, capsys):
 
 
 def test_controller_keys_are_every_controller_keyword_of_the_env() -> None:
-    """CONTROLLER_KEYS: the env keywords the env hands on to CPGController, all of them."""
+    """CONTROLLER_KEYS: the keywords the env builds the controller's configuration from."""
     import inspect
 
+    import gymnasium as gym
+
     from nao_walk_env.base_env import NaoWalkBase
+    from nao_walk_env.config import ControllerConfig
     from nao_walk_env.controller import CPGController
     from nao_walk_runs.conditions import CONTROLLER_KEYS
 
-    env_kw = set(inspect.signature(NaoWalkBase.__init__).parameters)
-    ctrl_kw = set(inspect.signature(CPGController.__init__).parameters)
-    assert CONTROLLER_KEYS == (env_kw & ctrl_kw) - {"self"}
+    assert CONTROLLER_KEYS == set(ControllerConfig().keywords())
+    assert CONTROLLER_KEYS <= set(inspect.signature(NaoWalkBase).parameters)
+    assert "config" in inspect.signature(CPGController).parameters
+    # each of them reaches the controller the env builds
+    kw = {
+        "stance_profile": "linear",
+        "heading_gain": 0.5,
+        "ankle_gain": 0.25,
+        "reflex_threshold": 1.5,
+        "reflex_stride": 0.02,
+        "reflex_tau": 0.5,
+        "reflex_landing_window": (0.4, 1.4),
+        "reflex_landing_after": 0.5,
+        "stride_update": False,
+        "touch_feedback": False,
+    }
+    assert set(kw) == CONTROLLER_KEYS
+    env = gym.make("NaoWalk-v1", trial_seconds=0.1, **kw)
+    env.reset(seed=0)
+    env.step(env.action_space.sample() * 0)
+    ctrl = env.unwrapped.trial.ctrl
+    env.close()
+    assert ctrl.config.keywords() == kw
+    assert ctrl.config == ControllerConfig.from_keywords(kw)

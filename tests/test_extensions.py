@@ -15,6 +15,7 @@ import pytest
 
 import nao_walk_env
 from nao_walk_env.ankle import ANKLE_LIMIT, ankle_correction, support_window, torso_tilt
+from nao_walk_env.config import ControllerConfig
 from nao_walk_env.controller import CPGController
 from nao_walk_env.heading import (
     YAW_LIMIT,
@@ -173,8 +174,9 @@ def test_ankle_correction_signs_window_and_clip():
 
 def _ctrl(**kw) -> CPGController:
     n = len(JOINT_NAMES)
+    config = ControllerConfig.from_keywords(kw)
     return CPGController(
-        decode(nao_walk_env.DEFAULT_ACTION), 0.02, np.full(n, -3.0), np.full(n, 3.0), **kw
+        decode(nao_walk_env.DEFAULT_ACTION), 0.02, np.full(n, -3.0), np.full(n, 3.0), config
     )
 
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from conftest import GAIT_V0
 
+from nao_walk_env.config import ControllerConfig
 from nao_walk_env.controller import CPGController
 from nao_walk_env.cpg import PhaseOscillators
 from nao_walk_env.joints import JOINT_NAMES, LEFT_LEG
@@ -57,7 +58,7 @@ def test_targets_are_the_controllers():
     low = np.array([lim[n][0] for n in JOINT_NAMES])
     high = np.array([lim[n][1] for n in JOINT_NAMES])
     g = dict(GAIT_V0)
-    ctl = CPGController(from_dict(g), 0.02, low, high, stride_update=False)
+    ctl = CPGController(from_dict(g), 0.02, low, high, ControllerConfig(stride_update=False))
     k = gait_kinematics(g, n=16)
     for i in (0, 3, 8, 13):
         phi = float(k.phi[i])

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import nao_walk_env
+from nao_walk_env.config import ControllerConfig, StrideReflexConfig
 from nao_walk_env.controller import CPGController
 from nao_walk_env.joints import JOINT_NAMES
 from nao_walk_env.params import decode
@@ -22,8 +23,12 @@ ROUGH = {"terrain": "rough", "terrain_amplitude": 0.01}
 SEED = 693025846
 
 
+def _reflex(threshold, stride, tau, dt, **kw) -> StrideReflex:
+    return StrideReflex(StrideReflexConfig(threshold, stride, tau, **kw), dt)
+
+
 def test_energy_is_the_moving_average_of_the_squared_yaw_rate():
-    r = StrideReflex(threshold=100.0, stride=0.03, tau=0.6, dt=0.02)
+    r = _reflex(threshold=100.0, stride=0.03, tau=0.6, dt=0.02)
     k = 0.02 / 0.6
     for n in range(1, 40):
         r.update(2.0)
@@ -31,14 +36,14 @@ def test_energy_is_the_moving_average_of_the_squared_yaw_rate():
         assert r.energy == pytest.approx(4.0 * (1.0 - (1.0 - k) ** n), rel=1e-12)
     assert not r.fired and r.fired_time_s is None
     # tau below dt: the last cycle's square
-    fast = StrideReflex(threshold=100.0, stride=0.03, tau=0.001, dt=0.02)
+    fast = _reflex(threshold=100.0, stride=0.03, tau=0.001, dt=0.02)
     fast.update(3.0)
     fast.update(-1.0)
     assert fast.energy == 1.0
 
 
 def test_fires_at_the_first_cycle_above_the_threshold_and_latches():
-    r = StrideReflex(threshold=0.5, stride=0.03, tau=0.02, dt=0.02)  # k = 1
+    r = _reflex(threshold=0.5, stride=0.03, tau=0.02, dt=0.02)  # k = 1
     assert r.update(0.7) is False  # 0.49
     assert r.update(0.8) is True  # 0.64 > 0.5: fired in the 2nd cycle
     assert r.fired_cycle == 2 and r.fired_time_s == pytest.approx(0.04)
@@ -62,7 +67,7 @@ def test_fires_at_the_first_cycle_above_the_threshold_and_latches():
 def test_bad_reflex_settings_raise(kw):
     args = {"threshold": 1.0, "stride": 0.03, "tau": 0.6, "dt": 0.02, **kw}
     with pytest.raises(ValueError, match="reflex_"):
-        StrideReflex(**args)
+        _reflex(**args)
 
 
 def test_stride_cap_holds_against_later_touchdowns():
@@ -81,8 +86,9 @@ def test_stride_cap_holds_against_later_touchdowns():
 
 def _ctrl(**kw) -> CPGController:
     n = len(JOINT_NAMES)
+    config = ControllerConfig.from_keywords(kw)
     return CPGController(
-        decode(nao_walk_env.DEFAULT_ACTION), 0.02, np.full(n, -3.0), np.full(n, 3.0), **kw
+        decode(nao_walk_env.DEFAULT_ACTION), 0.02, np.full(n, -3.0), np.full(n, 3.0), config
     )
 
 
@@ -254,7 +260,7 @@ def test_touch_offset_is_the_phase_from_phi_touch_in_minus_pi_to_pi():
 
 
 def test_a_landing_outside_the_window_fires_after_landing_after():
-    r = StrideReflex(100.0, 0.02, 0.6, 0.02, landing_window=(0.4, 1.5), landing_after=0.1)
+    r = _reflex(100.0, 0.02, 0.6, 0.02, landing_window=(0.4, 1.5), landing_after=0.1)
     for _ in range(5):  # cycles 1-5: t <= 0.1 s, landings do not count yet
         r.update(0.0)
         assert r.landing(0.1) is False
@@ -271,11 +277,11 @@ def test_a_landing_outside_the_window_fires_after_landing_after():
     r.reset()
     assert not r.fired and not r.fired_by_landing
     # the yaw-rate energy firing first: not by a landing
-    r2 = StrideReflex(0.5, 0.02, 0.02, 0.02, landing_window=(0.4, 1.5), landing_after=0.0)
+    r2 = _reflex(0.5, 0.02, 0.02, 0.02, landing_window=(0.4, 1.5), landing_after=0.0)
     r2.update(1.0)
     assert r2.fired and r2.landing(0.0) is True and not r2.fired_by_landing
     # no window: landings never fire it
-    r3 = StrideReflex(100.0, 0.02, 0.6, 0.02)
+    r3 = _reflex(100.0, 0.02, 0.6, 0.02)
     r3.update(0.0)
     assert r3.landing(-3.0) is False and not r3.fired
 
@@ -286,7 +292,7 @@ def test_a_landing_outside_the_window_fires_after_landing_after():
 )
 def test_bad_landing_windows_raise(window):
     with pytest.raises(ValueError, match="reflex_landing_window"):
-        StrideReflex(1.0, 0.02, 0.6, 0.02, landing_window=window)
+        _reflex(1.0, 0.02, 0.6, 0.02, landing_window=window)
     with pytest.raises(ValueError, match="reflex_landing_window"):
         gym.make("NaoWalk-v0", reflex_threshold=1.6, reflex_landing_window=window)
 
@@ -297,7 +303,7 @@ def test_landing_keywords_are_checked_at_construction():
     with pytest.raises(ValueError, match="reflex_landing_after"):
         gym.make("NaoWalk-v0", reflex_threshold=1.6, reflex_landing_after=-1.0)
     with pytest.raises(ValueError, match="reflex_landing_after"):
-        StrideReflex(1.0, 0.02, 0.6, 0.02, landing_after=math.inf)
+        _reflex(1.0, 0.02, 0.6, 0.02, landing_after=math.inf)
     with pytest.raises(ValueError, match="reflex_threshold > 0"):
         _ctrl(reflex_landing_window=(0.45, 1.5))  # the controller alone refuses it too
 
