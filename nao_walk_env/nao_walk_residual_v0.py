@@ -332,7 +332,7 @@ class NaoWalkResidualEnv(NaoWalkBase):
     def _observation(self) -> np.ndarray:
         trial = self.trial
         q, qd, fl, fr, _ = trial.sensors()
-        if self._observation_c is not None:  # compiled: the same bits as below
+        if self._observation_c is not None:  # compiled: the same bits as _observation_py
             ctrl = trial.ctrl
             base = trial.base
             return np.frombuffer(
@@ -353,6 +353,11 @@ class NaoWalkResidualEnv(NaoWalkBase):
                 ),
                 dtype=np.float32,
             )
+        return self._observation_py(q, qd, fl, fr)
+
+    def _observation_py(self, q: list[float], qd: list[float], fl: float, fr: float) -> np.ndarray:
+        """:meth:`_observation` without the compiled kernel: the same bits."""
+        trial = self.trial
         _, (x, y, z, w), _, (wx, wy, wz) = trial.base
         # roll, pitch: p.getEulerFromQuaternion's formula, the same bits without the call
         roll = math.atan2(2 * (y * z + w * x), w * w - x * x - y * y + z * z)
