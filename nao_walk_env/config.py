@@ -235,7 +235,10 @@ def setting(default: Any, unit: str, meaning: str, check: Check) -> Any:
 
 
 def nested(cls: type) -> Any:
-    """A configuration field holding another configuration (defaults: ``cls()``)."""
+    """A configuration field holding another configuration (defaults: ``cls()``).
+
+    :param cls: the inner configuration class; its keywords carry its ``KEYWORD_PREFIX``.
+    """
     return field(default_factory=cls, metadata={"nested": cls})
 
 
@@ -279,7 +282,9 @@ class _Keywords:
     def from_keywords(cls, keywords: Mapping[str, Any]) -> Any:
         """The configuration of flat keywords (:func:`controller_keys`); others: defaults.
 
+        :param keywords: flat keyword -> value (``{"reflex_threshold": 1.6}``).
         :raises TypeError: a keyword that is not the configuration's.
+        :raises ValueError: a bad value (its check's message).
         """
         keys = controller_keys(cls)
         for name in keywords:
@@ -729,7 +734,10 @@ def resolve_keywords(
 
 
 def signature(specs: Sequence[Spec]) -> inspect.Signature:
-    """The keyword-only signature of an env with these keywords (``preset`` first)."""
+    """The keyword-only signature of an env with these keywords (``preset`` first).
+
+    :param specs: the env's keywords (its ``keyword_specs``).
+    """
     return inspect.Signature(
         [
             inspect.Parameter(s.name, inspect.Parameter.KEYWORD_ONLY, default=s.default)
