@@ -1,27 +1,38 @@
-"""The shipped gaits: each is the final recommendation of one ``nao-walk optimize`` run,
-kept in ``docs/results/<name>/``, and the names work wherever a gait is taken."""
+"""The shipped gaits: each is the final recommendation of one ``nao-walk optimize`` run
+(its records copied from ``docs/results/<name>/`` to ``tests/data/gaits/<name>/``), and the
+names work wherever a gait is taken."""
 
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
-from conftest import REPO
 
 import nao_walk_env
 from nao_walk_env.gaits import GAIT_ENV_KWARGS, GAIT_PARAMS, GAITS, resolve_gait
-from nao_walk_env.params import PARAM_NAMES
+from nao_walk_env.params import PARAM_NAMES, decode, from_dict
 from nao_walk_runs.conditions import controller_kwargs
 from optimizers.registry import default_registry
 
-RESULTS = REPO / "docs" / "results"
+RESULTS = Path(__file__).resolve().parent / "data" / "gaits"
 
 
 def test_default_is_the_default_action():
-    assert np.array_equal(GAITS["default"], nao_walk_env.DEFAULT_ACTION)
-    assert nao_walk_env.DEFAULT_GAIT == GAIT_PARAMS["default"]
+    """The ``default`` gait is what the envs take when given none, and its action decodes back."""
     assert {"default", "fast", "rough"} <= set(GAITS)
+    assert np.array_equal(GAITS["default"], nao_walk_env.DEFAULT_ACTION)
+    # the normalized action carries the physical values (to its float32 precision)
+    np.testing.assert_allclose(
+        decode(nao_walk_env.DEFAULT_ACTION), from_dict(GAIT_PARAMS["default"]), rtol=1e-6
+    )
+    env = gym.make("NaoWalkResidual-v1")
+    try:
+        assert np.array_equal(env.unwrapped.base_gait, GAITS["default"])
+    finally:
+        env.close()
 
 
 @pytest.mark.parametrize("name", sorted(GAITS))
@@ -40,8 +51,6 @@ def test_each_gait_is_its_runs_recommendation(name):
     )
     # a gait found with a controller extension keeps it
     assert GAIT_ENV_KWARGS.get(name, {}) == controller_kwargs(cfg["env_kwargs"])
-    for f in ("summary.md", "curve.png", "holdout.jsonl", "trials.jsonl.gz"):
-        assert (folder / f).is_file(), f
 
 
 @pytest.mark.parametrize("name", sorted(GAITS))

@@ -32,7 +32,7 @@ from nao_walk_env.kinematics_limits import (
 from nao_walk_env.params import from_dict
 
 REPO = Path(__file__).resolve().parents[1]
-BEST = json.loads((REPO / "docs/results/long-cma/best.json").read_text())["physical"]
+BEST = json.loads((REPO / "tests/data/long-cma/best.json").read_text())["physical"]
 
 
 def _urdf_limits() -> dict[str, tuple[float, float]]:

@@ -14,7 +14,7 @@ from nao_walk_env import kinematics_limits as kl
 from nao_walk_env.params import PARAM_UNITS, as_dict
 
 REPO = Path(__file__).resolve().parents[1]
-BEST = json.loads((REPO / "docs/results/long-cma/best.json").read_text())["physical"]
+BEST = json.loads((REPO / "tests/data/long-cma/best.json").read_text())["physical"]
 
 
 def test_names_in_the_papers_order():

@@ -566,6 +566,7 @@ def test_imu_phase_observation_end_to_end(tmp_path, capsys):
     assert [e["reward"] for e in json.loads(js.read_text())["per_episode"]] == [r for r, _ in res]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("run", "figures", "override"),
     [
@@ -603,9 +604,10 @@ def test_imu_phase_observation_end_to_end(tmp_path, capsys):
     ],
 )
 def test_shipped_policies_walk_their_recorded_episodes(run, figures, override):
-    """The policies of docs/results/rl-* load (weights only) and walk the first
-    held-out episodes of their recorded figures again, reward for reward."""
-    folder = REPO / "docs" / "results" / run
+    """The policies of docs/results/rl-* (copied to tests/data/policies/) load (weights
+    only) and walk the first held-out episodes of their recorded figures again, reward
+    for reward."""
+    folder = REPO / "tests" / "data" / "policies" / run
     meta, act = load_policy(folder)
     rec = json.loads((folder / figures).read_text())
     env = make_env(meta["env_id"], {**meta["env_kwargs"], **override}, meta["observation"])
