@@ -35,9 +35,10 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from scipy.stats import binomtest
-
 from .atomic import atomic_write_text
+
+#: Per policy, ``{reset seed: episode}`` per evaluation seed.
+Records = dict[str, list[dict[int, dict[str, Any]]]]
 
 
 class TallyError(ValueError):
@@ -142,10 +143,9 @@ def sign_test(b: int, c: int) -> float:
     """
     if b + c == 0:
         return 1.0
+    from scipy.stats import binomtest  # here: the CLI imports this module for its parser
+
     return float(binomtest(b, b + c, 0.5).pvalue)
-
-
-Records = dict[str, list[dict[int, dict[str, Any]]]]
 
 
 def _policy_sets(name: str, files: Sequence[str]) -> dict[int, dict[int, dict[str, Any]]]:
