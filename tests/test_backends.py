@@ -91,6 +91,7 @@ def test_serial_and_process_pool_give_the_same_trials():
     assert sorted(seen) == list(range(6))
 
 
+@pytest.mark.slow
 def test_dead_worker_is_replaced_and_trial_retried(tmp_path):
     jobs = _jobs(6)
     with SerialBackend(EnvRunner(SHORT)) as s:
@@ -105,6 +106,7 @@ def test_dead_worker_is_replaced_and_trial_retried(tmp_path):
     assert events[0]["exitcode"] == 3
 
 
+@pytest.mark.slow
 def test_externally_killed_worker_is_replaced():
     jobs = _jobs(8)
     with SerialBackend(EnvRunner(SHORT)) as s:
@@ -134,6 +136,7 @@ def test_env_error_is_raised_not_retried():
         s.run(bad)
 
 
+@pytest.mark.slow
 def test_worker_replacement_is_logged_in_the_run_folder(tmp_path, monkeypatch):
     """A worker killed during a run: replaced, the run's results unchanged, an event logged."""
     import nao_walk_runs.driver as driver

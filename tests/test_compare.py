@@ -58,6 +58,7 @@ EXPECTED = {
 }  # fmt: skip
 
 
+@pytest.mark.slow
 def test_comparison_folder_report_and_run_folders(comparison):
     out = comparison
     for name in ("compare.json", "report.md", "table.csv", "events.jsonl", "utilization.json"):
@@ -85,6 +86,7 @@ def test_comparison_folder_report_and_run_folders(comparison):
         assert f"`{e}`" in report
 
 
+@pytest.mark.slow
 def test_every_run_on_the_same_budget_and_held_out_seeds(comparison):
     seeds = [holdout_seed(0, j) for j in range(HOLDOUT)]
     for d in sorted(EXPECTED):
@@ -252,6 +254,7 @@ def test_resume_after_kill9_keeps_complete_runs_and_ends_as_uninterrupted(compar
     assert len(table) == 4 and all(",1,1,1," in row for row in table[1:])
 
 
+@pytest.mark.slow
 def test_export_is_small_and_resumable(comparison, tmp_path, capsys):
     """`nao-walk report DIR --export DEST`: report + small per-run files; DEST resumes.
 

@@ -194,6 +194,7 @@ def test_compare_variant_engine_is_validated_and_recorded(capsys, tmp_path):
     assert cfg["engines"] == {"pb": "mujoco", "mj": "mujoco"}
 
 
+@pytest.mark.slow
 def test_compare_runs_a_mujoco_variant_and_reports_its_engine(capsys, tmp_path):
     _mujoco()
     out = tmp_path / "cmp"

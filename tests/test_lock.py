@@ -64,6 +64,7 @@ def test_resume_of_a_held_run_exits_2_and_writes_nothing(tiny_run):
     assert snapshot(tiny_run)["events.jsonl"] != before.get("events.jsonl", b"")
 
 
+@pytest.mark.slow
 def test_second_writer_of_a_live_run_refused_then_resume_after_kill9(tmp_path, capsys):
     run = tmp_path / "run"
     # long enough trials that the holder is still running while we try
@@ -93,6 +94,7 @@ def test_second_writer_of_a_live_run_refused_then_resume_after_kill9(tmp_path, c
     assert st["complete"] and st["episodes"] == 8
 
 
+@pytest.mark.slow
 def test_resume_of_a_held_comparison_exits_2_and_writes_nothing(tmp_path, capsys):
     out = tmp_path / "cmp"
     rc = main(

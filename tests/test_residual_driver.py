@@ -166,6 +166,7 @@ def _open_loop(tmp_path, env: dict, n: int) -> list[dict]:
     return json.loads(js.read_text())["per_episode"]
 
 
+@pytest.mark.slow
 def test_zero_ars_policy_is_the_open_loop_gait(tmp_path, capsys):
     from sb3_contrib import ARS
 
@@ -264,6 +265,7 @@ def test_same_config_twice_gives_the_same_logs(runs, tmp_path, algo):
         assert (out / name).read_bytes() == (runs[algo] / name).read_bytes(), name
 
 
+@pytest.mark.slow
 def test_command_line_run_matches_the_api_run(runs, tmp_path):
     """``python -m baselines.sb3_residual``: the same run as the API's, byte for byte."""
     out = tmp_path / "ppo"
@@ -381,6 +383,7 @@ def test_cli_evaluate_a_trained_policy(runs, tmp_path, capsys):
         js.unlink()
 
 
+@pytest.mark.slow
 def test_cli_replay_beside_the_open_loop_gait(runs, tmp_path, capsys):
     import gymnasium as gym
     import imageio.v3 as iio
@@ -495,6 +498,7 @@ def test_compare_residual_takes_per_cycle_policies_only(tmp_path, capsys):
     assert len(error_lines(capsys.readouterr().err)) == 1
 
 
+@pytest.mark.slow
 def test_tiny_residual_comparison(tmp_path, capsys):
     out = tmp_path / "cmp"
     variants = {"flat": {}, "rough": {"terrain": "rough", "terrain_amplitude": 0.01}}

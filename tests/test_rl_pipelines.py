@@ -65,6 +65,7 @@ def test_make_vec_residual_env(mode):
     env.close()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id", [ONE_STEP, RESIDUAL])
 def test_sb3_subproc_vec_env_forkserver(env_id):
     pytest.importorskip("stable_baselines3")

@@ -183,6 +183,7 @@ def test_resume_repairs_torn_lines_and_rejects_foreign_logs(tmp_path):
         run_optimization(run, resume=True, progress=False)
 
 
+@pytest.mark.slow
 def test_k_seeds_per_candidate_spend_exactly_the_budget_on_any_backend(tmp_path):
     opts = {"popsize": 4}
     ref = tmp_path / "cli"

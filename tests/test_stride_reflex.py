@@ -176,6 +176,7 @@ def test_the_reflex_crosses_a_rough_floor_the_open_loop_falls_on_and_keeps_the_f
     assert flat0[0] == flat1[0] and flat0[1]["forward_distance_m"] > 2.9
 
 
+@pytest.mark.slow
 def test_replay_beside_walks_the_open_loop_with_its_own_controller(tmp_path, capsys):
     """``--beside default`` of a reflex episode is the plain open loop on the same reset."""
     import json
@@ -326,6 +327,7 @@ LANDING = {**REFLEX, "reflex_stride": 0.02, "reflex_threshold": 1.6}
 LANDING_SEED = 1918414266
 
 
+@pytest.mark.slow
 def test_the_landing_trigger_fires_before_the_yaw_energy_on_a_rough_floor():
     kw = {**ROUGH, **LANDING, "trial_seconds": 4.0}
     yaw = _trial(LANDING_SEED, **kw)[4]
