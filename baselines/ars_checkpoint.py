@@ -22,7 +22,8 @@ from pathlib import Path
 from typing import Any
 
 from baselines.common import SB3Run
-from nao_walk_runs.atomic import RunError, atomic_write_bytes
+from nao_walk_runs.atomic import atomic_write_bytes
+from nao_walk_runs.errors import RunError
 from nao_walk_runs.runfolder import HOLDOUT, TRIALS
 
 #: ARS's resume state in a run folder (kept when the run completes: it can be extended).

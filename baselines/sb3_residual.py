@@ -53,7 +53,6 @@ from baselines.common import (
     parse_cli,
     save_weights,
 )
-from baselines.common import check_options as check_options  # re-exported: moved there
 from nao_walk_runs.atomic import RunError, atomic_write_bytes, atomic_write_json
 from nao_walk_runs.driver import check_env_kwargs
 from nao_walk_runs.evaluation import report

@@ -16,9 +16,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-
-class RunError(RuntimeError):
-    """A run or comparison folder that cannot be created or resumed (bad input, not a crash)."""
+from .errors import RunError
 
 
 def share_mode(tmp: str | Path) -> None:

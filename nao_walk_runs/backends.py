@@ -363,9 +363,8 @@ class _RayWorker:
     def __init__(self, runner: Callable[[Job], dict[str, Any]]) -> None:
         self.runner = runner
 
-    def warmup(self) -> int:
+    def warmup(self) -> None:
         getattr(self.runner, "warmup", lambda: None)()
-        return os.getpid()
 
     def run(self, job: Job) -> dict[str, Any]:
         return self.runner(job)
@@ -449,10 +448,6 @@ class RayBackend(Backend):
             if on_result is not None:
                 on_result(job, r)
         return [results[j.index] for j in jobs]
-
-    def actor_pids(self) -> list[int]:
-        """PIDs of the actors (starting them if needed)."""
-        return self._ray.get([self._actor(i).warmup.remote() for i in range(self.workers)])
 
     def close(self) -> None:
         for a in self._actors:

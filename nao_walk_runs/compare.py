@@ -45,7 +45,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .atomic import RunError, atomic_write_json
+from .atomic import atomic_write_json
+from .errors import RunError
 from .lock import FolderLock
 from .runfolder import CURVE, EXPORT_FILES, HOLDOUT, read_jsonl, read_status
 

@@ -48,19 +48,17 @@ Pairwise comparisons (on each run's final held-out mean distance, one value per 
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import io
 import math
-import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .atomic import atomic_write_text, share_mode
+from .atomic import atomic_write_text
+from .reports import save_figure
 
 #: The default targets: (success rate, mean distance in m).
 DEFAULT_TARGETS: tuple[tuple[float, float], ...] = tuple(
@@ -435,23 +433,6 @@ def pairwise(groups: dict[str, list[dict[str, Any]]]) -> list[dict[str, Any]]:
 # ---------------------------------------------------------------- figures
 
 
-def _save_png(fig: Any, path: Path) -> None:
-    """Save a figure atomically (mkstemp in the same folder, share_mode, os.replace)."""
-    import matplotlib.pyplot as plt
-
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, format="png")
-        share_mode(tmp)
-        os.replace(tmp, path)
-    finally:
-        plt.close(fig)
-        if os.path.exists(tmp):
-            with contextlib.suppress(OSError):
-                os.unlink(tmp)
-
-
 def _label(entry: str, runs: Sequence[dict[str, Any]]) -> str:
     n = len(runs)
     extra = []
@@ -501,7 +482,7 @@ def _curve_png(
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
-    _save_png(fig, path)
+    save_figure(fig, path)
 
 
 def _ecdf_png(
@@ -531,7 +512,7 @@ def _ecdf_png(
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
-    _save_png(fig, path)
+    save_figure(fig, path)
 
 
 # ---------------------------------------------------------------- text outputs

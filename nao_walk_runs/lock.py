@@ -12,7 +12,7 @@ import fcntl
 import os
 from pathlib import Path
 
-from .atomic import RunError
+from .errors import RunError
 
 LOCK = ".lock"
 
