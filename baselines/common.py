@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from nao_walk_runs.atomic import share_mode
-from nao_walk_runs.driver import check_holdout
+from nao_walk_runs.checks import check_holdout
 from nao_walk_runs.errors import RunError
 from nao_walk_runs.evaluation import holdout_seeds
 from nao_walk_runs.runfolder import PARTIAL, RunFolder, build_config, holdout_due

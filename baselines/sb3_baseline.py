@@ -35,6 +35,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 from baselines.common import (
@@ -49,7 +50,9 @@ from baselines.common import (
     parse_cli,
     save_weights,
 )
-from nao_walk_runs.driver import check_env_kwargs
+from nao_walk_runs.checks import check_env_kwargs
+from nao_walk_runs.drivers import Driver
+from nao_walk_runs.errors import RunError
 from nao_walk_runs.evaluation import evaluate_policy
 from nao_walk_runs.runfolder import RunFolder, best_record, trial_record
 from nao_walk_runs.task import ENV_ID, WalkTask
@@ -111,19 +114,60 @@ def prepare_sb3_config(
     )
 
 
+class TrialLogger(gym.Wrapper):
+    """One step = one trial: the action on K seeded episodes, mean reward returned.
+
+    :param env: the training env (``NaoWalk-v0``).
+    :param run: the run's state (its config and trials).
+    :param task: the run's task.
+    """
+
+    def __init__(self, env: Any, run: SB3Run, task: WalkTask) -> None:
+        super().__init__(env)
+        self.run, self.task = run, task
+        self.run_seed = int(run.cfg["seed"])
+        self.trials = int(run.cfg["budget"]) // task.seeds_per_candidate
+        self.seeds: list[int] = []
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        del seed
+        self.seeds = self.task.train_seeds(self.run_seed, self.run.trials)
+        return self.env.reset(seed=self.seeds[0], options=options)
+
+    def step(self, action: np.ndarray):
+        run, task = self.run, self.task
+        if run.trials >= self.trials:
+            raise BudgetSpent  # ARS ignores the callback's stop inside an iteration
+        a = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
+        obs, reward, terminated, truncated, info = self.env.step(a)
+        eps = [{"k": 0, "reset_seed": self.seeds[0], "reward": float(reward), "info": info}]
+        for j in range(1, task.seeds_per_candidate):
+            self.env.reset(seed=self.seeds[j])
+            _, r, _, _, inf = self.env.step(a)
+            eps.append({"k": j, "reset_seed": self.seeds[j], "reward": float(r), "info": inf})
+        res = task.result([(e["reward"], e["info"]) for e in eps])
+        x = a.astype(np.float64)
+        n = run.trials
+        rec = trial_record(n, n, 0, x, task.physical(x), eps, res.value, res.metrics, res.value)
+        run.log_trial(rec)
+        return obs, float(res.value), terminated, truncated, info
+
+
 def run_sb3_config(out: Path, cfg: Mapping[str, Any], progress: bool = True) -> dict[str, Any]:
     """Train as ``cfg`` (from :func:`prepare_sb3_config`) into the new run folder ``out``.
 
+    :param out: the new run folder.
+    :param cfg: the run's config.
+    :param progress: show a progress bar (episodes) on stderr.
     :return: the ``best.json`` content.
     """
-    import gymnasium as gym
     import torch
+    from stable_baselines3.common.callbacks import BaseCallback
 
     torch.set_num_threads(1)  # one core per run: comparisons run runs side by side
-    algo = cfg["algo"]
-    model_cls = _model_class(algo)
+    model_cls = _model_class(cfg["algo"])
     task = WalkTask.from_config(cfg)
-    k, seed, budget = task.seeds_per_candidate, int(cfg["seed"]), int(cfg["budget"])
+    k, budget = task.seeds_per_candidate, int(cfg["budget"])
     folder = RunFolder.create(Path(out), cfg)
     env = gym.make(cfg["env_id"], **cfg["env_kwargs"])
 
@@ -149,37 +193,11 @@ def run_sb3_config(out: Path, cfg: Mapping[str, Any], progress: bool = True) -> 
         progress=progress,
         folder=folder,
     )
-
-    class TrialLogger(gym.Wrapper):
-        """One step = one trial: the action on K seeded episodes, mean reward returned."""
-
-        def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-            del seed
-            self._seeds = task.train_seeds(int(cfg["seed"]), run.trials)
-            return self.env.reset(seed=self._seeds[0], options=options)
-
-        def step(self, action: np.ndarray):
-            if run.trials >= budget // k:
-                raise BudgetSpent  # ARS ignores the callback's stop inside an iteration
-            a = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
-            obs, reward, terminated, truncated, info = self.env.step(a)
-            eps = [{"k": 0, "reset_seed": self._seeds[0], "reward": float(reward), "info": info}]
-            for j in range(1, k):
-                self.env.reset(seed=self._seeds[j])
-                _, r, _, _, inf = self.env.step(a)
-                eps.append({"k": j, "reset_seed": self._seeds[j], "reward": float(r), "info": inf})
-            res = task.result([(e["reward"], e["info"]) for e in eps])
-            x = a.astype(np.float64)
-            n = run.trials
-            rec = trial_record(n, n, 0, x, task.physical(x), eps, res.value, res.metrics, res.value)
-            run.log_trial(rec)
-            return obs, float(res.value), terminated, truncated, info
-
-    logged = TrialLogger(env)
     settings = copy.deepcopy(dict(cfg["options"]))  # SB3 edits policy_kwargs in place
-    model = model_cls("MlpPolicy", logged, seed=seed, device="cpu", verbose=0, **settings)
-
-    from stable_baselines3.common.callbacks import BaseCallback
+    logged = TrialLogger(env, run, task)
+    model = model_cls(
+        "MlpPolicy", logged, seed=int(cfg["seed"]), device="cpu", verbose=0, **settings
+    )
 
     class _Budget(BaseCallback):
         """Stop at exactly the budget; held-out evaluations when due."""
@@ -192,6 +210,12 @@ def run_sb3_config(out: Path, cfg: Mapping[str, Any], progress: bool = True) -> 
         run.train(model, budget // k, callback=_Budget())
     finally:
         run.close(env)
+    return _finish(run, task)
+
+
+def _finish(run: SB3Run, task: WalkTask) -> dict[str, Any]:
+    """Write ``best.json`` (the last held-out policy's first action, else the best trial's)."""
+    cfg = run.cfg
     wall = time.time() - run.t0
     hold = run.last_holdout()
     if hold is not None:
@@ -204,7 +228,7 @@ def run_sb3_config(out: Path, cfg: Mapping[str, Any], progress: bool = True) -> 
     extra = {
         "trials": run.trials,
         "episodes": run.episodes,
-        "seeds per candidate": k,
+        "seeds per candidate": task.seeds_per_candidate,
         "wall time in total (s)": round(wall, 1),
     }
     return run.finish(best, extra, wall)
@@ -227,6 +251,30 @@ def run_sb3(
     cfg = prepare_sb3_config(algo, budget, seed, env_kwargs, algo_kwargs, **holdout)
     check_env_kwargs(cfg["env_kwargs"], cfg["env_id"])  # bad kwargs fail before any file
     return run_sb3_config(Path(out), cfg, progress=progress)
+
+
+def _driver_run(
+    out: Path, cfg: Mapping[str, Any], *, progress: bool, resume: bool
+) -> dict[str, Any]:
+    """:func:`run_sb3_config` as a :class:`~nao_walk_runs.drivers.Driver` runs it (never resumed).
+
+    :raises RunError: asked to resume (these runs start again from scratch).
+    """
+    if resume:
+        raise RunError(f"{out}: SB3 runs on NaoWalk-v0 do not resume; start them again")
+    return run_sb3_config(Path(out), cfg, progress=progress)
+
+
+#: This driver, registered as ``sb3`` (setup.cfg's ``nao_walk_runs.drivers``).
+DRIVER = Driver(
+    kind="sb3",
+    summary="SB3, sb3-contrib on one-step episodes",
+    env_ids=(ENV_ID,),
+    names=lambda: tuple(ALGOS),
+    prepare=prepare_sb3_config,
+    run=_driver_run,
+    resumes=lambda cfg: False,  # SB3's own checkpoints are pickles
+)
 
 
 def main(argv: list[str] | None = None) -> int:

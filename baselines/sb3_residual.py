@@ -12,8 +12,10 @@ NAME --seed 0``, whose trials a zero policy reproduces bit for bit), and its
 weights are saved as ``policy.pt`` (a torch state dict, loaded with
 ``weights_only=True``) beside ``policy.json`` (what is needed to rebuild it).
 
-Observations are scaled by fixed constants (:data:`OBS_SCALE`, no running
-statistics to save), so the policy file is all a user needs.
+Using a saved policy (its observation, exact inference, episodes, loading)
+is the run machinery's (:mod:`nao_walk_runs.policies`); this module trains,
+and rebuilds its policies for that loader (:func:`rebuild_policy`). The
+driver registers itself as ``sb3-residual`` (:data:`DRIVER`).
 
 ARS runs resume (``--resume DIR``, also after ``kill -9``) from the
 ``checkpoint.pt`` written at the start of every update
@@ -34,10 +36,11 @@ from __future__ import annotations
 import copy
 import json
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 from baselines.ars_checkpoint import CHECKPOINT_PT, checkpointer, read_checkpoint, restore
@@ -53,14 +56,27 @@ from baselines.common import (
     parse_cli,
     save_weights,
 )
-from nao_walk_runs.atomic import RunError, atomic_write_bytes, atomic_write_json
-from nao_walk_runs.driver import check_env_kwargs
+from baselines.exact_policy import exact_act
+from nao_walk_runs.atomic import atomic_write_bytes, atomic_write_json
+from nao_walk_runs.checks import check_env_kwargs
+from nao_walk_runs.drivers import Driver
+from nao_walk_runs.errors import RunError
 from nao_walk_runs.evaluation import report
+from nao_walk_runs.policies import (
+    OBS_SCALE,
+    OBSERVATIONS,
+    POLICY_JSON,
+    Act,
+    episode_info,
+    make_env,
+    observation,
+    read_policy,
+    run_episodes,
+)
 from nao_walk_runs.runfolder import CONFIG, STATUS, RunFolder, best_record, trial_record
 from nao_walk_runs.task import WalkTask, train_seed
 
 ENV_ID = "nao_walk_env:NaoWalkResidual-v0"
-POLICY_JSON = "policy.json"
 #: A fine-tuning run's starting weights, copied into its folder (option ``init_policy``).
 INIT_POLICY = "init_policy.pt"
 #: Training episodes of a command-line run without ``--budget``.
@@ -101,75 +117,9 @@ ALGOS: dict[str, dict[str, Any]] = {
 }
 
 
-def obs_scale() -> np.ndarray:
-    """Fixed observation scales (typical magnitudes) of the residual env's 60 entries."""
-    return np.concatenate(
-        [
-            np.full(12, 1.0),  # leg joint angles (rad)
-            np.full(12, 10.0),  # leg joint rates (rad/s)
-            [0.3, 0.3],  # torso roll, pitch (rad)
-            [3.0] * 3,  # gyro (rad/s)
-            [10.0] * 3,  # accelerometer (m/s^2)
-            [30.0] * 2,  # foot forces (N)
-            [1.0] * 2,  # contacts
-            [1.0] * 6,  # phases sin/cos
-            [0.1],  # stride alpha (m)
-            np.full(17, 1.0),  # base parameters (normalized)
-        ]
-    ).astype(np.float32)
-
-
-#: See :func:`obs_scale`.
-OBS_SCALE = obs_scale()
-
-
 def _model_class(algo: str) -> Any:
     """The SB3 class of one of :data:`ALGOS` (see :func:`baselines.common.model_class`)."""
     return model_class(algo, ALGOS, "RL baselines")
-
-
-#: What a policy sees: names -> indices of ``NaoWalkResidual-v0``'s 60 observations.
-#: ``all``: everything (the default). ``imu-phase``: the torso's roll, pitch, gyro
-#: and accelerometer, the foot contacts and the three oscillator phases (sin, cos),
-#: 16 entries: the inputs of Rahme et al. 2020's ARS policies (IMU and the gait
-#: generator's phase), plus the contacts the CPG's phase reset uses.
-OBSERVATIONS: dict[str, tuple[int, ...]] = {
-    "all": tuple(range(60)),
-    "imu-phase": (24, 25, 26, 27, 28, 29, 30, 31, 34, 35, 36, 37, 38, 39, 40, 41),
-}
-
-
-def make_env(
-    env_id: str, env_kwargs: Mapping[str, Any], observation: str = "all", **extra: Any
-) -> Any:
-    """The residual env with the fixed observation scaling of the policies.
-
-    :param observation: a name of :data:`OBSERVATIONS`: the entries the policy sees.
-    :param extra: more env kwargs (over ``env_kwargs``).
-    """
-    import gymnasium as gym
-    from gymnasium.wrappers import TransformObservation
-
-    if observation not in OBSERVATIONS:
-        raise ValueError(f"unknown observation {observation!r}; known: {', '.join(OBSERVATIONS)}")
-    env = gym.make(env_id, **{**dict(env_kwargs), **extra})
-    idx = np.asarray(OBSERVATIONS[observation])
-    scale = OBS_SCALE[idx]
-    space = gym.spaces.Box(
-        (env.observation_space.low[idx] / scale).astype(np.float32),
-        (env.observation_space.high[idx] / scale).astype(np.float32),
-    )
-    if observation == "all":
-        return TransformObservation(env, lambda o: (o / OBS_SCALE).astype(np.float32), space)
-    return TransformObservation(env, lambda o: (o[idx] / scale).astype(np.float32), space)
-
-
-def episode_info(info: Mapping[str, Any]) -> dict[str, Any]:
-    """The last cycle's info with the trial's reward terms under ``NaoWalk-v0``'s names."""
-    out = dict(info)
-    for k in ("reward_forward", "reward_drift", "reward_gyro", "reward_fall"):
-        out[k] = float(info[f"trial_{k}"])
-    return out
 
 
 def prepare_residual_config(
@@ -249,12 +199,6 @@ def prepare_residual_config(
     )
 
 
-def _saved_policy(folder: Path) -> tuple[dict[str, Any], bytes]:
-    """A saved policy's ``policy.json`` and the bytes of the weights file it names."""
-    meta = json.loads((folder / POLICY_JSON).read_text(encoding="utf-8"))
-    return meta, (folder / str(meta["weights"])).read_bytes()
-
-
 def init_policy_record(folder: Any, algo: str, obs_set: str) -> dict[str, str]:
     """Check a saved policy to start training from (option ``init_policy``); its record.
 
@@ -274,7 +218,7 @@ def init_policy_record(folder: Any, algo: str, obs_set: str) -> dict[str, str]:
         raise ValueError(f"init_policy must be a policy folder (a path), got {folder!r}")
     path = Path(folder)
     try:
-        meta, weights = _saved_policy(path)
+        meta, weights = read_policy(path)
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise ValueError(f"init_policy {folder}: not a saved policy ({exc})") from exc
     if meta.get("algo") != algo or observation(meta) != obs_set:
@@ -293,7 +237,7 @@ def _load_init_policy(model: Any, record: Mapping[str, str]) -> bytes:
     import torch
 
     folder = Path(record["folder"])
-    _, data = _saved_policy(folder)
+    _, data = read_policy(folder)
     if hashlib.sha256(data).hexdigest() != record["weights_sha256"]:
         raise RunError(f"init_policy {folder}: the weights changed since the run was configured")
     state = torch.load(io.BytesIO(data), weights_only=True, map_location="cpu")
@@ -307,36 +251,13 @@ def _load_init_policy(model: Any, record: Mapping[str, str]) -> bytes:
     return data
 
 
-def observation(meta: Mapping[str, Any]) -> str:
-    """The observation set of a run's config or ``policy.json`` (``all`` before it was one)."""
-    return str(meta.get("observation", "all"))
-
-
-def policy_act(model: Any) -> Callable[[np.ndarray], np.ndarray]:
+def policy_act(model: Any) -> Act:
     """The deterministic policy of a model (scaled observation -> action), the same on any CPU.
 
     :func:`baselines.exact_policy.exact_act`: torch's float32 products differ
     between CPUs in their last bits, and a walk amplifies any difference.
     """
-    from baselines.exact_policy import exact_act
-
     return exact_act(model)
-
-
-def run_episodes(
-    act: Callable[[np.ndarray], np.ndarray], env: Any, seeds: list[int]
-) -> list[tuple[float, dict[str, Any]]]:
-    """Walk one episode per reset seed; return ``(trial reward, trial info)`` of each."""
-    out = []
-    for s in seeds:
-        obs, _ = env.reset(seed=int(s))
-        done = False
-        info: dict[str, Any] = {}
-        while not done:
-            obs, _, term, trunc, info = env.step(act(obs))
-            done = term or trunc
-        out.append((float(info["trial_reward"]), episode_info(info)))
-    return out
 
 
 def _save_policy(model: Any, folder: Path, cfg: Mapping[str, Any]) -> None:
@@ -356,40 +277,25 @@ def _save_policy(model: Any, folder: Path, cfg: Mapping[str, Any]) -> None:
     )
 
 
-def load_policy(folder: Path) -> tuple[dict[str, Any], Callable[[np.ndarray], np.ndarray]]:
-    """Rebuild a saved policy from ``policy.json`` + ``policy.pt`` (``weights_only=True``).
+def rebuild_policy(meta: Mapping[str, Any], env: Any, weights: Path) -> Act:
+    """The policy a run of this driver saved, rebuilt around its weights (``weights_only``).
 
-    :return: ``(policy.json content, act)`` where ``act`` maps a scaled observation to an action.
-    :raises RunError: missing or corrupt files.
+    The loader is :func:`nao_walk_runs.policies.load_policy`, which reads
+    ``policy.json`` and builds the env; this builds the model of ``meta``'s
+    algorithm and options on it and loads the state dict.
+
+    :param meta: the ``policy.json`` content.
+    :param env: the env of :func:`nao_walk_runs.policies.make_env` for the policy.
+    :param weights: the weights file (a torch state dict).
+    :return: the exact deterministic policy (:func:`policy_act`).
     """
-    import pickle
-
     import torch
 
-    folder = Path(folder)
-    try:
-        meta = json.loads((folder / POLICY_JSON).read_text(encoding="utf-8"))
-        if not isinstance(meta, dict):
-            raise ValueError(f"{POLICY_JSON} is not a JSON object")
-        algo = meta["algo"]
-        env = make_env(meta["env_id"], meta["env_kwargs"], observation(meta), trial_seconds=0.02)
-        opts = copy.deepcopy(dict(meta["options"]))
-        model = _model_class(algo)(opts.pop("policy", "MlpPolicy"), env, device="cpu", **opts)
-        state = torch.load(folder / meta["weights"], weights_only=True, map_location="cpu")
-        model.policy.load_state_dict(state)
-        env.close()
-    except (
-        OSError,
-        KeyError,
-        ValueError,
-        TypeError,  # bad env kwargs or options in policy.json
-        AssertionError,
-        RuntimeError,
-        pickle.UnpicklingError,  # policy.pt not a torch file
-    ) as exc:
-        msg = " ".join(str(exc).split())
-        raise RunError(f"{folder}: cannot load the policy: {type(exc).__name__}: {msg}") from exc
-    return meta, policy_act(model)
+    opts = copy.deepcopy(dict(meta["options"]))
+    model = _model_class(meta["algo"])(opts.pop("policy", "MlpPolicy"), env, device="cpu", **opts)
+    state = torch.load(weights, weights_only=True, map_location="cpu")
+    model.policy.load_state_dict(state)
+    return policy_act(model)
 
 
 def resume_residual(out: Path, progress: bool = True, budget: int | None = None) -> dict:
@@ -426,24 +332,73 @@ def resume_residual(out: Path, progress: bool = True, budget: int | None = None)
     return run_residual_config(out, cfg, progress=progress, resume=True)
 
 
+class EpisodeLogger(gym.Wrapper):
+    """Seeds each reset from the run seed; logs each finished episode as a trial.
+
+    :param env: the training env (:func:`nao_walk_runs.policies.make_env`).
+    :param run: the run's state (its config, trials and held-out evaluations).
+    :param task: the run's task.
+    :param base: the base gait (normalized), which each trial record names.
+    """
+
+    def __init__(self, env: Any, run: SB3Run, task: WalkTask, base: list[float]) -> None:
+        super().__init__(env)
+        self.run, self.task, self.base = run, task, base
+        self.phys = task.physical(base)
+        cfg = run.cfg
+        self.run_seed, self.budget = int(cfg["seed"]), int(cfg["budget"])
+        self.n_pair = int(cfg["options"].get("n_delta", 8)) if cfg.get("paired_seeds") else 0
+        self.reset_seed = 0
+
+    def seed_index(self, trial: int) -> int:
+        """Which training seed episode ``trial`` gets: its own, or with ``paired_seeds``
+        its antithetic twin's. ARS evaluates ``w + delta_i`` (i < n) then ``w - delta_i``,
+        one episode each, so episodes ``i`` and ``i + n`` of each block of ``2 n``
+        share a floor and the update compares the pair on the same terrain."""
+        if not self.n_pair:
+            return trial
+        block, j = divmod(trial, 2 * self.n_pair)
+        return block * self.n_pair + j % self.n_pair
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        del seed
+        if self.run.trials >= self.budget:
+            raise BudgetSpent  # the episode after the budget is never started
+        self.reset_seed = train_seed(self.run_seed, self.seed_index(self.run.trials), 0)
+        return self.env.reset(seed=self.reset_seed, options=options)
+
+    def step(self, action: np.ndarray):
+        obs, reward, term, trunc, info = self.env.step(action)
+        if term or trunc:
+            r, inf = float(info["trial_reward"]), episode_info(info)
+            res = self.task.result([(r, inf)])
+            n = self.run.trials
+            eps = [{"k": 0, "reset_seed": self.reset_seed, "reward": r, "info": inf}]
+            rec = trial_record(
+                n, n, 0, self.base, self.phys, eps, res.value, res.metrics, res.value
+            )
+            self.run.log_trial(rec)
+            self.run.evaluate(final=False)
+        return obs, reward, term, trunc, info
+
+
 def run_residual_config(
     out: Path, cfg: Mapping[str, Any], progress: bool = True, resume: bool = False
 ) -> dict:
     """Train as ``cfg`` (from :func:`prepare_residual_config`) into the new run folder ``out``.
 
+    :param out: the run folder.
+    :param cfg: the run's config.
+    :param progress: show a progress bar (episodes) on stderr.
     :param resume: continue the ARS run already in ``out`` (see :func:`resume_residual`).
     :return: the ``best.json`` content.
     """
-    import gymnasium as gym
     import torch
 
     torch.set_num_threads(1)  # one core per run: comparisons run runs side by side
-    algo = cfg["algo"]
-    model_cls = _model_class(algo)
     check_env_kwargs(cfg["env_kwargs"], cfg["env_id"])  # bad kwargs fail before any file
     ckpt = read_checkpoint(Path(out)) if resume else None
     task = WalkTask.from_config(cfg)
-    seed, budget = int(cfg["seed"]), int(cfg["budget"])
     base = [float(v) for v in _base_gait(cfg["env_kwargs"])]
     phys = task.physical(base)
     model: Any = None
@@ -460,76 +415,17 @@ def run_residual_config(
         save_policy=lambda: _save_policy(model, run.run_folder.dir, cfg),
         progress=progress,
     )
-
-    class EpisodeLogger(gym.Wrapper):
-        """Seeds each reset from the run seed; logs each finished episode as a trial."""
-
-        def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-            del seed
-            if run.trials >= budget:
-                raise BudgetSpent  # the episode after the budget is never started
-            self._seed = train_seed(int(cfg["seed"]), episode_seed_index(run.trials), 0)
-            return self.env.reset(seed=self._seed, options=options)
-
-        def step(self, action: np.ndarray):
-            obs, reward, term, trunc, info = self.env.step(action)
-            if term or trunc:
-                r, inf = float(info["trial_reward"]), episode_info(info)
-                res = task.result([(r, inf)])
-                n = run.trials
-                eps = [{"k": 0, "reset_seed": self._seed, "reward": r, "info": inf}]
-                run.log_trial(
-                    trial_record(n, n, 0, base, phys, eps, res.value, res.metrics, res.value)
-                )
-                run.evaluate(final=False)
-            return obs, reward, term, trunc, info
-
-    n_pair = int(cfg["options"].get("n_delta", 8)) if cfg.get("paired_seeds") else 0
-
-    def episode_seed_index(trial: int) -> int:
-        """Which training seed episode ``trial`` gets: its own, or with ``paired_seeds``
-        its antithetic twin's. ARS evaluates ``w + delta_i`` (i < n) then ``w - delta_i``,
-        one episode each, so episodes ``i`` and ``i + n`` of each block of ``2 n``
-        share a floor and the update compares the pair on the same terrain."""
-        if not n_pair:
-            return trial
-        block, j = divmod(trial, 2 * n_pair)
-        return block * n_pair + j % n_pair
-
-    env = EpisodeLogger(make_env(cfg["env_id"], cfg["env_kwargs"], observation(cfg)))
-    opts = copy.deepcopy(dict(cfg["options"]))  # SB3 edits policy_kwargs in place
-    policy = opts.pop("policy", "MlpPolicy")
-    try:  # bad option values (a policy name, n_steps=0...) fail before any file
-        model = model_cls(policy, env, seed=seed, device="cpu", verbose=0, **opts)
-        init = None
-        if cfg.get("init_policy") and not resume:  # fine-tuning: the other run's weights
-            init = _load_init_policy(model, cfg["init_policy"])
-        run.folder = RunFolder.open(Path(out)) if resume else RunFolder.create(Path(out), cfg)
-        if init is not None:
-            atomic_write_bytes(run.run_folder.dir / INIT_POLICY, init)
-    except BaseException as exc:
-        run.close(env)
-        if isinstance(exc, AssertionError | TypeError):
-            raise ValueError(f"bad options for {model_cls.__name__}: {exc}") from exc
-        raise
+    env = EpisodeLogger(
+        make_env(cfg["env_id"], cfg["env_kwargs"], observation(cfg)), run, task, base
+    )
+    model = _start(run, env, Path(out), resume)
     callback = None
-    if algo == "ars":
+    if cfg["algo"] == "ars":
         if resume:
-            folder = run.run_folder
-            extended = folder.read_config()["budget"]
-            if extended != budget:  # a larger budget: the run is no longer complete
-                folder.event({"event": "budget", "from": extended, "to": budget})
-                (folder.dir / STATUS).unlink(missing_ok=True)
-                atomic_write_json(folder.dir / CONFIG, dict(cfg))
-            restore(run, model, ckpt)
+            _resume_ars(run, model, ckpt)
         callback = checkpointer(run, torch.get_rng_state())
-    # an upper bound on the steps of the budget (the env's cycle count, with its control_dt)
-    kw = cfg["env_kwargs"]
-    dt = float(kw.get("control_dt", 0.02))
-    n_cycles = max(1, int(round(float(kw.get("trial_seconds", 10.0)) / dt)))
     try:
-        steps = budget * n_cycles + 1 - (int(model.num_timesteps) if resume else 0)
-        run.train(model, steps, callback=callback, resumed=resume)
+        run.train(model, _max_steps(cfg, model, resume), callback=callback, resumed=resume)
         if not run.holdout:  # no held-out evaluation saved it (holdout 0)
             _save_policy(model, run.run_folder.dir, cfg)
     finally:
@@ -546,10 +442,73 @@ def run_residual_config(
     return run.finish(best, extra, wall)
 
 
+def _start(run: SB3Run, env: Any, out: Path, resume: bool) -> Any:
+    """The model, built on ``env``; the run folder, created (or opened to resume).
+
+    Bad option values (a policy name, ``n_steps=0``...) fail before any file exists.
+    A fine-tuning run (``init_policy``) starts from the other run's weights, copied
+    into its folder.
+
+    :raises ValueError: options the algorithm's class refuses.
+    """
+    cfg = run.cfg
+    opts = copy.deepcopy(dict(cfg["options"]))  # SB3 edits policy_kwargs in place
+    policy = opts.pop("policy", "MlpPolicy")
+    name = cfg["algo"]
+    try:
+        model_cls = _model_class(name)
+        name = model_cls.__name__
+        model = model_cls(policy, env, seed=int(cfg["seed"]), device="cpu", verbose=0, **opts)
+        init = None
+        if cfg.get("init_policy") and not resume:  # fine-tuning: the other run's weights
+            init = _load_init_policy(model, cfg["init_policy"])
+        run.folder = RunFolder.open(out) if resume else RunFolder.create(out, cfg)
+        if init is not None:
+            atomic_write_bytes(run.run_folder.dir / INIT_POLICY, init)
+    except BaseException as exc:
+        run.close(env)
+        if isinstance(exc, AssertionError | TypeError):
+            raise ValueError(f"bad options for {name}: {exc}") from exc
+        raise
+    return model
+
+
+def _resume_ars(run: SB3Run, model: Any, ckpt: dict[str, Any] | None) -> None:
+    """Put a resumed ARS run back at its checkpoint; record a larger budget if it got one."""
+    folder, budget = run.run_folder, int(run.cfg["budget"])
+    extended = folder.read_config()["budget"]
+    if extended != budget:  # a larger budget: the run is no longer complete
+        folder.event({"event": "budget", "from": extended, "to": budget})
+        (folder.dir / STATUS).unlink(missing_ok=True)
+        atomic_write_json(folder.dir / CONFIG, dict(run.cfg))
+    restore(run, model, ckpt)
+
+
+def _max_steps(cfg: Mapping[str, Any], model: Any, resume: bool) -> int:
+    """An upper bound on the env steps of the budget (the env's cycles, with its control_dt)."""
+    kw = cfg["env_kwargs"]
+    dt = float(kw.get("control_dt", 0.02))
+    n_cycles = max(1, int(round(float(kw.get("trial_seconds", 10.0)) / dt)))
+    return int(cfg["budget"]) * n_cycles + 1 - (int(model.num_timesteps) if resume else 0)
+
+
 def _base_gait(env_kwargs: Mapping[str, Any]) -> np.ndarray:
     from nao_walk_env.gaits import resolve_gait
 
     return np.asarray(resolve_gait(env_kwargs.get("base_gait", "default")), dtype=np.float64)
+
+
+#: This driver, registered as ``sb3-residual`` (setup.cfg's ``nao_walk_runs.drivers``).
+DRIVER = Driver(
+    kind="sb3-residual",
+    summary="per-cycle policies: SB3, sb3-contrib",
+    env_ids=(ENV_ID,),
+    names=lambda: tuple(ALGOS),
+    prepare=prepare_residual_config,
+    run=run_residual_config,
+    resumes=lambda cfg: cfg.get("algo") == "ars",  # from checkpoint.pt
+    load_policy=rebuild_policy,
+)
 
 
 def main(argv: list[str] | None = None) -> int:

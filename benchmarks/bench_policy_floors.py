@@ -10,7 +10,7 @@ A trained policy can be deployed otherwise than it was trained: with the
 stride reflex at another setting, or acting only once the reflex fired
 (``residual_after_reflex``). Such a choice must be made on training floors,
 as the reflex's own setting was (``bench_stride_reflex.py``): this walks the
-policy (``baselines.sb3_residual.load_policy``, the CPU-independent
+policy (``nao_walk_runs.policies.load_policy``, the CPU-independent
 inference) on the rough training floors of run seed 99
 (:func:`nao_walk_runs.task.train_seed`: even, never a held-out seed), the
 same floors as ``bench_stride_reflex.py``'s grid, once per ``--variant``
@@ -32,7 +32,7 @@ RUN_SEED = 99
 
 
 def _episode(job: tuple[str, dict, str, int]) -> dict:
-    from baselines.sb3_residual import load_policy, make_env, observation, run_episodes
+    from nao_walk_runs.policies import load_policy, make_env, observation, run_episodes
 
     folder, over, terrain, seed = job
     meta, act = load_policy(folder)

@@ -25,7 +25,8 @@ def main(argv: list[str] | None = None) -> int:
     import torch
     from stable_baselines3 import SAC
 
-    from baselines.sb3_residual import ALGOS, make_env
+    from baselines.sb3_residual import ALGOS
+    from nao_walk_runs.policies import make_env
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--updates", type=int, default=2000, help="gradient steps per measurement")

@@ -20,7 +20,9 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from .atomic import RunError, share_mode
+from .atomic import share_mode
+from .errors import RunError
+from .policies import policy_folder
 
 #: Default budget of ``nao-walk optimize``: about five minutes on two cores.
 DEFAULT_BUDGET = 600
@@ -156,7 +158,7 @@ def _recorded_engine(best: dict[str, Any]) -> None:
 
 
 def _check_env(env_kwargs: dict[str, Any]) -> None:
-    from .driver import RunError, check_env_kwargs
+    from .checks import check_env_kwargs
 
     try:
         check_env_kwargs(env_kwargs)
@@ -361,21 +363,15 @@ def cmd_optimizers(args: argparse.Namespace) -> int:
 # -- replay -------------------------------------------------------------------------
 
 
-def _policy_folder(path: str) -> Path | None:
-    """The run folder of a trained per-cycle policy (``policy.json``), if ``path`` names one."""
-    p = Path(path)
-    d = p if p.is_dir() else p.parent
-    return d if (d / "policy.json").is_file() else None
-
-
 def _load_policy(folder: Path) -> tuple[dict[str, Any], Any]:
-    try:
-        from baselines.sb3_residual import load_policy
-    except ImportError as exc:
-        raise CliError(f"trained policies need SB3: pip install 'nao-walk[sb3]' ({exc})") from exc
+    """A trained policy's ``policy.json`` and act (:func:`nao_walk_runs.policies.load_policy`)."""
+    from .policies import load_policy
+
     try:
         return load_policy(folder)
-    except (RunError, ImportError) as exc:
+    except ImportError as exc:
+        raise CliError(f"trained policies need SB3: pip install 'nao-walk[sb3]' ({exc})") from exc
+    except RunError as exc:
         raise CliError(str(exc)) from exc
 
 
@@ -386,7 +382,7 @@ def _rollout(
     import gymnasium as gym
 
     if policy is not None:
-        from baselines.sb3_residual import make_env, observation, run_episodes
+        from .policies import make_env, observation, run_episodes
 
         meta, act = policy
         env = make_env(meta["env_id"], env_kwargs, observation(meta), render_mode=render_mode)
@@ -432,7 +428,7 @@ def _side_by_side(left: list[np.ndarray], right: list[np.ndarray]) -> list[np.nd
 
 def cmd_replay(args: argparse.Namespace) -> int:
     """``nao-walk replay BEST.json|RUN``: a video of a gait's or a trained policy's episode."""
-    folder = _policy_folder(args.best)
+    folder = policy_folder(args.best)
     policy = _load_policy(folder) if folder is not None else None
     best = (
         {"normalized": None, "env_kwargs": policy[0]["env_kwargs"]}
@@ -541,7 +537,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     """``nao-walk evaluate BEST.json|RUN|GAIT``."""
     if args.episodes < 1:
         raise CliError("--episodes must be >= 1")
-    folder = _policy_folder(args.best)
+    folder = policy_folder(args.best)
     if folder is not None:
         return _evaluate_policy(args, folder)
     best = _load_best(args.best)
@@ -639,9 +635,8 @@ def _print_eval(res: dict[str, Any], env_kwargs: dict[str, Any]) -> None:
 
 def _evaluate_policy(args: argparse.Namespace, folder: Path) -> int:
     """``nao-walk evaluate RUN`` for a trained per-cycle policy (serial, in this process)."""
-    from baselines.sb3_residual import make_env, observation, run_episodes
-
     from .evaluation import holdout_seeds, report
+    from .policies import make_env, observation, run_episodes
 
     meta, act = _load_policy(folder)
     env_kwargs = _judge_kwargs(meta["env_kwargs"], args)

@@ -5,8 +5,9 @@ A comparison folder holds:
 - ``compare.json``: the comparison's config (entries, seeds, budget, held-out
   settings, every run's config) — everything needed to repeat it;
 - ``runs/<optimizer>@<variant>/seed<S>/``: one ordinary run folder per
-  (entry, seed), written by the ask/tell driver (:mod:`nao_walk_runs.driver`)
-  or, for SB3 algorithms, by :mod:`baselines.sb3_baseline`, with the same
+  (entry, seed), written by the driver that takes the entry's name on the
+  comparison's env (:mod:`nao_walk_runs.drivers`: the ask/tell driver for
+  optimizer plugins, the SB3 drivers for RL algorithms), with the same
   budget (episodes), the same training-seed rule and the same held-out seeds;
 - ``report.md``, ``table.csv`` and PNGs (:mod:`nao_walk_runs.compare_report`),
   rewritten whenever a run ends;
@@ -20,12 +21,12 @@ evaluating its episodes serially, so every core stays busy until fewer runs
 than workers remain. A run's results do not depend on where it ran.
 
 Resume (``--resume DIR``, also after ``kill -9``): complete runs are kept;
-unfinished ask/tell runs resume from their folders (no finished episode is
-lost); an unfinished ARS run on the residual env resumes from its
-``checkpoint.pt`` (it walks again at most the episodes of one unfinished
-update, identically); any other unfinished SB3 run starts again from scratch
-(SB3's own checkpoints are pickles, which this project does not write), which
-reproduces the same trials.
+an unfinished run continues from its folder if its driver resumes it
+(:attr:`Driver.resumes <nao_walk_runs.drivers.Driver.resumes>`: ask/tell runs
+lose no finished episode; an ARS run on the residual env walks again at most
+the episodes of one unfinished update, identically), else it starts again
+from scratch (SB3's own checkpoints are pickles, which this project does not
+write), which reproduces the same trials.
 
 Entries: ``--optimizers a,b,c`` runs each optimizer under every variant;
 ``name@variant`` restricts one optimizer to one variant. Variants are named
@@ -46,6 +47,7 @@ from pathlib import Path
 from typing import Any
 
 from .atomic import atomic_write_json
+from .drivers import Driver, DriverRegistry, default_registry, short_env_id
 from .errors import RunError
 from .lock import FolderLock
 from .runfolder import CURVE, EXPORT_FILES, HOLDOUT, read_jsonl, read_status
@@ -54,15 +56,6 @@ CONFIG = "compare.json"
 EVENTS = "events.jsonl"
 UTILIZATION = "utilization.json"
 FORMAT = 1
-#: SB3 algorithm names accepted as comparison entries (see baselines.sb3_baseline.ALGOS).
-SB3_NAMES = ("sac", "ppo", "td3", "ars")
-#: Per-cycle policies accepted on the residual env (see baselines.sb3_residual.ALGOS).
-RESIDUAL_NAMES = ("sac", "ppo", "ars")
-#: The envs a comparison can run on.
-ENV_IDS = {
-    "NaoWalk-v0": "nao_walk_env:NaoWalk-v0",
-    "NaoWalkResidual-v0": "nao_walk_env:NaoWalkResidual-v0",
-}
 
 
 def parse_entries(optimizers: str | Sequence[str], variants: Mapping[str, Any]) -> list[dict]:
@@ -132,11 +125,13 @@ def prepare_comparison(
     seed_base: int = 0,
     check_env: bool = True,
     env_id: str = "NaoWalk-v0",
+    registry: DriverRegistry | None = None,
 ) -> dict[str, Any]:
     """Validate a comparison and return its ``compare.json`` content (nothing written).
 
-    Every run's config is built here, so any bad name, option, variant or
-    budget fails before a file exists.
+    Every run's config is built here, by the driver that takes its entry's name
+    on ``env_id``, so any bad name, option, variant or budget fails before a file
+    exists.
 
     :param optimizers: comma-separated entries (``name`` or ``name@variant``).
     :param seeds: runs per entry (run seeds ``seed_base .. seed_base + seeds - 1``).
@@ -153,42 +148,25 @@ def prepare_comparison(
     :param ray_address: Ray cluster address.
     :param seed_base: first run seed.
     :param check_env: build the env once per variant to check its kwargs.
-    :param env_id: ``NaoWalk-v0`` (every optimizer and SB3 algorithm) or
-        ``NaoWalkResidual-v0`` (per-cycle policies: SB3 algorithms only).
+    :param env_id: an env some driver trains on: ``NaoWalk-v0`` (optimizers and SB3
+        algorithms) or ``NaoWalkResidual-v0`` (per-cycle policies).
+    :param registry: the drivers (default :func:`nao_walk_runs.drivers.default_registry`).
     :raises RunError: any bad input.
     """
-    from .driver import check_backend, check_env_kwargs
+    from .checks import check_backend
     from .task import is_count
 
+    reg = registry or default_registry()
     if not is_count(seeds):
         raise RunError(f"--seeds must be a positive integer, got {seeds!r}")
     check_backend(backend, workers)
     variants = check_variants(variants)
-    if options is not None and not isinstance(options, Mapping):
-        raise RunError("--options must be a JSON object keyed by optimizer name")
-    options = dict(options or {})
     entries = parse_entries(optimizers, variants)
-    unknown = sorted(set(options) - {e["optimizer"] for e in entries})
-    if unknown:
-        raise RunError(f"--options names optimizer(s) not in the comparison: {', '.join(unknown)}")
+    options = _check_options(options, entries)
     base_env = dict(env_kwargs or {})
-    env_id = env_id.split(":")[-1]
-    if env_id not in ENV_IDS:
-        raise RunError(f"unknown env {env_id!r}; known: {', '.join(ENV_IDS)}")
-    residual = env_id == "NaoWalkResidual-v0"
-    if residual:
-        bad = sorted({e["optimizer"] for e in entries} - set(RESIDUAL_NAMES))
-        if bad:
-            raise RunError(
-                f"{env_id} takes per-cycle policies only ({', '.join(RESIDUAL_NAMES)}); "
-                f"not {', '.join(bad)}"
-            )
+    full_id = _env_id(reg, env_id)
     if check_env:
-        for v, kw in variants.items():
-            try:
-                check_env_kwargs({**base_env, **kw}, ENV_IDS[env_id])
-            except RunError as exc:
-                raise RunError(f"variant {v!r}: {exc}") from exc
+        _check_variant_envs(base_env, variants, full_id)
     common = {
         "seeds_per_candidate": seeds_per_candidate,
         "holdout": holdout,
@@ -196,32 +174,73 @@ def prepare_comparison(
         "holdout_seed": holdout_seed,
     }
     seed_range = range(seed_base, seed_base + seeds)
-    runs = _plan_runs(entries, variants, base_env, options, budget, seed_range, common, residual)
+    plan = (entries, variants, base_env, options, budget, seed_range, common)
     return {
         "format": FORMAT,
         "entries": entries,
         "variants": variants,
         "engines": variant_engines(base_env, variants),
-        "env_id": ENV_IDS[env_id],
+        "env_id": full_id,
         "env_kwargs": base_env,
         "options": options,
         "seeds": seeds,
         "seed_base": seed_base,
         "budget": budget,
-        "seeds_per_candidate": seeds_per_candidate,
-        "holdout": holdout,
-        "holdout_every": holdout_every,
-        "holdout_seed": holdout_seed,
+        **common,
         "backend": backend,
         "workers": workers,
         "ray_address": ray_address,
         "argv": list(sys.argv),
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-        "runs": runs,
+        "runs": _plan_runs(reg, full_id, *plan),
     }
 
 
+def _check_options(options: Any, entries: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """``--options``: a JSON object keyed by names of the comparison's entries.
+
+    :raises RunError: not an object, or a name no entry has.
+    """
+    if options is not None and not isinstance(options, Mapping):
+        raise RunError("--options must be a JSON object keyed by optimizer name")
+    options = dict(options or {})
+    unknown = sorted(set(options) - {e["optimizer"] for e in entries})
+    if unknown:
+        raise RunError(f"--options names optimizer(s) not in the comparison: {', '.join(unknown)}")
+    return options
+
+
+def _env_id(registry: DriverRegistry, env_id: str) -> str:
+    """The full id of ``--env-id`` (short or full), an env some driver trains on.
+
+    :raises RunError: no driver trains on it.
+    """
+    known = registry.env_ids()
+    short = short_env_id(env_id)
+    if short not in known:
+        raise RunError(f"unknown env {env_id!r}; known: {', '.join(known)}")
+    return known[short]
+
+
+def _check_variant_envs(
+    base_env: Mapping[str, Any], variants: Mapping[str, Mapping[str, Any]], env_id: str
+) -> None:
+    """Build each variant's env once: bad kwargs fail before any file exists.
+
+    :raises RunError: a variant's env kwargs (the message names it).
+    """
+    from .checks import check_env_kwargs
+
+    for v, kw in variants.items():
+        try:
+            check_env_kwargs({**base_env, **kw}, env_id)
+        except RunError as exc:
+            raise RunError(f"variant {v!r}: {exc}") from exc
+
+
 def _plan_runs(
+    registry: DriverRegistry,
+    env_id: str,
     entries: Sequence[Mapping[str, Any]],
     variants: Mapping[str, Mapping[str, Any]],
     base_env: Mapping[str, Any],
@@ -229,11 +248,11 @@ def _plan_runs(
     budget: int,
     seed_range: range,
     common: Mapping[str, Any],
-    residual: bool,
 ) -> list[dict[str, Any]]:
     """Every run of a comparison (entry x seed) with its validated config.
 
-    :raises RunError: bad options of an entry, or a config its driver rejects.
+    :raises RunError: an entry no driver takes, bad options of an entry, or a config
+        its driver rejects (the message names the entry).
     """
     runs = []
     for e in entries:
@@ -241,102 +260,70 @@ def _plan_runs(
         opts = options.get(e["optimizer"], {})
         if not isinstance(opts, Mapping):
             raise RunError(f"--options for {e['optimizer']} must be a JSON object")
+        try:
+            driver = registry.for_entry(e["optimizer"], env_id)
+        except RunError as exc:
+            raise RunError(f"entry {e['name']}: {exc}") from exc
         for s in seed_range:
-            cfg, kind = _run_config(e, s, ekw, opts, budget, common, residual)
             runs.append(
                 {
                     "entry": e["name"],
                     "optimizer": e["optimizer"],
                     "variant": e["variant"],
                     "seed": s,
-                    "kind": kind,
+                    "kind": driver.kind,
                     "dir": f"runs/{e['name']}/seed{s}",
-                    "config": cfg,
+                    "config": _run_config(driver, e, s, ekw, opts, budget, common),
                 }
             )
     return runs
 
 
 def _run_config(
+    driver: Driver,
     e: Mapping[str, Any],
     s: int,
     ekw: dict[str, Any],
     opts: Mapping[str, Any],
     budget: int,
     common: Mapping[str, Any],
-    residual: bool,
-) -> tuple[dict[str, Any], str]:
-    """The config and kind (``optimize``, ``sb3``, ``sb3-residual``) of one run.
+) -> dict[str, Any]:
+    """The config of one run, as its driver validates it.
 
     :raises RunError: the driver rejects the entry's settings (message names the entry).
     """
-    from optimizers.base import OptionsError
-    from optimizers.registry import RegistryError
-
-    from .driver import prepare_config
-
-    if residual:
-        from baselines.sb3_residual import prepare_residual_config
-
-        try:
-            cfg = prepare_residual_config(e["optimizer"], budget, s, ekw, dict(opts), **common)
-        except (ValueError, ImportError) as exc:
-            raise RunError(f"entry {e['name']}: {exc}") from exc
-        return cfg, "sb3-residual"
-    if e["optimizer"] in SB3_NAMES:
-        from baselines.sb3_baseline import prepare_sb3_config
-
-        try:
-            cfg = prepare_sb3_config(e["optimizer"], budget, s, ekw, dict(opts), **common)
-        except (ValueError, ImportError) as exc:
-            raise RunError(f"entry {e['name']}: {exc}") from exc
-        return cfg, "sb3"
     try:
-        cfg = prepare_config(
-            e["optimizer"], opts, budget, s, ekw, backend="serial", workers=1, **common
-        )
-    except (RegistryError, OptionsError, RunError) as exc:
+        return driver.prepare(e["optimizer"], budget, s, ekw, dict(opts), **common)
+    except (ValueError, LookupError, ImportError, RunError) as exc:
         raise RunError(f"entry {e['name']}: {exc}") from exc
-    return cfg, "optimize"
 
 
-def run_one(out_dir: str, run: Mapping[str, Any]) -> dict[str, Any]:
+def run_one(
+    out_dir: str, run: Mapping[str, Any], registry: DriverRegistry | None = None
+) -> dict[str, Any]:
     """Run, resume or skip one run of a comparison (in a worker process or Ray task).
+
+    A complete run is skipped; an unfinished one continues from its folder if its
+    driver resumes such runs, else its folder is cleared and it starts again.
 
     :param out_dir: the comparison folder.
     :param run: one entry of ``compare.json``'s ``runs``.
+    :param registry: the drivers (default :func:`nao_walk_runs.drivers.default_registry`).
     :return: ``dir``, ``skipped``, ``wall_s`` and ``cpu_s`` of this call.
     """
     t0, c0 = time.time(), time.process_time()
     d = Path(out_dir) / run["dir"]
-    if read_status(d).get("complete") if (d / "config.json").exists() else False:
+    started = (d / "config.json").exists()
+    if started and read_status(d).get("complete"):
         return {"dir": run["dir"], "skipped": True, "wall_s": 0.0, "cpu_s": 0.0}
-    ars_resume = (
-        run["kind"] == "sb3-residual"
-        and run["config"].get("algo") == "ars"
-        and (d / "config.json").exists()
-    )
-    if run["kind"] in ("sb3", "sb3-residual"):
-        if not ars_resume and d.exists() and any(p.name != ".lock" for p in d.iterdir()):
-            # SB3 runs restart from scratch (no pickled checkpoints): lock, then clear
-            with FolderLock(d):
-                for p in d.iterdir():
-                    if p.name != ".lock":
-                        shutil.rmtree(p) if p.is_dir() else p.unlink()
-        if run["kind"] == "sb3":
-            from baselines.sb3_baseline import run_sb3_config
-
-            run_sb3_config(d, run["config"], progress=False)
-        else:
-            from baselines.sb3_residual import run_residual_config
-
-            # ARS runs resume from their checkpoint (baselines.sb3_residual)
-            run_residual_config(d, run["config"], progress=False, resume=ars_resume)
-    else:
-        from .driver import run_optimization
-
-        resume = (d / "config.json").exists()
-        run_optimization(d, None if resume else run["config"], resume=resume, progress=False)
+    driver = (registry or default_registry()).get(run["kind"])
+    resume = started and driver.resumes(run["config"])
+    if not resume and d.exists() and any(p.name != ".lock" for p in d.iterdir()):
+        with FolderLock(d):  # a run that does not resume starts again: lock, then clear
+            for p in d.iterdir():
+                if p.name != ".lock":
+                    shutil.rmtree(p) if p.is_dir() else p.unlink()
+    driver.run(d, run["config"], progress=False, resume=resume)
     return {
         "dir": run["dir"],
         "skipped": False,

@@ -32,7 +32,8 @@ import numpy as np
 from optimizers.base import Optimizer, ReplayMismatch, check_candidates, replay
 from optimizers.registry import Registry, default_registry
 
-from .backends import BACKENDS, EnvRunner, Job, import_ray, make_backend
+from .backends import EnvRunner, Job, make_backend
+from .checks import check_backend, check_holdout
 from .evaluation import evaluate_action, holdout_seeds
 from .runfolder import (
     CHECKPOINT,
@@ -149,47 +150,6 @@ def prepare_config(
         workers=workers,
         ray_address=ray_address,
     )
-
-
-def check_backend(backend: str, workers: int) -> None:
-    """Validate a backend name and worker count (a run's or a comparison's).
-
-    :param backend: one of :data:`nao_walk_runs.backends.BACKENDS` (``ray`` is imported).
-    :param workers: episodes (or runs) at once.
-    :raises RunError: unknown backend, or a non-positive worker count.
-    :raises ImportError: ``ray`` without Ray installed.
-    """
-    if backend not in BACKENDS:
-        raise RunError(f"unknown backend {backend!r}; known: {', '.join(BACKENDS)}")
-    if backend == "ray":
-        import_ray()
-    if not is_count(workers):
-        raise RunError(f"workers must be a positive integer, got {workers!r}")
-
-
-def check_holdout(holdout: int, holdout_every: int | None) -> None:
-    """Validate held-out settings.
-
-    :raises RunError: negative count, or a non-positive period.
-    """
-    if not is_count(holdout, 0):
-        raise RunError(f"holdout must be an integer >= 0, got {holdout!r}")
-    if holdout_every is not None and not is_count(holdout_every):
-        raise RunError(f"holdout every must be a positive integer, got {holdout_every!r}")
-
-
-def check_env_kwargs(env_kwargs: Mapping[str, Any], env_id: str = ENV_ID) -> None:
-    """Build and close the env once, so bad keyword arguments fail before any file exists.
-
-    :raises RunError: the env rejects them.
-    """
-    import gymnasium as gym
-
-    try:
-        env = gym.make(env_id, **dict(env_kwargs))
-    except Exception as exc:
-        raise RunError(f"bad env kwargs {json.dumps(dict(env_kwargs))}: {exc}") from exc
-    env.close()
 
 
 class _Run:

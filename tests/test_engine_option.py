@@ -227,7 +227,7 @@ def test_task_validates_and_resolves_the_engine():
 
 
 def test_check_env_kwargs_accepts_an_engine():
-    from nao_walk_runs.driver import check_env_kwargs
+    from nao_walk_runs.checks import check_env_kwargs
 
     check_env_kwargs({**SHORT, "engine": "pybullet"})
     with pytest.raises(RunError, match=r"unknown engine 'nosuch'"):

@@ -22,18 +22,15 @@ pytest.importorskip("sb3_contrib")
 
 from baselines.sb3_residual import (  # noqa: E402
     ALGOS,
-    OBS_SCALE,
-    load_policy,
-    make_env,
     policy_act,
     prepare_residual_config,
-    run_episodes,
     run_residual_config,
 )
 from nao_walk_runs.atomic import RunError  # noqa: E402
 from nao_walk_runs.cli import main as cli  # noqa: E402
 from nao_walk_runs.driver import prepare_config  # noqa: E402
 from nao_walk_runs.evaluation import holdout_seeds  # noqa: E402
+from nao_walk_runs.policies import OBS_SCALE, load_policy, make_env, run_episodes  # noqa: E402
 from nao_walk_runs.task import holdout_seed, train_seed  # noqa: E402
 
 ENV = {"trial_seconds": 0.4}  # 20 control cycles per episode
@@ -211,7 +208,7 @@ def test_ars_init_policy_starts_from_the_saved_weights(tmp_path):
     assert "init_policy" not in cfg["options"] and rec["folder"] == str(first.resolve())
     assert len(rec["weights_sha256"]) == 64
     # the start, through the loader: the saved policy, in ARS's own weight vector too
-    from baselines.sb3_residual import ALGOS, _load_init_policy, _model_class, make_env
+    from baselines.sb3_residual import ALGOS, _load_init_policy, _model_class
 
     env = make_env(cfg["env_id"], cfg["env_kwargs"])
     o = {**ALGOS["ars"], **TINY["ars"]}
@@ -484,7 +481,7 @@ def test_compare_residual_takes_per_cycle_policies_only(tmp_path, capsys):
                   "1", "--budget", "4", "--out", str(out), "--no-progress"])  # fmt: skip
         assert rc == 2, opt
         err = error_lines(capsys.readouterr().err)
-        assert len(err) == 1 and "per-cycle policies only (sac, ppo, ars)" in err[0], err
+        assert len(err) == 1 and "known: ars, ppo, sac (per-cycle policies" in err[0], err
         assert not out.exists()
     # bad option values of an entry fail before the comparison folder exists
     out = tmp_path / "cmp"
@@ -537,7 +534,7 @@ def test_imu_phase_observation_end_to_end(tmp_path, capsys):
     the same episodes when reloaded, and nao-walk evaluate on its run folder."""
     import torch
 
-    from baselines.sb3_residual import OBSERVATIONS
+    from nao_walk_runs.policies import OBSERVATIONS
 
     out = tmp_path / "imu"
     opts = {**TINY["ars"], "delta_std": 0.5, "observation": "imu-phase"}  # moves the weights
