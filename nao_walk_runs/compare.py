@@ -47,10 +47,12 @@ from pathlib import Path
 from typing import Any
 
 from .atomic import atomic_write_json
+from .checks import check_backend, check_env_kwargs
 from .drivers import Driver, DriverRegistry, default_registry, short_env_id
 from .errors import RunError
 from .lock import FolderLock
 from .runfolder import CURVE, EXPORT_FILES, HOLDOUT, read_jsonl, read_status
+from .task import engine_of, is_count
 
 CONFIG = "compare.json"
 EVENTS = "events.jsonl"
@@ -102,8 +104,6 @@ def variant_engines(
     env_kwargs: Mapping[str, Any], variants: Mapping[str, Mapping[str, Any]]
 ) -> dict[str, str]:
     """The physics engine of each variant (its ``engine``, else the base's, else the default)."""
-    from .task import engine_of
-
     return {v: engine_of({"env_kwargs": {**env_kwargs, **kw}}) for v, kw in variants.items()}
 
 
@@ -153,29 +153,15 @@ def prepare_comparison(
     :param registry: the drivers (default :func:`nao_walk_runs.drivers.default_registry`).
     :raises RunError: any bad input.
     """
-    from .checks import check_backend
-    from .task import is_count
-
     reg = registry or default_registry()
     if not is_count(seeds):
         raise RunError(f"--seeds must be a positive integer, got {seeds!r}")
     check_backend(backend, workers)
-    variants = check_variants(variants)
-    entries = parse_entries(optimizers, variants)
-    options = _check_options(options, entries)
-    base_env = dict(env_kwargs or {})
-    full_id = _env_id(reg, env_id)
+    variants, entries, options = _check_entries(optimizers, variants, options)
+    base_env, full_id = dict(env_kwargs or {}), _env_id(reg, env_id)
     if check_env:
         _check_variant_envs(base_env, variants, full_id)
-    common = {
-        "seeds_per_candidate": seeds_per_candidate,
-        "holdout": holdout,
-        "holdout_every": holdout_every,
-        "holdout_seed": holdout_seed,
-    }
-    seed_range = range(seed_base, seed_base + seeds)
-    plan = (entries, variants, base_env, options, budget, seed_range, common)
-    return {
+    cfg = {
         "format": FORMAT,
         "entries": entries,
         "variants": variants,
@@ -186,14 +172,30 @@ def prepare_comparison(
         "seeds": seeds,
         "seed_base": seed_base,
         "budget": budget,
-        **common,
+        "seeds_per_candidate": seeds_per_candidate,
+        "holdout": holdout,
+        "holdout_every": holdout_every,
+        "holdout_seed": holdout_seed,
         "backend": backend,
         "workers": workers,
         "ray_address": ray_address,
         "argv": list(sys.argv),
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-        "runs": _plan_runs(reg, full_id, *plan),
     }
+    cfg["runs"] = _plan_runs(reg, cfg)
+    return cfg
+
+
+def _check_entries(
+    optimizers: str | Sequence[str], variants: Any, options: Any
+) -> tuple[dict[str, dict[str, Any]], list[dict], dict[str, Any]]:
+    """The variants, the entries and the per-optimizer options of a comparison, checked.
+
+    :raises RunError: bad variants, entries, or options.
+    """
+    variants = check_variants(variants)
+    entries = parse_entries(optimizers, variants)
+    return variants, entries, _check_options(options, entries)
 
 
 def _check_options(options: Any, entries: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
@@ -229,8 +231,6 @@ def _check_variant_envs(
 
     :raises RunError: a variant's env kwargs (the message names it).
     """
-    from .checks import check_env_kwargs
-
     for v, kw in variants.items():
         try:
             check_env_kwargs({**base_env, **kw}, env_id)
@@ -238,33 +238,28 @@ def _check_variant_envs(
             raise RunError(f"variant {v!r}: {exc}") from exc
 
 
-def _plan_runs(
-    registry: DriverRegistry,
-    env_id: str,
-    entries: Sequence[Mapping[str, Any]],
-    variants: Mapping[str, Mapping[str, Any]],
-    base_env: Mapping[str, Any],
-    options: Mapping[str, Any],
-    budget: int,
-    seed_range: range,
-    common: Mapping[str, Any],
-) -> list[dict[str, Any]]:
+def _plan_runs(registry: DriverRegistry, cfg: Mapping[str, Any]) -> list[dict[str, Any]]:
     """Every run of a comparison (entry x seed) with its validated config.
 
+    :param registry: the drivers.
+    :param cfg: the comparison's config (:func:`prepare_comparison`'s, without ``runs``).
     :raises RunError: an entry no driver takes, bad options of an entry, or a config
         its driver rejects (the message names the entry).
     """
+    keys = ("seeds_per_candidate", "holdout", "holdout_every", "holdout_seed")
+    common = {k: cfg[k] for k in keys}
+    seeds = range(int(cfg["seed_base"]), int(cfg["seed_base"]) + int(cfg["seeds"]))
     runs = []
-    for e in entries:
-        ekw = {**base_env, **variants[e["variant"]]}
-        opts = options.get(e["optimizer"], {})
+    for e in cfg["entries"]:
+        ekw = {**cfg["env_kwargs"], **cfg["variants"][e["variant"]]}
+        opts = cfg["options"].get(e["optimizer"], {})
         if not isinstance(opts, Mapping):
             raise RunError(f"--options for {e['optimizer']} must be a JSON object")
         try:
-            driver = registry.for_entry(e["optimizer"], env_id)
+            driver = registry.for_entry(e["optimizer"], cfg["env_id"])
         except RunError as exc:
             raise RunError(f"entry {e['name']}: {exc}") from exc
-        for s in seed_range:
+        for s in seeds:
             runs.append(
                 {
                     "entry": e["name"],
@@ -273,7 +268,7 @@ def _plan_runs(
                     "seed": s,
                     "kind": driver.kind,
                     "dir": f"runs/{e['name']}/seed{s}",
-                    "config": _run_config(driver, e, s, ekw, opts, budget, common),
+                    "config": _run_config(driver, e, s, ekw, opts, cfg["budget"], common),
                 }
             )
     return runs
@@ -519,8 +514,6 @@ def _complete(d: Path) -> bool:
 
 def collect_runs(out: Path, cfg: Mapping[str, Any]) -> list[dict[str, Any]]:
     """Per-run data for :func:`nao_walk_runs.compare_report.write_report`."""
-    from .task import engine_of
-
     rows = []
     for r in cfg["runs"]:
         d = Path(out) / r["dir"]

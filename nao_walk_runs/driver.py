@@ -272,19 +272,7 @@ def _run(
             pbar.close()
     elapsed = time.time() - t0
     ordered = [st.records[i] for i in sorted(st.records)]
-    extra = {
-        "trials": len(ordered),
-        "episodes": st.episodes,
-        "budget (episodes)": cfg["budget"],
-        "seeds per candidate": st.k,
-        "ended before budget": st.episodes + st.k <= int(cfg["budget"]),
-        "wall time of this session (s)": round(elapsed, 1),
-        "wall time in total (s)": round(wall_before + elapsed, 1),
-        "backend": run["backend"]
-        if run["backend"] == "serial"
-        else f"{run['backend']} x {run['workers']}",
-        **opt.report(),
-    }
+    extra = _summary_lines(st, run, elapsed, wall_before)
     best = _write_best(st)
     folder.write_reports(cfg, ordered, st.holdout, best, extra)
     (folder.dir / PARTIAL).unlink(missing_ok=True)  # empty once the run is complete
@@ -295,6 +283,32 @@ def _run(
         "episodes": st.episodes,
         "wall_time_s": elapsed,
         "extra": extra,
+    }
+
+
+def _summary_lines(
+    st: _Run, run: Mapping[str, Any], elapsed: float, wall_before: float
+) -> dict[str, Any]:
+    """The lines a finished run adds to its ``summary.md`` (and returns as ``extra``).
+
+    :param st: the run's state.
+    :param run: its config with this session's backend settings.
+    :param elapsed: this session's wall time (s).
+    :param wall_before: the wall time of the sessions before it (s).
+    """
+    budget = int(st.cfg["budget"])
+    return {
+        "trials": len(st.records),
+        "episodes": st.episodes,
+        "budget (episodes)": st.cfg["budget"],
+        "seeds per candidate": st.k,
+        "ended before budget": st.episodes + st.k <= budget,
+        "wall time of this session (s)": round(elapsed, 1),
+        "wall time in total (s)": round(wall_before + elapsed, 1),
+        "backend": run["backend"]
+        if run["backend"] == "serial"
+        else f"{run['backend']} x {run['workers']}",
+        **st.opt.report(),
     }
 
 

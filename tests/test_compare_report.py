@@ -1,4 +1,4 @@
-"""Tests of nao_walk_runs.compare_report on synthetic runs (no simulator)."""
+"""nao_walk_runs.compare_report and nao_walk_runs.stats on synthetic runs (no simulator)."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ import pytest
 from scipy.stats import mannwhitneyu
 
 from nao_walk_runs import compare_report as cr
+from nao_walk_runs import stats
 
 FILES = {"distance.png", "success.png", "ecdf.png", "table.csv", "report.md"}
 
@@ -143,16 +144,16 @@ def test_table_quartiles_equal_numpy(report) -> None:
 
 def test_ecdf_by_hand(report) -> None:
     out, res = report
-    runs = cr._group(_runs())
-    tg = cr.DEFAULT_TARGETS
+    runs = stats.group_by_entry(_runs())
+    tg = stats.DEFAULT_TARGETS
     assert len(tg) == 10
     # A: 1/10 at 100, 6/10 at 200, 8/10 at 300 for every seed
     assert res["ecdf"]["es@full"] == {
         "episodes": [100.0, 200.0, 300.0],
         "fraction": [0.1, 0.6, 0.8],
     }
-    assert cr.ecdf_at(runs["es@full"], tg, 99) == 0.0
-    assert cr.ecdf_at(runs["es@full"], tg, 250) == pytest.approx(0.6)
+    assert stats.ecdf_at(runs["es@full"], tg, 99) == 0.0
+    assert stats.ecdf_at(runs["es@full"], tg, 250) == pytest.approx(0.6)
     # B: 5 of 6 runs reach 1 of 10 targets at 300 -> 5/60
     assert res["ecdf"]["sb3@ppo"]["fraction"][-1] == pytest.approx(5 / 60)
     table = _read_csv(out / "table.csv")
@@ -162,17 +163,17 @@ def test_ecdf_by_hand(report) -> None:
     assert _fl(table["cma@one"]["targets_reached_frac"]) == pytest.approx(0.4)
     assert res["ecdf"]["rand@none"] == {"episodes": [], "fraction": []}
     # custom targets
-    assert cr.reach_episodes(runs["es@full"][0], [(0.9, 4.0), (0.99, 0.0)]) == [300.0, math.inf]
+    assert stats.reach_episodes(runs["es@full"][0], [(0.9, 4.0), (0.99, 0.0)]) == [300.0, math.inf]
 
 
 def test_step_function_on_different_grids() -> None:
-    runs = cr._group(_runs())
+    runs = stats.group_by_entry(_runs())
     b0 = runs["sb3@ppo"][0]
-    assert math.isnan(cr.step_value(b0, 149, "distance_mean_m"))
-    assert cr.step_value(b0, 150, "distance_mean_m") == 0.5
-    assert cr.step_value(b0, 299, "distance_mean_m") == 0.5
-    assert cr.step_value(b0, 1000, "distance_mean_m") == B_FINAL[0]
-    xs, med, lo, hi, n = cr.curve_quantiles(runs["es@full"] + runs["sb3@ppo"], "distance_mean_m")
+    assert math.isnan(stats.step_value(b0, 149, "distance_mean_m"))
+    assert stats.step_value(b0, 150, "distance_mean_m") == 0.5
+    assert stats.step_value(b0, 299, "distance_mean_m") == 0.5
+    assert stats.step_value(b0, 1000, "distance_mean_m") == B_FINAL[0]
+    xs, med, lo, hi, n = stats.curve_quantiles(runs["es@full"] + runs["sb3@ppo"], "distance_mean_m")
     assert xs.tolist() == [100, 150, 200, 300]
     assert n.tolist() == [6, 12, 12, 12]
     at150 = [1.5 + 0.01 * k for k in range(6)] + [0.5] * 5 + [B_RUNNING]
@@ -202,7 +203,7 @@ def test_pairwise_equals_scipy_and_is_significant(report) -> None:
         if key != ("es@full", "sb3@ppo"):
             assert not p["tested"] and p["p"] is None and "fewer than 2" in p["reason"]
     # bootstrap is reproducible
-    again = cr.bootstrap_median_diff_ci(A_FINAL, b_final)
+    again = stats.bootstrap_median_diff_ci(A_FINAL, b_final)
     assert again == (ab["ci_low_m"], ab["ci_high_m"])
 
 
@@ -229,18 +230,18 @@ def test_report_md_flags(report) -> None:
 
 
 def test_holm_known_decisions() -> None:
-    adj, rej = cr.holm([0.01, 0.04, 0.03, 0.005])
+    adj, rej = stats.holm([0.01, 0.04, 0.03, 0.005])
     assert adj == pytest.approx([0.03, 0.06, 0.06, 0.02])
     assert rej == [True, False, False, True]
-    assert cr.holm([]) == ([], [])
-    adj, rej = cr.holm([0.2, 0.01], alpha=0.05)
+    assert stats.holm([]) == ([], [])
+    adj, rej = stats.holm([0.2, 0.01], alpha=0.05)
     assert adj == pytest.approx([0.2, 0.02]) and rej == [False, True]
 
 
 def test_min_attainable_p() -> None:
-    assert cr.min_two_sided_p(5, 5) == pytest.approx(2 / 252)
-    assert cr.min_two_sided_p(3, 3) == pytest.approx(0.1)
-    assert cr.min_two_sided_p(1, 1) == 1.0
+    assert stats.min_two_sided_p(5, 5) == pytest.approx(2 / 252)
+    assert stats.min_two_sided_p(3, 3) == pytest.approx(0.1)
+    assert stats.min_two_sided_p(1, 1) == 1.0
     # the exact test attains it for fully separated samples
     p = mannwhitneyu([1, 2, 3, 4, 5], [6, 7, 8, 9, 10], method="exact").pvalue
     assert p == pytest.approx(2 / 252)
@@ -267,3 +268,26 @@ def test_identical_samples_and_single_entry(tmp_path: Path) -> None:
     res = cr.write_report(tmp_path / "empty", [_run("z@c", 0, [], complete=False)])
     assert res["rows"][0]["distance_median_m"] is None and res["n_in_progress"] == 1
     json.dumps(res, allow_nan=False)
+
+
+#: The percentile bootstrap CIs of nao-walk 0.1's own resampling code (replaced by
+#: scipy.stats.bootstrap), at the default settings and at 999 resamples, seed 3, 90 %.
+BOOTSTRAP_01 = [
+    ([5.1, 4.8, 5.5, 6.0, 4.9], [3.0, 3.5, 2.9, 4.1, 3.3], (1.0, 2.7), (1.3, 2.5)),
+    ([1.0, 2.0, 3.0], [2.0, 3.0, 4.0], (-3.0, 1.0), (-3.0, 1.0)),
+    (
+        [0.31, 2.4, 1.7, 0.9, 2.2, 1.1, 3.05],
+        [0.2, 0.25, 1.9, 0.4],
+        (-0.25, 2.15),
+        (-0.175, 2.075),
+    ),
+    ([7.2, 6.1, 6.5, 7.0, 6.8, 5.9], [1.2, 1.5, 0.9, 2.2, 1.8, 1.1], (4.45, 5.85), (4.5, 5.8)),
+]
+
+
+@pytest.mark.parametrize(("a", "b", "default", "other"), BOOTSTRAP_01)
+def test_scipy_bootstrap_gives_the_cis_of_the_hand_written_one(a, b, default, other) -> None:
+    """The same draws from the same seed: 0.1's ends, up to the last bit of interpolation."""
+    assert stats.bootstrap_median_diff_ci(a, b) == pytest.approx(default, rel=1e-12, abs=1e-12)
+    ci = stats.bootstrap_median_diff_ci(a, b, resamples=999, seed=3, level=0.9)
+    assert ci == pytest.approx(other, rel=1e-12, abs=1e-12)

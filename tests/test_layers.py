@@ -54,6 +54,6 @@ def test_importing_every_module_loads_no_driver_and_no_torch():
     )  # fmt: skip
     assert r.returncode == 0, r.stderr
     res = json.loads(r.stdout.splitlines()[-1])
-    for name in ("policies", "drivers", "compare", "checks", "cli"):
+    for name in ("policies", "drivers", "compare", "stats", "checks", "cli"):
         assert f"nao_walk_runs.{name}" in res["modules"], name
     assert res["loaded"] == []
