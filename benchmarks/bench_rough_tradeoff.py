@@ -19,7 +19,7 @@ import json
 import numpy as np
 
 from nao_walk_env.params import PARAM_INDEX, decode, encode
-from nao_walk_runs.cli import _load_best
+from nao_walk_runs.cli.common import load_gait
 from nao_walk_runs.conditions import controller_kwargs, gait_card
 
 GRID = (0.02, 0.03, 0.04, 0.05, 0.06, 0.08, 0.10, 0.12)
@@ -34,7 +34,7 @@ def main() -> None:
     ap.add_argument("--grid", default=",".join(str(a) for a in GRID), help="alpha_max values (m)")
     ap.add_argument("--json", help="also write the rows here")
     args = ap.parse_args()
-    best = _load_best(args.gait)
+    best = load_gait(args.gait)
     kw = controller_kwargs(best.get("env_kwargs"))
     phys = decode(np.asarray(best["normalized"], dtype=np.float32))
     i = PARAM_INDEX["alpha_max"]

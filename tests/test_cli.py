@@ -54,7 +54,10 @@ def test_optimizers_lists_builtins_with_options(capsys):
         (["--backend", "gpu"], "unknown backend 'gpu'"),
         (["--env-kwargs", "{bad json"], "--env-kwargs is not valid JSON"),
         (["--env-kwargs", "[1, 2]"], "--env-kwargs must be a JSON object"),
-        (["--env-kwargs", "lava"], "--env-kwargs is not valid JSON"),
+        (
+            ["--env-kwargs", "lava"],
+            "--env-kwargs 'lava' is neither a preset (flat, robust, rough) nor a JSON object",
+        ),
         (["--env-kwargs", '{"preset": "lava"}'], "unknown preset 'lava'; known: flat, robust"),
         (["--env-kwargs", '{"terrain": "lava"}'], "bad env kwargs"),
         (["--env-kwargs", '{"no_such_kwarg": 1}'], "bad env kwargs"),
@@ -112,7 +115,10 @@ def test_optimize_refuses_non_empty_out_and_bad_resume(capsys, tmp_path):
 
 def test_unknown_subcommand_and_replay_evaluate_bad_files(capsys, tmp_path):
     _error(capsys, ["fly"])
-    assert "no such file" in _error(capsys, ["replay", str(tmp_path / "best.json"), "--gif", "a"])
+    line = _error(capsys, ["replay", str(tmp_path / "best.json"), "--gif", "a"])
+    assert line.endswith("best.json: neither a gait name (default, fast, rough, rough-ext) nor a "
+                         "best.json file or run folder")  # fmt: skip
+    assert "no such file (the run has no result yet)" in _error(capsys, ["evaluate", str(tmp_path)])
     corrupt = tmp_path / "best.json"
     corrupt.write_text('{"normalized": [1, 2]}')
     assert "corrupt" in _error(capsys, ["evaluate", str(corrupt)])
@@ -124,6 +130,43 @@ def test_unknown_subcommand_and_replay_evaluate_bad_files(capsys, tmp_path):
         capsys, ["evaluate", "default", "--env-kwargs", '{"terrain": "lava"}']
     )
     assert sorted(p.name for p in tmp_path.iterdir()) == ["best.json"]
+
+
+def test_an_unknown_gait_names_the_gaits(capsys):
+    import nao_walk_env
+
+    line = _error(capsys, ["evaluate", "nosuch-gait"])
+    names = ", ".join(nao_walk_env.GAITS)
+    assert line == (
+        f"nao-walk: error: nosuch-gait: neither a gait name ({names}) nor a best.json file "
+        "or run folder"
+    )
+    assert "neither a gait name" in _error(capsys, ["card", "default", "nosuch-gait"])
+
+
+def test_version_from_the_package_metadata(capsys):
+    import configparser
+    from importlib import metadata
+
+    assert main(["--version"]) == 0
+    cfg = configparser.ConfigParser()
+    cfg.read(REPO / "setup.cfg")
+    assert capsys.readouterr().out == f"nao-walk {metadata.version('nao-walk')}\n"
+    assert metadata.version("nao-walk") == cfg["metadata"]["version"]
+
+
+@pytest.mark.parametrize(
+    "command",
+    [[], ["optimize"], ["compare"], ["report"], ["optimizers"], ["replay"], ["evaluate"], ["card"]],
+)
+def test_help_is_plain_text_and_describes_the_command(capsys, command):
+    assert main([*command, "--help"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"usage: nao-walk {command[0] if command else ''}".rstrip())
+    description = out.split("\n\n")[1]
+    assert len(description) > 30, out
+    for markup in ("``", ":func:", ":mod:", ":data:", ":class:", "GAITS)"):
+        assert markup not in out, (markup, out)
 
 
 @pytest.fixture(scope="module")
@@ -296,4 +339,5 @@ def test_optimize_starts_from_x0_a_gait_or_a_runs_best(tmp_path, capsys):
     line = _error(capsys, bad)
     assert "start point must be 17 finite numbers in [-1, 1]" in line
     assert not (tmp_path / "r3").exists()
-    assert "no such file" in _error(capsys, [*argv, "--x0", "nope", "--out", str(tmp_path / "r4")])
+    line = _error(capsys, [*argv, "--x0", "nope", "--out", str(tmp_path / "r4")])
+    assert "nope: neither a gait name (default, fast," in line

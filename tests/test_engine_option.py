@@ -237,11 +237,11 @@ def test_check_env_kwargs_accepts_an_engine():
 def test_a_best_json_recording_another_engine_is_judged_on_it(tmp_path):
     """A run whose engine was the default then (so not in its env kwargs) keeps it
     when the default changes."""
-    from nao_walk_runs import cli
+    from nao_walk_runs.cli.common import load_gait
 
     best = {"normalized": [0.0] * 17, "env_kwargs": dict(SHORT), "engine": "mujoco"}
     p = tmp_path / "best.json"
     p.write_text(json.dumps(best))
-    assert cli._load_best(str(p))["env_kwargs"] == {**SHORT, "engine": "mujoco"}
+    assert load_gait(str(p))["env_kwargs"] == {**SHORT, "engine": "mujoco"}
     p.write_text(json.dumps({**best, "engine": DEFAULT_ENGINE}))
-    assert cli._load_best(str(p))["env_kwargs"] == SHORT
+    assert load_gait(str(p))["env_kwargs"] == SHORT

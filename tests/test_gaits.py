@@ -46,7 +46,7 @@ def test_each_gait_is_its_runs_recommendation(name):
 
 @pytest.mark.parametrize("name", sorted(GAITS))
 def test_names_resolve_everywhere(name):
-    from nao_walk_runs.cli import _load_best
+    from nao_walk_runs.cli.common import load_gait as _load_best
 
     assert np.array_equal(resolve_gait(name), GAITS[name])
     best = _load_best(name)
@@ -58,7 +58,7 @@ def test_names_resolve_everywhere(name):
 @pytest.mark.parametrize("name", sorted(GAITS))
 def test_each_search_start_is_shipped(name):
     """``--x0 docs/results/<name>/start.json`` gives the run's recorded start."""
-    from nao_walk_runs.cli import _load_best
+    from nao_walk_runs.cli.common import load_gait as _load_best
 
     cfg = json.loads((RESULTS / name / "config.json").read_text())
     assert _load_best(str(RESULTS / name / "start.json"))["normalized"] == cfg["x0"]

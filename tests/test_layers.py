@@ -30,7 +30,7 @@ def _imported_names(path: Path) -> list[tuple[int, str]]:
 def test_no_import_of_the_drivers_in_the_run_machinery():
     """Lazy imports inside functions included: an import the next test cannot see."""
     files = sorted(RUNS.rglob("*.py"))
-    assert RUNS / "policies.py" in files and RUNS / "cli.py" in files
+    assert RUNS / "policies.py" in files and RUNS / "cli" / "__init__.py" in files
     bad = [
         f"{p.relative_to(REPO)}:{line}: {name}"
         for p in files
@@ -54,6 +54,6 @@ def test_importing_every_module_loads_no_driver_and_no_torch():
     )  # fmt: skip
     assert r.returncode == 0, r.stderr
     res = json.loads(r.stdout.splitlines()[-1])
-    for name in ("policies", "drivers", "compare", "stats", "checks", "cli"):
+    for name in ("policies", "drivers", "compare", "stats", "checks", "cli", "cli.evaluate"):
         assert f"nao_walk_runs.{name}" in res["modules"], name
     assert res["loaded"] == []

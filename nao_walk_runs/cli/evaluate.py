@@ -1,0 +1,250 @@
+"""``nao-walk evaluate`` and ``card``: gaits and policies judged on held-out reset seeds."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..atomic import atomic_write_json, atomic_write_text
+from ..policies import policy_folder
+from .common import (
+    CliError,
+    check_backend_name,
+    check_env,
+    engine_arg,
+    engine_name,
+    gait_names,
+    judge_kwargs,
+    load_gait,
+    load_trained_policy,
+)
+
+
+def evaluate(
+    action: np.ndarray,
+    env_kwargs: dict[str, Any],
+    episodes: int,
+    seed: int = 0,
+    backend: str = "process",
+    workers: int = 2,
+) -> dict[str, Any]:
+    """Run a gait over ``episodes`` held-out reset seeds and summarize.
+
+    The seeds are :func:`nao_walk_runs.task.holdout_seed` ``(seed, j)``: odd,
+    so never a training seed, and the same as a run's held-out evaluation
+    with ``holdout_seed`` = ``seed``.
+
+    :param action: normalized parameters (17,).
+    :param env_kwargs: env keyword arguments (terrain, pushes, reset noise, engine...).
+        The held-out seeds do not depend on them: on another engine, the same seeds.
+    :param episodes: number of reset seeds.
+    :param seed: evaluation seed.
+    :param backend: evaluation backend name.
+    :param workers: workers of the backend.
+    :return: success rate (no fall), distance and speed mean and std, per-episode rows.
+    """
+    from ..evaluation import evaluate_action, holdout_seeds
+    from ..task import engine_of
+
+    res = evaluate_action(
+        action, env_kwargs, holdout_seeds(seed, episodes), backend_name=backend, workers=workers
+    )
+    engine = engine_of({"env_kwargs": env_kwargs})
+    return {"seed": seed, "env_kwargs": env_kwargs, "engine": engine, **res}
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    """``nao-walk evaluate BEST.json|RUN|GAIT``: the figures over held-out reset seeds.
+
+    :param args: the parsed command line.
+    :return: 0.
+    """
+    if args.episodes < 1:
+        raise CliError("--episodes must be >= 1")
+    folder = policy_folder(args.best)
+    if folder is not None:
+        return _evaluate_policy(args, folder)
+    best = load_gait(args.best)
+    check_backend_name(args.backend)
+    env_kwargs = judge_kwargs(best.get("env_kwargs"), args)
+    check_env(env_kwargs)
+    if args.backend == "ray":
+        from ..backends import import_ray
+
+        try:
+            import_ray()
+        except ImportError as exc:
+            raise CliError(str(exc)) from exc
+    res = evaluate(
+        np.asarray(best["normalized"]),
+        env_kwargs,
+        args.episodes,
+        args.seed,
+        args.backend,
+        args.workers,
+    )
+    _print_eval(res, env_kwargs)
+    if args.json:
+        atomic_write_json(Path(args.json), res)
+        print(f"wrote {args.json}")
+    return 0
+
+
+def _evaluate_policy(args: argparse.Namespace, folder: Path) -> int:
+    """``nao-walk evaluate RUN`` for a trained per-cycle policy (serial, in this process).
+
+    :param args: the parsed command line.
+    :param folder: the policy's run folder.
+    :return: 0.
+    """
+    from ..evaluation import holdout_seeds, report
+    from ..policies import make_env, observation, run_episodes
+
+    meta, act = load_trained_policy(folder)
+    env_kwargs = judge_kwargs(meta["env_kwargs"], args)
+    try:
+        env = make_env(meta["env_id"], env_kwargs, observation(meta))
+    except (TypeError, ValueError) as exc:
+        raise CliError(f"bad env kwargs {json.dumps(env_kwargs)}: {exc}") from exc
+    seeds = holdout_seeds(args.seed, args.episodes)
+    res = {
+        "seed": args.seed,
+        "env_kwargs": env_kwargs,
+        "engine": engine_name(env_kwargs),
+        "policy": str(folder),
+        **report(seeds, run_episodes(act, env, seeds)),
+    }
+    env.close()
+    _print_eval(res, env_kwargs)
+    if args.json:
+        atomic_write_json(Path(args.json), res)
+        print(f"wrote {args.json}")
+    return 0
+
+
+def _print_eval(res: dict[str, Any], env_kwargs: dict[str, Any]) -> None:
+    """Print an evaluation's figures.
+
+    :param res: the evaluation (``success_rate``, ``distance_mean_m``...).
+    :param env_kwargs: the env kwargs it ran with.
+    """
+    print(f"episodes {res['episodes']}, env kwargs {json.dumps(env_kwargs)}")
+    print(f"held-out seeds of --seed {res['seed']}, judged on {engine_name(env_kwargs)}")
+    print(f"success rate (no fall): {res['success_rate']:.0%} ({res['falls']} falls)")
+    print(f"distance: {res['distance_mean_m']:.3f} +- {res['distance_std_m']:.3f} m")
+    print(f"speed:    {res['speed_mean_mps']:.3f} +- {res['speed_std_mps']:.3f} m/s")
+    print(f"|drift|:  {res['abs_drift_mean_m']:.3f} m")
+
+
+def cmd_card(args: argparse.Namespace) -> int:
+    """``nao-walk card GAIT|best.json ...``: each gait under every test condition.
+
+    :param args: the parsed command line.
+    :return: 0.
+    """
+    from ..conditions import CONDITIONS, card_rows, check_conditions, controller_kwargs, gait_card
+
+    if args.episodes < 1:
+        raise CliError("--episodes must be >= 1")
+    check_backend_name(args.backend)
+    conditions = args.conditions.split(",") if args.conditions is not None else list(CONDITIONS)
+    try:
+        names = check_conditions([c for c in conditions if c])
+    except ValueError as exc:
+        raise CliError(str(exc)) from exc
+    gaits = []
+    for g in args.gaits:  # check every input before the first episode
+        best = load_gait(g)
+        # a run's best.json carries its training distribution: keep the controller
+        # only, and the engine (--engine overrides it)
+        own = best.get("env_kwargs") or {}
+        kw = controller_kwargs(own)
+        if args.engine or own.get("engine"):
+            kw["engine"] = args.engine or own["engine"]
+        check_env(kw)
+        gaits.append((g, np.asarray(best["normalized"]), kw))
+    out: dict[str, Any] = {"episodes": args.episodes, "seed": args.seed, "gaits": {}}
+    lines = [
+        f"Held-out seeds: --seed {args.seed}, {args.episodes} episodes per condition "
+        "(the same on every engine).",
+        "",
+    ]
+    for g, x, kw in gaits:
+        card = gait_card(
+            x, kw, names, args.episodes, args.seed, backend=args.backend, workers=args.workers
+        )
+        engine = engine_name(kw)
+        out["gaits"][g] = {
+            "normalized": [float(v) for v in x],
+            "env_kwargs": kw,
+            "engine": engine,
+            "card": card,
+        }
+        shown = {k: v for k, v in kw.items() if k != "engine"}
+        block = [f"### {g}" + (f" ({json.dumps(shown)})" if shown else ""), ""]
+        block += [f"Judged on {engine}.", "", *card_rows(card), ""]
+        lines += block
+        print("\n".join(block), flush=True)
+    if args.json:
+        atomic_write_json(Path(args.json), out)
+        print(f"wrote {args.json}")
+    if args.md:
+        atomic_write_text(Path(args.md), "\n".join(lines))
+        print(f"wrote {args.md}")
+    return 0
+
+
+def add_parsers(sub: Any) -> None:
+    """Add the parsers of ``nao-walk evaluate`` and ``card``.
+
+    :param sub: the subparsers of ``nao-walk``.
+    """
+    from ..conditions import CONDITIONS
+
+    what = "success rate, distance and speed over reset seeds"
+    e = sub.add_parser(
+        "evaluate",
+        help=what,
+        description=f"The {what} no search used: a gait, a run's result or a trained policy.",
+    )
+    e.add_argument(
+        "best",
+        help=f"a gait name ({gait_names()}), or a run's best.json or folder (a trained "
+        "policy's too)",
+    )
+    e.add_argument("--episodes", type=int, default=20, help="number of reset seeds")
+    e.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="evaluation seed (0: the held-out seeds of runs with holdout seed 0)",
+    )
+    e.add_argument("--env-kwargs", help="override env keyword arguments (JSON object)")
+    engine_arg(e, "that judges (overrides the gait's or run's; the same held-out seeds)")
+    e.add_argument("--backend", default="process", help="serial | process | ray")
+    e.add_argument("--workers", type=int, default=2, help="workers")
+    e.add_argument("--json", help="also write the figures to this JSON file")
+    e.set_defaults(func=cmd_evaluate)
+
+    what = "gaits under every test condition, on held-out seeds"
+    cd = sub.add_parser("card", help=what, description=f"The card of {what}.")
+    cd.add_argument(
+        "gaits", nargs="+", help=f"gait names ({gait_names()}), or best.json files or run folders"
+    )
+    cd.add_argument(
+        "--conditions",
+        default=None,
+        help=f"comma-separated condition names (default: all: {','.join(CONDITIONS)})",
+    )
+    cd.add_argument("--episodes", type=int, default=20, help="held-out episodes per condition")
+    cd.add_argument("--seed", type=int, default=123, help="evaluation seed (123)")
+    engine_arg(cd, "that judges (overrides each gait's; the same held-out seeds)")
+    cd.add_argument("--backend", default="process", help="serial | process | ray")
+    cd.add_argument("--workers", type=int, default=2, help="workers")
+    cd.add_argument("--json", help="also write the figures to this JSON file")
+    cd.add_argument("--md", help="also write the cards as markdown to this file")
+    cd.set_defaults(func=cmd_card)
