@@ -11,7 +11,7 @@ a held-out episode is walked and in what a saved policy holds. The rest is here:
 - the state of a run (:class:`SB3Run`): its trials, the held-out evaluations
   (when due, the final one reusing the last when nothing was learned since,
   the ``holdout.jsonl`` record, ``policy.pt``) and the end of the run
-  (``best.json``, reports, ``status.json``);
+  (``best.json``, the summary, ``status.json``);
 - the torch state dict of a policy (:func:`save_weights`, never a pickle);
 - the command line (:func:`parse_cli`, :func:`cli_inputs`, :func:`holdout_args`,
   :func:`cli_main`).
@@ -43,7 +43,7 @@ EXTRA_VERSIONS = ("stable-baselines3", "sb3-contrib", "torch")
 
 #: A held-out walk: ``(env, reset seeds) -> (normalized, physical, report)``, where
 #: ``normalized`` / ``physical`` are the candidate the record names and ``report``
-#: is :func:`nao_walk_runs.evaluation.report`'s.
+#: is :func:`nao_walk_runs.evaluation.evaluation_record`'s.
 Walk = Callable[[Any, list[int]], tuple[Sequence[float], Mapping[str, float], dict[str, Any]]]
 
 
@@ -353,7 +353,7 @@ class SB3Run:
         return {k: v for k, v in self.holdout[-1].items() if k not in ("normalized", "physical")}
 
     def finish(self, best: dict[str, Any], extra: Mapping[str, Any], wall: float) -> dict[str, Any]:
-        """Write ``best.json``, the reports and ``status.json``; drop the journal; unlock.
+        """Write ``best.json``, the summary and ``status.json``; drop the journal; unlock.
 
         :param best: the ``best.json`` content.
         :param extra: more lines of the summary.
@@ -362,7 +362,7 @@ class SB3Run:
         """
         folder = self.run_folder
         folder.write_best(best)
-        folder.write_reports(self.cfg, self.records, self.holdout, best, dict(extra))
+        folder.write_summary(self.cfg, self.records, self.holdout, best, dict(extra))
         (folder.dir / PARTIAL).unlink(missing_ok=True)
         folder.write_status(
             {

@@ -61,7 +61,7 @@ from nao_walk_runs.atomic import atomic_write_bytes, atomic_write_json
 from nao_walk_runs.checks import check_env_kwargs
 from nao_walk_runs.drivers import Driver
 from nao_walk_runs.errors import RunError
-from nao_walk_runs.evaluation import report
+from nao_walk_runs.evaluation import evaluation_record
 from nao_walk_runs.policies import (
     OBS_SCALE,
     OBSERVATIONS,
@@ -405,7 +405,11 @@ def run_residual_config(
 
     def walk(eval_env: Any, seeds: list[int]) -> tuple[Any, dict[str, float], dict[str, Any]]:
         """The deterministic policy on the held-out seeds; the record names the base gait."""
-        return base, phys, report(seeds, run_episodes(policy_act(model), eval_env, seeds))
+        return (
+            base,
+            phys,
+            evaluation_record(seeds, run_episodes(policy_act(model), eval_env, seeds)),
+        )
 
     run = SB3Run(
         cfg,

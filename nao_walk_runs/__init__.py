@@ -1,8 +1,11 @@
 """The run machinery of nao-walk: the walking task, evaluation backends, run folders,
-held-out evaluation, comparisons, reports and the ``nao-walk`` CLI.
+held-out evaluation, run summaries, comparisons and their reports, the drivers' registry,
+trained policies' deployment and the ``nao-walk`` CLI.
 
 Layering: this package uses both :mod:`nao_walk_env` (the env) and
-:mod:`optimizers` (the env-agnostic optimizer core); neither imports it.
+:mod:`optimizers` (the env-agnostic optimizer core); neither imports it. The
+drivers (:mod:`baselines`) use it and register themselves
+(:mod:`nao_walk_runs.drivers`); it never imports them.
 """
 
 import warnings

@@ -1,4 +1,4 @@
-"""Atomic file writes shared by every writer of nao-walk (run folders, comparisons, videos).
+"""Atomic file writes shared by every writer of nao-walk (run folders, comparisons, figures).
 
 Every whole-file write goes to a temporary file in the destination's folder,
 is fsynced, given the mode a plain ``open`` would give (0666 less the umask),
@@ -66,6 +66,27 @@ def atomic_write_json(path: Path, obj: Any) -> None:
     :param obj: JSON-serializable object.
     """
     atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=False, allow_nan=False) + "\n")
+
+
+def save_figure(fig: Any, path: Path) -> None:
+    """Save a matplotlib figure atomically as PNG and close it.
+
+    :param fig: the figure.
+    :param path: the PNG to (re)write.
+    """
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, format="png")
+        share_mode(tmp)
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        if os.path.exists(tmp):
+            os.unlink(tmp)
 
 
 def read_jsonl(path: Path) -> tuple[list[dict[str, Any]], bool]:

@@ -28,8 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from .atomic import atomic_write_text
-from .reports import save_figure
+from .atomic import atomic_write_text, save_figure
 from .stats import (
     ALPHA,
     BOOTSTRAP_RESAMPLES,

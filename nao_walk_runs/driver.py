@@ -274,7 +274,7 @@ def _run(
     ordered = [st.records[i] for i in sorted(st.records)]
     extra = _summary_lines(st, run, elapsed, wall_before)
     best = _write_best(st)
-    folder.write_reports(cfg, ordered, st.holdout, best, extra)
+    folder.write_summary(cfg, ordered, st.holdout, best, extra)
     (folder.dir / PARTIAL).unlink(missing_ok=True)  # empty once the run is complete
     status(True)
     return {

@@ -29,8 +29,17 @@ def episode_row(reset_seed: int, reward: float, info: Mapping[str, Any]) -> dict
     }
 
 
-def report(seeds: Sequence[int], episodes: Sequence[tuple[float, Mapping[str, Any]]]) -> dict:
-    """Summary figures plus per-episode rows."""
+def evaluation_record(
+    seeds: Sequence[int], episodes: Sequence[tuple[float, Mapping[str, Any]]]
+) -> dict[str, Any]:
+    """An evaluation's record: its summary figures plus per-episode rows.
+
+    What a held-out evaluation logs (``holdout.jsonl``) and ``nao-walk evaluate
+    --json`` writes.
+
+    :param seeds: the reset seeds.
+    :param episodes: ``(reward, info)`` of each, in order.
+    """
     return {
         **summarize(episodes),
         "per_episode": [episode_row(s, r, i) for s, (r, i) in zip(seeds, episodes, strict=True)],
@@ -68,7 +77,7 @@ def evaluate_action(
         runner = EnvRunner(dict(env_kwargs), env_id)
         with make_backend(backend_name, runner, workers, ray_address=ray_address) as be:
             results = be.run(jobs)
-    return report(seeds, [(r.reward, r.info) for r in results])
+    return evaluation_record(seeds, [(r.reward, r.info) for r in results])
 
 
 def evaluate_policy(
@@ -87,4 +96,4 @@ def evaluate_policy(
         obs, _ = env.reset(seed=int(s))
         _, reward, _, _, info = env.step(np.asarray(act(obs), dtype=np.float32))
         eps.append((float(reward), dict(info)))
-    return report(seeds, eps)
+    return evaluation_record(seeds, eps)

@@ -365,7 +365,7 @@ class RunFolder:
         """Atomically write ``status.json``."""
         atomic_write_json(self.dir / STATUS, dict(status))
 
-    def write_reports(
+    def write_summary(
         self,
         config: Mapping[str, Any],
         records: list[dict[str, Any]],
@@ -374,7 +374,7 @@ class RunFolder:
         extra: Mapping[str, Any],
     ) -> None:
         """Write ``curve.png`` and ``summary.md``."""
-        from .reports import curve_png, summary_md
+        from .run_summary import curve_png, summary_md
 
         curve_png(self.dir / CURVE, records, holdout, title=str(config.get("optimizer", "")))
         atomic_write_text(self.dir / SUMMARY, summary_md(config, records, holdout, best, extra))

@@ -23,7 +23,7 @@ from conftest import (
 
 from nao_walk_runs.cli import main
 from nao_walk_runs.driver import prepare_config, run_optimization
-from nao_walk_runs.reports import holdout_line
+from nao_walk_runs.run_summary import holdout_line
 from nao_walk_runs.runfolder import (
     BEST,
     CHECKPOINT,

@@ -101,7 +101,7 @@ def _evaluate_policy(args: argparse.Namespace, folder: Path) -> int:
     :param folder: the policy's run folder.
     :return: 0.
     """
-    from ..evaluation import holdout_seeds, report
+    from ..evaluation import evaluation_record, holdout_seeds
     from ..policies import make_env, observation, run_episodes
 
     meta, act = load_trained_policy(folder)
@@ -116,7 +116,7 @@ def _evaluate_policy(args: argparse.Namespace, folder: Path) -> int:
         "env_kwargs": env_kwargs,
         "engine": engine_name(env_kwargs),
         "policy": str(folder),
-        **report(seeds, run_episodes(act, env, seeds)),
+        **evaluation_record(seeds, run_episodes(act, env, seeds)),
     }
     env.close()
     _print_eval(res, env_kwargs)

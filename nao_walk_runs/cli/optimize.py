@@ -84,7 +84,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         f"{cfg.get('seeds_per_candidate', 1)} seeds), wall time {res['wall_time_s']:.1f} s"
     )
     if best is not None and best.get("holdout"):
-        from ..reports import holdout_line
+        from ..run_summary import holdout_line
 
         h = best["holdout"]
         print(

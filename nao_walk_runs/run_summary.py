@@ -1,4 +1,4 @@
-"""``curve.png`` (matplotlib, Agg) and ``summary.md`` of a run folder.
+"""The summary of a run folder: ``curve.png`` (matplotlib, Agg) and ``summary.md``.
 
 The headline of a run is its held-out evaluation: the recommendation's
 success rate and speed on reset seeds no search used. Training fitness is
@@ -8,33 +8,14 @@ shown beside it, and the best single trial only for reference.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .atomic import share_mode
+from .atomic import save_figure
 from .task import engine_of
-
-
-def save_figure(fig: Any, path: Path) -> None:
-    """Save a matplotlib figure atomically as PNG and close it."""
-    import matplotlib.pyplot as plt
-
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, format="png")
-        share_mode(tmp)
-        os.replace(tmp, path)
-    finally:
-        plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def curve_png(
