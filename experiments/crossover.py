@@ -14,7 +14,7 @@ best f and two-sided Mann-Whitney U p-values against the former default
 (2 parents, mutated) and against the paper's reading (the centroid of all mu
 parents, not mutated).
 
-    python benchmarks/bench_crossover.py --seeds 20 --budget 2000
+    python experiments/crossover.py --seeds 20 --budget 2000
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ target rates of the shipped ``DEFAULT_GAIT`` and of the long CMA-ES run's best
 gait (``docs/results/long-cma/best.json``), and the ceiling of their geometry.
 Pure numpy, a few seconds on one core.
 
-    python benchmarks/bench_kinematic_ceiling.py
+    python experiments/kinematic_ceiling.py
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """A saved residual policy on training floors, in several deployments (never held-out seeds).
 
-    python benchmarks/bench_policy_floors.py docs/results/rl-reflex/ars_reflex --floors 60 \
+    python experiments/policy_floors.py docs/results/rl-reflex/ars_reflex --floors 60 \
         --workers 2 --variant own '{}' --variant gated '{"residual_after_reflex": true}' \
         --variant gated16 '{"residual_after_reflex": true, "reflex_threshold": 1.6,
                             "reflex_stride": 0.02}' \
@@ -9,11 +9,11 @@
 A trained policy can be deployed otherwise than it was trained: with the
 stride reflex at another setting, or acting only once the reflex fired
 (``residual_after_reflex``). Such a choice must be made on training floors,
-as the reflex's own setting was (``bench_stride_reflex.py``): this walks the
+as the reflex's own setting was (``experiments/stride_reflex.py``): this walks the
 policy (``nao_walk_runs.policies.load_policy``, the CPU-independent
 inference) on the rough training floors of run seed 99
 (:func:`nao_walk_runs.task.train_seed`: even, never a held-out seed), the
-same floors as ``bench_stride_reflex.py``'s grid, once per ``--variant``
+same floors as ``experiments/stride_reflex.py``'s grid, once per ``--variant``
 (its env kwargs over the policy's own). ``--terrain flat`` walks flat
 training resets instead. The held-out figures of the chosen deployment then
 come from ``nao-walk evaluate RUN --env-kwargs ...``.

@@ -27,7 +27,7 @@ With ``--transfer`` each floor's schedule is then walked on every other
 floor: an open-loop schedule that crosses its own floor only is what a
 policy has to replace by feedback.
 
-    python benchmarks/bench_rough_oracle.py --floors 6 --budget 300 --transfer --workers 2
+    python experiments/rough_oracle.py --floors 6 --budget 300 --transfer --workers 2
 """
 
 from __future__ import annotations

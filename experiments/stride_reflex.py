@@ -1,6 +1,6 @@
 """Choose the stride reflex's setting on training floors (never on held-out seeds).
 
-    python benchmarks/bench_stride_reflex.py --episodes 20 --flat-episodes 40 --workers 2 \
+    python experiments/stride_reflex.py --episodes 20 --flat-episodes 40 --workers 2 \
         --json docs/results/stride-reflex/training_grid.json
 
 The stride reflex (:mod:`nao_walk_env.stride_reflex`) caps the stride once
@@ -48,7 +48,7 @@ def walk(kw: dict, seed: int) -> dict:
 
 
 def record(seed: int, info: dict) -> dict:
-    """One trial's record in the benchmarks' JSON: its reset seed, fall, speed and reflex."""
+    """One trial's record in the studies' JSON: its reset seed, fall, speed and reflex."""
     return {
         "reset_seed": seed,
         "fell": bool(info["fell"]),

@@ -8,7 +8,7 @@ the flat floor (speed) and on the 1 cm rough floor, a new floor per seed
 trade-off a single open-loop gait of this controller has to make between
 flat-floor speed and rough-floor survival.
 
-    python benchmarks/bench_rough_tradeoff.py default --episodes 20 --seed 123
+    python experiments/rough_tradeoff.py default --episodes 20 --seed 123
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Choose the stride reflex's landing window on training floors (never on held-out seeds).
 
-    python benchmarks/bench_landing_reflex.py --episodes 60 --flat-episodes 200 --workers 2 \
+    python experiments/landing_reflex.py --episodes 60 --flat-episodes 200 --workers 2 \
         --windows 0.30:1.5,0.35:1.5,0.40:1.4,0.45:1.5,0.50:1.5 \
         --json docs/results/landing-reflex/training_grid.json
 
@@ -32,7 +32,7 @@ import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from bench_stride_reflex import ROUGH, record, walk, write_json
+from stride_reflex import ROUGH, record, walk, write_json
 
 
 def _trial(job: tuple[dict, int]) -> dict:
