@@ -116,8 +116,8 @@ def test_optimize_refuses_non_empty_out_and_bad_resume(capsys, tmp_path):
 def test_unknown_subcommand_and_replay_evaluate_bad_files(capsys, tmp_path):
     _error(capsys, ["fly"])
     line = _error(capsys, ["replay", str(tmp_path / "best.json"), "--gif", "a"])
-    assert line.endswith("best.json: neither a gait name (default, fast, rough, rough-ext) nor a "
-                         "best.json file or run folder")  # fmt: skip
+    assert line.endswith("best.json: no such file or run folder, and not a gait name (default, "
+                         "fast, rough, rough-ext)")  # fmt: skip
     assert "no such file (the run has no result yet)" in _error(capsys, ["evaluate", str(tmp_path)])
     corrupt = tmp_path / "best.json"
     corrupt.write_text('{"normalized": [1, 2]}')
@@ -138,10 +138,9 @@ def test_an_unknown_gait_names_the_gaits(capsys):
     line = _error(capsys, ["evaluate", "nosuch-gait"])
     names = ", ".join(nao_walk_env.GAITS)
     assert line == (
-        f"nao-walk: error: nosuch-gait: neither a gait name ({names}) nor a best.json file "
-        "or run folder"
+        f"nao-walk: error: nosuch-gait: no such file or run folder, and not a gait name ({names})"
     )
-    assert "neither a gait name" in _error(capsys, ["card", "default", "nosuch-gait"])
+    assert "and not a gait name (default, " in _error(capsys, ["card", "default", "nosuch-gait"])
 
 
 def test_version_from_the_package_metadata(capsys):
@@ -340,4 +339,4 @@ def test_optimize_starts_from_x0_a_gait_or_a_runs_best(tmp_path, capsys):
     assert "start point must be 17 finite numbers in [-1, 1]" in line
     assert not (tmp_path / "r3").exists()
     line = _error(capsys, [*argv, "--x0", "nope", "--out", str(tmp_path / "r4")])
-    assert "nope: neither a gait name (default, fast," in line
+    assert "nope: no such file or run folder, and not a gait name (default, fast," in line

@@ -165,7 +165,7 @@ def load_gait(path: str) -> dict[str, Any]:
             raise CliError(f"{p}: no such file (the run has no result yet)")
     if not p.is_file():
         raise CliError(
-            f"{path}: neither a gait name ({', '.join(gaits)}) nor a best.json file or run folder"
+            f"{path}: no such file or run folder, and not a gait name ({', '.join(gaits)})"
         )
     try:
         data = json.loads(p.read_text(encoding="utf-8"))
