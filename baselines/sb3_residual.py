@@ -374,9 +374,8 @@ class EpisodeLogger(gym.Wrapper):
             res = self.task.result([(r, inf)])
             n = self.run.trials
             eps = [{"k": 0, "reset_seed": self.reset_seed, "reward": r, "info": inf}]
-            rec = trial_record(
-                n, n, 0, self.base, self.phys, eps, res.value, res.metrics, res.value
-            )
+            value = -res.loss  # the trial's reward
+            rec = trial_record(n, n, 0, self.base, self.phys, eps, value, res.metrics, value)
             self.run.log_trial(rec)
             self.run.evaluate(final=False)
         return obs, reward, term, trunc, info

@@ -1,7 +1,9 @@
 """``paper-es``: the (mu+lambda)-ES of Uchitane & Hatanaka (docs/method.md section 4).
 
 What the paper states, and how it is implemented here (env-agnostic: every
-number comes from the trials' :class:`~optimizers.base.TrialResult`):
+number comes from the trials' :class:`~optimizers.base.TrialResult`). The
+measurements behind the defaults the paper leaves open (``sigma``, the
+crossover reading) are in ``docs/results/optimizers-notes.md``.
 
 - (40+40)-ES: ``mu = 40`` parents, ``lam = 40`` offspring per generation, the
   best ``mu`` of the ``mu + lam`` survive (plus-selection; parents first on ties).
@@ -16,52 +18,43 @@ number comes from the trials' :class:`~optimizers.base.TrialResult`):
   needed: then the best ``mu`` of all accepted ones (by fitness) are kept. If
   the budget runs out first, ``best()`` is the best draw.
 - Mutation: zero-mean normal noise, standard deviation ``sigma`` in units of
-  the box's half-width (the paper gives no step size), added to one parent
-  drawn uniformly; the child is clipped to the box. Default 0.2: at the
-  default 600-trial env budget it found 0.47 and 0.42 m/s gaits (seeds 0, 1)
-  where 0.1 found 0.41 and 0.33 m/s (README, "Optimizers at the default budget").
+  the box's half-width, added to one parent drawn uniformly; the child is
+  clipped to the box. The paper gives no step size; the default 0.2 was
+  chosen by measurement on the walking task.
 - Crossover with probability ``crossover_rate`` (5%): the child is the
   centroid of parents. **Reading:** the paper does not give the number of
   parents; its word (重心, centre of mass) reads most naturally as the
   centroid of the whole parent set, ``crossover_parents = 0`` (the default);
   ``k >= 2`` averages ``k`` distinct parents drawn uniformly. The paper does
   not say that the centroid child is mutated: ``mutate_after_crossover``
-  False (default) leaves it as is. Defaults chosen by measurement
-  (``benchmarks/bench_crossover.py``, BENCHMARKS.md "paper-es crossover
-  variants"; shifted sphere, Rastrigin and Rosenbrock, 17-D, 30 seeds): at
-  600 evaluations (the env runs' default budget) the paper's reading (centroid
-  of all parents, not mutated) is the best or tied best on all three
-  (sphere median 0.53 against 1.07 for the former default of 2 parents,
-  mutated, p < 1e-9; Rosenbrock 534 against 805, p < 1e-3; Rastrigin tied);
-  at 2000 evaluations it still beats the former default on sphere and
-  Rastrigin (ties on Rosenbrock), while 2 parents unmutated is better on
-  sphere and Rosenbrock there. The paper's reading beats ``crossover_rate``
-  0 in 5 of the 6 cases (tied in the sixth). So the paper's reading is kept;
-  an all-parent centroid child is one point per generation (several such
-  children of one generation coincide).
-- Fitness, eq. (8), from each trial's metrics::
+  False (default) leaves it as is. This reading is also the best or tied
+  best of the variants measured (``benchmarks/bench_crossover.py``), so it is
+  kept. An all-parent centroid child is one point per generation (several
+  such children of one generation coincide).
+- Fitness, eq. (8), from each trial's metrics (maximized, as in the paper)::
 
       f_i = d_i                 if d_ave < s
             d_i - penalty_i     otherwise
 
-  with ``d_i`` = ``metrics["distance"]`` (``value`` when absent) and
+  with ``d_i`` = ``metrics["distance"]`` (``-loss`` when absent) and
   ``penalty_i`` = ``metrics["penalty"]`` (0 when absent), the problem's
   already weighted ``c1 |d_iy| + c2 sum_t |g_iy| dt`` (so the weights have one
   source: whoever supplies the penalty). For a problem without a penalty the
-  two branches agree and ``s`` is irrelevant. **Reading:** ``d_ave`` is "the
-  average over all individuals of that generation": with plus-selection the
-  generation is the ``mu`` current parents and the ``lam`` offspring just
-  evaluated, so ``d_ave`` is the mean distance over both (valid trials only);
-  for the first parents, the mean over the accepted initial individuals. At
-  selection the parents are re-scored under the same branch as the
-  offspring, so parents and offspring are always compared by one rule.
-  During the initial draws fitness is distance alone. With ``latch_switch``
-  the penalized branch, once reached, is kept even if the mean falls back
-  below ``s``.
-- Non-finite trials (value or a metric NaN/inf) are invalid: fitness
-  ``FLOOR``, never a parent ahead of a valid trial, never accepted into the
-  initial population, and left out of ``d_ave`` (they cannot switch the
-  branch). Scoring only uses the base class's cleaned numbers.
+  two branches agree and ``s`` is irrelevant. ``tell`` returns (and
+  ``best()`` reports) the loss ``-f_i``, like every optimizer. **Reading:**
+  ``d_ave`` is "the average over all individuals of that generation": with
+  plus-selection the generation is the ``mu`` current parents and the
+  ``lam`` offspring just evaluated, so ``d_ave`` is the mean distance over
+  both (valid trials only); for the first parents, the mean over the
+  accepted initial individuals. At selection the parents are re-scored under
+  the same branch as the offspring, so parents and offspring are always
+  compared by one rule. During the initial draws fitness is distance alone.
+  With ``latch_switch`` the penalized branch, once reached, is kept even if
+  the mean falls back below ``s``.
+- Non-finite trials (loss or a metric NaN/inf) are invalid: loss
+  ``INVALID_LOSS``, never a parent ahead of a valid trial, never accepted
+  into the initial population, and left out of ``d_ave`` (they cannot switch
+  the branch). Scoring only uses the base class's cleaned numbers.
 - ``best()`` and ``recommend()`` are the elite (best parent under the current
   branch) once the first parents exist, the best initial draw before that.
   Under a fixed branch plus-selection never loses it.
@@ -74,7 +67,10 @@ from typing import Any
 
 import numpy as np
 
-from .base import FLOOR, BaseOptions, Optimizer, OptionsError, TrialResult, option
+from .base import INVALID_LOSS, BaseOptions, Optimizer, OptionsError, TrialResult, option
+
+#: eq. (8)'s fitness of an invalid trial (the loss INVALID_LOSS, negated).
+_INVALID_FITNESS = -INVALID_LOSS
 
 
 @dataclass(frozen=True)
@@ -102,8 +98,8 @@ class PaperESOptions(BaseOptions):
 
 
 def _distance_penalty(results: list[TrialResult]) -> tuple[np.ndarray, np.ndarray]:
-    """Per trial: eq. (8)'s d_i (metric ``distance``, else ``value``) and weighted penalty."""
-    d = np.array([r.metrics.get("distance", r.value) for r in results], dtype=np.float64)
+    """Per trial: eq. (8)'s d_i (metric ``distance``, else ``-loss``) and weighted penalty."""
+    d = np.array([r.metrics.get("distance", -r.loss) for r in results], dtype=np.float64)
     p = np.array([r.metrics.get("penalty", 0.0) for r in results], dtype=np.float64)
     return d, p
 
@@ -162,7 +158,7 @@ class PaperES(Optimizer):
     @staticmethod
     def _score(d: np.ndarray, p: np.ndarray, valid: np.ndarray, penalized: bool) -> np.ndarray:
         f = d - p if penalized else d.copy()
-        return np.where(valid & np.isfinite(f), f, FLOOR)
+        return np.where(valid & np.isfinite(f), f, _INVALID_FITNESS)
 
     def _branch(self, d_ave: float) -> bool:
         self.d_ave = d_ave
@@ -171,17 +167,20 @@ class PaperES(Optimizer):
             pen = True
         return pen
 
-    def fitness(self, results: list[TrialResult]) -> np.ndarray:
-        """Eq. (8) over one generation (distance alone during the initial draws)."""
+    def rank_losses(self, results: list[TrialResult]) -> np.ndarray:
+        """Eq. (8) over one generation, negated (distance alone during the initial draws).
+
+        :param results: the batch's cleaned trial results.
+        """
         d, p = _distance_penalty(list(results))
         valid = self._valid
         if self.initializing:
             self._batch_penalized = False
-            return self._score(d, p, valid, False)
+            return -self._score(d, p, valid, False)
         # d_ave: the generation is the mu parents and the lam offspring (valid ones).
         pool = np.concatenate([self.parent_distance, d[valid]])
         self._batch_penalized = self._branch(float(np.mean(pool)))
-        return self._score(d, p, valid, self._batch_penalized)
+        return -self._score(d, p, valid, self._batch_penalized)
 
     # -- ask / tell --------------------------------------------------------------
     def _ask(self, max_n: int) -> np.ndarray:
@@ -217,9 +216,8 @@ class PaperES(Optimizer):
         self.n_crossover += origins.count("crossover")
         return np.clip(children, -1.0, 1.0)
 
-    def _tell(
-        self, candidates: np.ndarray, results: list[TrialResult], fitness: np.ndarray
-    ) -> None:
+    def _tell(self, candidates: np.ndarray, results: list[TrialResult], losses: np.ndarray) -> None:
+        del losses  # eq. (8) is recomputed at selection, parents and offspring under one branch
         o = self.options
         d, p = _distance_penalty(results)
         valid = self._valid
@@ -281,17 +279,17 @@ class PaperES(Optimizer):
         unit: np.ndarray,
         cand: np.ndarray,
         results: list[TrialResult],
-        fit: np.ndarray,
+        losses: np.ndarray,
         valid: np.ndarray,
         first: int,
     ) -> None:
         if self.initializing:
-            super()._update_best(unit, cand, results, fit, valid, first)
+            super()._update_best(unit, cand, results, losses, valid, first)
             return
         self._set_best(
             self.parents[0],
             self.from_unit(self.parents[0]),
-            float(self.parent_fitness[0]),
+            -float(self.parent_fitness[0]),
             True,
             self.parent_results[0],
             self.parent_trials[0],
