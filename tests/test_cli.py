@@ -156,7 +156,8 @@ def test_version_from_the_package_metadata(capsys):
 
 @pytest.mark.parametrize(
     "command",
-    [[], ["optimize"], ["compare"], ["report"], ["optimizers"], ["replay"], ["evaluate"], ["card"]],
+    [[], ["optimize"], ["compare"], ["report"], ["optimizers"], ["replay"], ["evaluate"]]
+    + [["card"], ["tally"]],
 )
 def test_help_is_plain_text_and_describes_the_command(capsys, command):
     assert main([*command, "--help"]) == 0
@@ -166,6 +167,15 @@ def test_help_is_plain_text_and_describes_the_command(capsys, command):
     assert len(description) > 30, out
     for markup in ("``", ":func:", ":mod:", ":data:", ":class:", "GAITS)"):
         assert markup not in out, (markup, out)
+
+
+def test_tally_is_a_subcommand(capsys, tmp_path):
+    """``nao-walk tally`` is :mod:`nao_walk_runs.tally`'s parser and function."""
+    assert main(["tally", "--policy", "a"]) == 2
+    assert error_lines(capsys.readouterr().err) == [
+        "nao-walk tally: error: --policy takes a name and at least one file"
+    ]
+    assert "the following arguments are required: --policy" in _error(capsys, ["tally"])
 
 
 @pytest.fixture(scope="module")

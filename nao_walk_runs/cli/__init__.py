@@ -5,7 +5,8 @@
 - :mod:`~nao_walk_runs.cli.optimizers`: ``optimizers`` (the plugins and their options);
 - :mod:`~nao_walk_runs.cli.replay`: ``replay`` (a video or the viewer);
 - :mod:`~nao_walk_runs.cli.evaluate`: ``evaluate`` and ``card``;
-- :mod:`~nao_walk_runs.cli.common`: what they share (input parsing, gait loading, errors).
+- :mod:`~nao_walk_runs.cli.common`: what they share (input parsing, gait loading, errors);
+- ``tally``: :mod:`nao_walk_runs.tally` adds its own parser.
 
 Each module's ``add_parsers(sub)`` adds its subcommands; a new subcommand is a
 module here and one entry of :data:`SUBCOMMANDS`. Bad input (unknown optimizer,
@@ -17,14 +18,24 @@ before anything is written.
 from __future__ import annotations
 
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from importlib import metadata
+from typing import Any
 
+from .. import tally
 from . import compare, evaluate, optimize, optimizers, replay
 from .common import CliError, Parser
 
-#: The subcommands' modules, in the order ``nao-walk --help`` lists them.
-SUBCOMMANDS = (optimize, compare, optimizers, replay, evaluate)
+#: What adds each group of subcommands to ``nao-walk``'s subparsers, in the order
+#: ``nao-walk --help`` lists them.
+SUBCOMMANDS: tuple[Callable[[Any], Any], ...] = (
+    optimize.add_parsers,
+    compare.add_parsers,
+    optimizers.add_parsers,
+    replay.add_parsers,
+    evaluate.add_parsers,
+    tally.add_parser,
+)
 
 #: What ``nao-walk --help`` says first (plain text: argparse prints it as it is).
 DESCRIPTION = (
@@ -46,8 +57,8 @@ def build_parser() -> Parser:
     p = Parser(prog="nao-walk", description=DESCRIPTION)
     p.add_argument("--version", action="version", version=f"nao-walk {version()}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
-    for module in SUBCOMMANDS:
-        module.add_parsers(sub)
+    for add in SUBCOMMANDS:
+        add(sub)
     return p
 
 
