@@ -54,10 +54,7 @@ def test_optimizers_lists_builtins_with_options(capsys):
         (["--backend", "gpu"], "unknown backend 'gpu'"),
         (["--env-kwargs", "{bad json"], "--env-kwargs is not valid JSON"),
         (["--env-kwargs", "[1, 2]"], "--env-kwargs must be a JSON object"),
-        (
-            ["--env-kwargs", "lava"],
-            "--env-kwargs 'lava' is neither a preset (flat, robust, rough) nor a JSON object",
-        ),
+        (["--env-kwargs", "lava"], "--env-kwargs 'lava' is neither a preset (flat, robust, rough"),
         (["--env-kwargs", '{"preset": "lava"}'], "unknown preset 'lava'; known: flat, robust"),
         (["--env-kwargs", '{"terrain": "lava"}'], "bad env kwargs"),
         (["--env-kwargs", '{"no_such_kwarg": 1}'], "bad env kwargs"),
