@@ -24,7 +24,7 @@ from .common import (
 )
 
 
-def evaluate(
+def evaluate_gait(
     action: np.ndarray,
     env_kwargs: dict[str, Any],
     episodes: int,
@@ -79,7 +79,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
             import_ray()
         except ImportError as exc:
             raise CliError(str(exc)) from exc
-    res = evaluate(
+    res = evaluate_gait(
         np.asarray(best["normalized"]),
         env_kwargs,
         args.episodes,
