@@ -97,6 +97,72 @@ class MinimalEnv(gym.Env):
         return np.array(obs, np.float32), pos[0], False, done, {"foot_force": force}
 
 
+def _record(env: gym.Env, seed: int) -> tuple[list[list[float]], dict[str, Any]]:
+    """One zero-action episode: its joint commands, cycle by cycle, and its last info."""
+    sim = env.unwrapped.sim
+    zero = np.zeros(env.action_space.shape, dtype=np.float32)
+    recorded: list[list[float]] = []
+    send = sim.command
+    sim.command = lambda cmd: (recorded.append(list(cmd)), send(cmd))[1]
+    env.reset(seed=seed)
+    while True:
+        _, _, term, trunc, info = env.step(zero)
+        if term or trunc:
+            break
+    sim.command = send
+    return recorded, info
+
+
+def _episode_run(env: gym.Env, seed: int, n: int, segment: int, timed_reset: bool):
+    """Zero-action steps of ``env`` in segments of ``segment`` cycles (a generator)."""
+    zero = np.zeros(env.action_space.shape, dtype=np.float32)
+    env.reset(seed=seed)
+    if not timed_reset:
+        yield  # the reset is not timed: as the raw replay's
+    for k in range(1, n + 1):
+        env.step(zero)
+        if k % segment == 0 and k < n:
+            yield
+
+
+def _raw_run(e: gym.Env, recorded: list, seed: int, segment: int, spent: list, reads: bool):
+    """The recorded commands replayed in ``e``'s client, with or without the four reads."""
+    e.reset(seed=seed)
+    yield  # the reset is not timed: the replay starts from the restored state
+    s = e.unwrapped.sim
+    ids, torque, cid, robot = s.joint_ids, s.torque.tolist(), s.cid, s.robot
+    substeps, grounds, ns = s.substeps, s.grounds, time.perf_counter_ns
+    for k, cmd in enumerate(recorded, start=1):
+        if reads:
+            p.getJointStates(robot, ids, physicsClientId=cid)
+            for ground in grounds:
+                p.getContactPoints(robot, ground, physicsClientId=cid)
+            p.getBasePositionAndOrientation(robot, physicsClientId=cid)
+            p.getBaseVelocity(robot, physicsClientId=cid)
+        p.setJointMotorControlArray(
+            robot, ids, p.VELOCITY_CONTROL, targetVelocities=cmd, forces=torque,
+            physicsClientId=cid,
+        )  # fmt: skip
+        t = ns()
+        for _ in range(substeps):
+            p.stepSimulation(physicsClientId=cid)
+        spent.append(ns() - t)
+        if k % segment == 0 and k < len(recorded):
+            yield
+
+
+def _interleave(runs: dict[str, Iterator[None]]) -> dict[str, _Clock]:
+    """Advance the runs a segment each in turn until all are done; each run's clock."""
+    clocks = {key: _Clock() for key in runs}
+    while runs:
+        for key, segments in list(runs.items()):
+            with clocks[key]:
+                done = next(segments, StopIteration) is StopIteration
+            if done:
+                del runs[key]
+    return clocks
+
+
 def run(
     repeats: int, seed: int, env_kwargs: dict, parts: bool = False, segment: int = 50
 ) -> dict[str, Any]:
@@ -107,21 +173,7 @@ def run(
     """
     env = gym.make("NaoWalkResidual-v0", **env_kwargs)
     sim = env.unwrapped.sim
-    zero = np.zeros(env.action_space.shape, dtype=np.float32)
-    recorded: list[list[float]] = []
-    send = sim.command
-
-    def recording_command(cmd: list[float]) -> None:
-        recorded.append(list(cmd))
-        send(cmd)
-
-    sim.command = recording_command
-    env.reset(seed=seed)
-    while True:
-        _, _, term, trunc, info = env.step(zero)
-        if term or trunc:
-            break
-    sim.command = send
+    recorded, info = _record(env, seed)
     n = len(recorded)
     # the replays run in PyBullet clients of their own, so that the runs can interleave
     replay_envs = [gym.make("NaoWalkResidual-v0", **env_kwargs) for _ in range(3)]
@@ -132,78 +184,28 @@ def run(
         ),
         max_episode_steps=n,
     )
-
     # the physics substeps of each run, timed alone: the same work in all three, so
     # a difference is what the rest of the run's cycle does to the caches
     physics: dict[str, list[int]] = {"env": [], "raw": [], "reads": []}
-    ns = time.perf_counter_ns
-    advance = sim.advance
+    ns, advance = time.perf_counter_ns, sim.advance
 
     def timed_advance(substeps: int | None = None) -> None:
         t = ns()
         advance(substeps)
         physics["env"].append(ns() - t)
 
-    def env_run() -> Iterator[None]:
-        env.reset(seed=seed)  # timed, part of the episode
-        for k in range(1, n + 1):
-            env.step(zero)
-            if k % segment == 0 and k < n:
-                yield
-
-    def raw_run(e: gym.Env, reads: bool) -> Iterator[None]:
-        spent = physics["reads" if reads else "raw"]
-        e.reset(seed=seed)
-        yield  # the reset is not timed: the replay starts from the restored state
-        s = e.unwrapped.sim
-        ids, torque, cid, robot = s.joint_ids, s.torque.tolist(), s.cid, s.robot
-        substeps, grounds = s.substeps, s.grounds
-        for k, cmd in enumerate(recorded, start=1):
-            if reads:
-                p.getJointStates(robot, ids, physicsClientId=cid)
-                for ground in grounds:
-                    p.getContactPoints(robot, ground, physicsClientId=cid)
-                p.getBasePositionAndOrientation(robot, physicsClientId=cid)
-                p.getBaseVelocity(robot, physicsClientId=cid)
-            p.setJointMotorControlArray(
-                robot, ids, p.VELOCITY_CONTROL, targetVelocities=cmd, forces=torque,
-                physicsClientId=cid,
-            )  # fmt: skip
-            t = ns()
-            for _ in range(substeps):
-                p.stepSimulation(physicsClientId=cid)
-            spent.append(ns() - t)
-            if k % segment == 0 and k < n:
-                yield
-
-    def minimal_run() -> Iterator[None]:
-        minimal.reset(seed=seed)
-        yield  # untimed, as the raw replay's
-        for k in range(1, n + 1):
-            minimal.step(zero)
-            if k % segment == 0 and k < n:
-                yield
-
     times: dict[str, list[_Clock]] = {"env": [], "raw": [], "reads": [], "minimal": []}
     sim.advance = timed_advance
     for _ in range(repeats):
         runs = {
-            "env": env_run(),
-            "raw": raw_run(replay_envs[0], False),
-            "reads": raw_run(replay_envs[1], True),
-            "minimal": minimal_run(),
+            "env": _episode_run(env, seed, n, segment, timed_reset=True),
+            "raw": _raw_run(replay_envs[0], recorded, seed, segment, physics["raw"], False),
+            "reads": _raw_run(replay_envs[1], recorded, seed, segment, physics["reads"], True),
+            "minimal": _episode_run(minimal, seed, n, segment, timed_reset=False),
         }
-        next(runs["raw"])
-        next(runs["reads"])
-        next(runs["minimal"])
-        clocks = {key: _Clock() for key in runs}
-        while runs:
-            for key, segments in list(runs.items()):
-                with clocks[key]:
-                    done = next(segments, StopIteration) is StopIteration
-                if done:
-                    del runs[key]
-        for key, clock in clocks.items():
+        for key in ("raw", "reads", "minimal"):
+            next(runs[key])  # their untimed resets
+        for key, clock in _interleave(runs).items():
             times[key].append(clock)
     del sim.advance  # the class's method again
     out: dict[str, Any] = {"steps": n, "sim_s": info["sim_time_s"]}

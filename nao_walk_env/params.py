@@ -14,7 +14,7 @@ control cycle, the stability of the oscillators' coupling, or a measurement.
 The figures are computed by :mod:`nao_walk_env.kinematics_limits` (commanded
 joint targets of one cycle from this project's trajectory and IK, with the
 controller's clipping to the joint ranges; tracked speed
-``v = alpha omega / pi``) and printed by ``benchmarks/bench_kinematic_ceiling.py``
+``v = alpha omega / pi``) and printed by ``experiments/kinematic_ceiling.py``
 (BENCHMARKS.md, "Kinematic ceiling of the paper's controller");
 ``tests/test_params.py`` checks every claim. Where the box is deliberately
 wider than what the joints can track, it says so: an optimizer must be able to

@@ -7,7 +7,7 @@ mean support speed ``alpha omega / pi``. The linear profile removes that peak
 from the support phase only: the swing of eq. (5)-(6) still moves the foot at
 a peak of ``pi/2`` times its mean, and the hip, knee and ankle rates peak in
 the swing, so the joint-speed ceiling of the controller is the same for both
-profiles (``benchmarks/bench_kinematic_ceiling.py``, BENCHMARKS.md "Kinematic
+profiles (``experiments/kinematic_ceiling.py``, BENCHMARKS.md "Kinematic
 ceiling"). What the option changes is the support's timing (a constant
 backward sweep instead of slow ends and a fast middle).
 

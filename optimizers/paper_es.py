@@ -28,7 +28,7 @@ crossover reading) are in ``docs/results/optimizers-notes.md``.
   ``k >= 2`` averages ``k`` distinct parents drawn uniformly. The paper does
   not say that the centroid child is mutated: ``mutate_after_crossover``
   False (default) leaves it as is. This reading is also the best or tied
-  best of the variants measured (``benchmarks/bench_crossover.py``), so it is
+  best of the variants measured (``experiments/crossover.py``), so it is
   kept. An all-parent centroid child is one point per generation (several
   such children of one generation coincide).
 - Fitness, eq. (8), from each trial's metrics (maximized, as in the paper)::

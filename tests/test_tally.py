@@ -175,3 +175,33 @@ def test_reads_the_shipped_sets() -> None:
     assert s["seed"] == 1 and len(s["per_episode"]) == s["episodes"] == 20
     out = tally.table({"gated": [str(data / "ars_reflex_gated16" / "rough_seed0.json")]}, None)
     assert out.splitlines()[0] == "| | seed 0 | in all |"
+
+
+def test_evaluate_appends_sets_that_tally_reads(tmp_path, capsys):
+    """``nao-walk evaluate --jsonl``: one line per evaluation seed; a taken seed or a
+    file that is not ``.jsonl`` is refused before any episode runs, the file untouched."""
+    from nao_walk_runs.cli import main
+
+    out = tmp_path / "sets.jsonl"
+    kw = '{"trial_seconds": 0.3}'
+    for seed in (0, 1):
+        args = [
+            "evaluate",
+            "default",
+            "--episodes",
+            "2",
+            "--seed",
+            str(seed),
+            "--backend",
+            "serial",
+        ]
+        assert main([*args, "--env-kwargs", kw, "--jsonl", str(out)]) == 0
+    lines = out.read_text().splitlines()
+    assert [json.loads(x)["seed"] for x in lines] == [0, 1]
+    before = out.read_bytes()
+    args = ["evaluate", "default", "--episodes", "2", "--seed", "1", "--backend", "serial"]
+    assert main([*args, "--env-kwargs", kw, "--jsonl", str(out)]) == 2
+    assert main([*args, "--jsonl", str(tmp_path / "sets.json")]) == 2
+    assert out.read_bytes() == before and not (tmp_path / "sets.json").exists()
+    err = capsys.readouterr().err
+    assert "already" in err and ".jsonl file" in err

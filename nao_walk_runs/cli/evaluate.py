@@ -65,6 +65,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     """
     if args.episodes < 1:
         raise CliError("--episodes must be >= 1")
+    _check_jsonl(args)
     folder = policy_folder(args.best)
     if folder is not None:
         return _evaluate_policy(args, folder)
@@ -88,10 +89,40 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         args.workers,
     )
     _print_eval(res, env_kwargs)
+    _write(args, res)
+    return 0
+
+
+def _check_jsonl(args: argparse.Namespace) -> None:
+    """Refuse a ``--jsonl`` file before any episode runs: not ``.jsonl``, or its seed taken."""
+    if not args.jsonl:
+        return
+    from ..tally import TallyError, read_sets
+
+    path = Path(args.jsonl)
+    if path.suffix != ".jsonl":
+        raise CliError(f"--jsonl {path}: evaluation sets go to a .jsonl file")
+    try:
+        taken = {s["seed"] for s in read_sets(path)} if path.exists() else set()
+    except TallyError as exc:
+        raise CliError(str(exc)) from exc
+    if args.seed in taken:
+        raise CliError(f"--jsonl {path} holds a set of evaluation seed {args.seed} already")
+
+
+def _write(args: argparse.Namespace, res: dict[str, Any]) -> None:
+    """The figures to ``--json`` (one file) and ``--jsonl`` (one line of a set file)."""
     if args.json:
         atomic_write_json(Path(args.json), res)
         print(f"wrote {args.json}")
-    return 0
+    if args.jsonl:
+        from ..tally import TallyError, append_set
+
+        try:
+            append_set(Path(args.jsonl), res)
+        except TallyError as exc:
+            raise CliError(str(exc)) from exc
+        print(f"appended the set of seed {args.seed} to {args.jsonl}")
 
 
 def _evaluate_policy(args: argparse.Namespace, folder: Path) -> int:
@@ -120,9 +151,7 @@ def _evaluate_policy(args: argparse.Namespace, folder: Path) -> int:
     }
     env.close()
     _print_eval(res, env_kwargs)
-    if args.json:
-        atomic_write_json(Path(args.json), res)
-        print(f"wrote {args.json}")
+    _write(args, res)
     return 0
 
 
@@ -228,6 +257,11 @@ def add_parsers(sub: Any) -> None:
     e.add_argument("--backend", default="process", help="serial | process | ray")
     e.add_argument("--workers", type=int, default=2, help="workers")
     e.add_argument("--json", help="also write the figures to this JSON file")
+    e.add_argument(
+        "--jsonl",
+        help="also append the figures as one evaluation set (a line) to this JSON-lines "
+        "file, which nao-walk tally reads",
+    )
     e.set_defaults(func=cmd_evaluate)
 
     what = "gaits under every test condition, on held-out seeds"
