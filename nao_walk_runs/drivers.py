@@ -25,9 +25,10 @@ from __future__ import annotations
 import importlib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from importlib import metadata
 from pathlib import Path
 from typing import Any
+
+from optimizers import registry as entry_points
 
 from .errors import RunError
 from .policies import Act
@@ -212,13 +213,7 @@ def load_entry_points(registry: DriverRegistry, group: str = GROUP) -> None:
     :param registry: the registry to fill.
     :param group: the entry-point group.
     """
-    seen: dict[str, str] = {}
-    for ep in metadata.entry_points(group=group):
-        # the same distribution found twice on sys.path gives equal entry points
-        if seen.get(ep.name) == ep.value:
-            continue
-        seen[ep.name] = ep.value
-        registry.register(ep.name, ep.value)
+    entry_points.load_entry_points(registry, group)  # the optimizers' loader, same rules
 
 
 def default_registry() -> DriverRegistry:

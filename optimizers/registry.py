@@ -120,10 +120,11 @@ def _key(factory: str | Callable[..., Any]) -> str:
     return f"{factory.__module__}:{factory.__qualname__}"
 
 
-def load_entry_points(registry: Registry, group: str = GROUP) -> None:
+def load_entry_points(registry: Any, group: str = GROUP) -> None:
     """Register every entry point of ``group`` (without importing them yet).
 
-    :param registry: the registry to fill.
+    :param registry: the registry to fill: anything with ``register(name, target)``
+        (the run machinery's driver registry uses this too).
     :param group: the entry-point group.
     """
     seen: dict[str, str] = {}
