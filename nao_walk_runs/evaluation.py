@@ -3,7 +3,8 @@
 Every figure nao-walk reports as a result comes from here: the success rate
 (no fall), distance, speed and drift over ``N`` held-out reset seeds
 (:func:`nao_walk_runs.task.holdout_seed`, odd, so never a training seed),
-with their spread.
+with their spread; or over a named evaluation set (:func:`named_seeds`:
+the validation set and the claim sets, which no search scores on).
 """
 
 from __future__ import annotations
@@ -14,12 +15,34 @@ from typing import Any
 import numpy as np
 
 from .backends import Backend, EnvRunner, Job, make_backend
-from .task import ENV_ID, EPISODE_KEYS, holdout_seed, summarize
+from .task import ENV_ID, EPISODE_KEYS, holdout_seed, named_seed, summarize
 
 
 def holdout_seeds(seed: int, episodes: int) -> list[int]:
     """The reset seeds of ``episodes`` held-out episodes for evaluation seed ``seed``."""
     return [holdout_seed(seed, j) for j in range(int(episodes))]
+
+
+def named_seeds(name: str, episodes: int) -> list[int]:
+    """The reset seeds of the first ``episodes`` episodes of the named evaluation set ``name``.
+
+    :param name: one of :data:`nao_walk_runs.task.EVAL_SETS` (``validation``, ``claim1``...).
+    :param episodes: number of episodes.
+    :raises ValueError: an unknown set name.
+    """
+    return [named_seed(name, j) for j in range(int(episodes))]
+
+
+def set_seeds(label: str | int, episodes: int) -> list[int]:
+    """The reset seeds of one evaluation set: a named set, or an evaluation seed's held-out seeds.
+
+    :param label: a name of :data:`nao_walk_runs.task.EVAL_SETS`, or an int evaluation
+        seed (:func:`holdout_seeds`).
+    :param episodes: number of episodes.
+    """
+    if isinstance(label, str):
+        return named_seeds(label, episodes)
+    return holdout_seeds(int(label), episodes)
 
 
 def episode_row(reset_seed: int, reward: float, info: Mapping[str, Any]) -> dict[str, Any]:

@@ -18,7 +18,12 @@ module is the one place that holds the env's side of the seam:
 - reset-seed rules: training episode ``k`` of trial ``i`` of a run with seed
   ``s`` resets with :func:`train_seed` ``(s, i, k)``; held-out episodes use
   :func:`holdout_seed`. Training seeds are even and held-out seeds odd, so
-  no held-out seed is ever a training seed, whatever the run seeds;
+  no held-out seed is ever a training seed, whatever the run seeds. The
+  named evaluation sets of :data:`EVAL_SETS` (one ``validation`` set for
+  choosing among search runs, three ``claim`` sets for a card's claims) use
+  :func:`named_seed`: odd as well, and at or above :data:`NAMED_SEED_BASE`,
+  which no :func:`holdout_seed` reaches, so no search's own held-out
+  scoring (whatever its ``holdout_seed``) and no training ever sees them;
 - how one candidate's K episodes (``seeds_per_candidate``) become one
   :class:`optimizers.TrialResult`: the mean of the rewards and of the metrics.
 
@@ -79,6 +84,35 @@ def holdout_seed(seed: int, episode: int) -> int:
     :param episode: episode index.
     """
     return 2 * _seed(seed, 2, episode) + 1
+
+
+#: The named evaluation sets, in their fixed order (the order picks each one's
+#: residue, see :func:`named_seed`): ``validation`` chooses among search runs,
+#: the ``claim`` sets carry a card's "met" rows. No search uses any of them.
+EVAL_SETS = ("validation", "claim1", "claim2", "claim3")
+#: The claim sets of :data:`EVAL_SETS`.
+CLAIM_SETS = EVAL_SETS[1:]
+#: Every :func:`named_seed` is at or above this; every :func:`holdout_seed` below it.
+NAMED_SEED_BASE = 2**31
+
+
+def named_seed(name: str, episode: int) -> int:
+    """Reset seed of episode ``episode`` of the named evaluation set ``name``.
+
+    ``NAMED_SEED_BASE + 8 h + 2 i + 1`` with ``i`` the set's index in
+    :data:`EVAL_SETS` and ``h < 2**28`` a hash of ``(i, episode)``: odd (never
+    a training seed), in ``[2**31, 2**32)`` (never a :func:`holdout_seed`,
+    which is below ``2**31``), and ``2 i + 1`` modulo 8 (never another named
+    set's), by construction rather than by chance.
+
+    :param name: one of :data:`EVAL_SETS`.
+    :param episode: episode index (>= 0).
+    :raises ValueError: an unknown set name.
+    """
+    if name not in EVAL_SETS:
+        raise ValueError(f"unknown evaluation set {name!r}; known: {', '.join(EVAL_SETS)}")
+    i = EVAL_SETS.index(name)
+    return NAMED_SEED_BASE + 8 * (_seed(i, 3, episode) >> 2) + 2 * i + 1
 
 
 def is_count(value: Any, minimum: int = 1) -> bool:

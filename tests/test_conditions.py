@@ -9,7 +9,7 @@ import pytest
 import nao_walk_env
 from nao_walk_runs.cli import main
 from nao_walk_runs.conditions import CONDITIONS, check_conditions, gait_card
-from nao_walk_runs.evaluation import evaluate_action, holdout_seeds
+from nao_walk_runs.evaluation import evaluate_action, holdout_seeds, named_seeds
 
 
 def test_unknown_condition_is_refused():
@@ -29,6 +29,21 @@ def test_card_lays_each_condition_over_the_gaits_own_kwargs():
     # the same figures as a plain held-out evaluation under those kwargs
     ref = evaluate_action(x, kw, holdout_seeds(5, 1), backend_name="serial")
     assert card["rough1"]["per_episode"] == ref["per_episode"]
+
+
+def test_card_pools_its_sets_and_keeps_each_sets_figures():
+    x = nao_walk_env.DEFAULT_ACTION
+    card = gait_card(x, {}, ["flat"], episodes=1, sets=[5, "claim1"], backend="serial")
+    row = card["flat"]
+    assert list(row["sets"]) == ["seed 5", "claim1"] and row["episodes"] == 2
+    # each set's figures are those of its own held-out evaluation
+    for label, seeds in (("seed 5", holdout_seeds(5, 1)), ("claim1", named_seeds("claim1", 1))):
+        ref = evaluate_action(x, {}, seeds, backend_name="serial")
+        assert row["sets"][label]["distance_mean_m"] == ref["distance_mean_m"]
+        assert row["sets"][label]["no_fall"] == 1 - ref["falls"]
+    dist = [e["forward_distance_m"] for e in row["per_episode"]]
+    assert row["distance_mean_m"] == pytest.approx(sum(dist) / 2)
+    assert "target" not in row  # no targets given
 
 
 def test_card_cli_keeps_only_the_controller_of_a_runs_best(tmp_path, capsys):

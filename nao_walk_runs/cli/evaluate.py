@@ -169,22 +169,29 @@ def _print_eval(res: dict[str, Any], env_kwargs: dict[str, Any]) -> None:
     print(f"|drift|:  {res['abs_drift_mean_m']:.3f} m")
 
 
-def cmd_card(args: argparse.Namespace) -> int:
-    """``nao-walk card GAIT|best.json ...``: each gait under every test condition.
+def card_sets(args: argparse.Namespace) -> list[str | int]:
+    """The evaluation sets of ``nao-walk card``: ``--seed S`` (one set), else ``--sets``.
 
-    :param args: the parsed command line.
-    :return: 0.
+    :param args: the parsed command line (``sets``, ``seed``).
+    :raises CliError: both given, or an unknown ``--sets``.
     """
-    from ..conditions import CONDITIONS, card_rows, check_conditions, controller_kwargs, gait_card
+    from ..task import CLAIM_SETS
 
-    if args.episodes < 1:
-        raise CliError("--episodes must be >= 1")
-    check_backend_name(args.backend)
-    conditions = args.conditions.split(",") if args.conditions is not None else list(CONDITIONS)
-    try:
-        names = check_conditions([c for c in conditions if c])
-    except ValueError as exc:
-        raise CliError(str(exc)) from exc
+    if args.seed is not None:
+        if args.sets is not None:
+            raise CliError("give --sets or --seed, not both")
+        return [args.seed]
+    named = {"claim": list(CLAIM_SETS), "validation": ["validation"]}
+    which = args.sets or "claim"
+    if which not in named:
+        raise CliError(f"--sets {which!r}: claim or validation")
+    return list(named[which])
+
+
+def _card_gaits(args: argparse.Namespace) -> list[tuple[str, np.ndarray, dict[str, Any]]]:
+    """Each gait of the command line with the env kwargs it is judged with (checked)."""
+    from ..conditions import controller_kwargs
+
     gaits = []
     for g in args.gaits:  # check every input before the first episode
         best = load_gait(g)
@@ -196,16 +203,52 @@ def cmd_card(args: argparse.Namespace) -> int:
             kw["engine"] = args.engine or own["engine"]
         check_env(kw)
         gaits.append((g, np.asarray(best["normalized"]), kw))
-    out: dict[str, Any] = {"episodes": args.episodes, "seed": args.seed, "gaits": {}}
-    lines = [
-        f"Held-out seeds: --seed {args.seed}, {args.episodes} episodes per condition "
-        "(the same on every engine).",
-        "",
-    ]
+    return gaits
+
+
+def _sets_line(sets: list[str | int], episodes: int) -> str:
+    """The card's first line: which evaluation sets, how many episodes."""
+    from ..conditions import set_label
+
+    names = ", ".join(set_label(s) for s in sets)
+    kind = "held-out seeds" if isinstance(sets[0], int) else "named evaluation sets"
+    return (
+        f"Evaluation sets ({kind}): {names}; {len(sets)} x {episodes} episodes per "
+        "condition (the same on every engine)."
+    )
+
+
+def cmd_card(args: argparse.Namespace) -> int:
+    """``nao-walk card GAIT|best.json ...``: each gait under every test condition.
+
+    :param args: the parsed command line.
+    :return: 0.
+    """
+    from ..conditions import CONDITIONS, TARGETS, card_rows, check_conditions, gait_card
+
+    if args.episodes < 1:
+        raise CliError("--episodes must be >= 1")
+    check_backend_name(args.backend)
+    sets = card_sets(args)
+    conditions = args.conditions.split(",") if args.conditions is not None else list(CONDITIONS)
+    try:
+        names = check_conditions([c for c in conditions if c])
+    except ValueError as exc:
+        raise CliError(str(exc)) from exc
+    gaits = _card_gaits(args)
+    out: dict[str, Any] = {
+        "episodes": args.episodes,
+        "seed": args.seed,
+        "sets": [s if isinstance(s, str) else int(s) for s in sets],
+        "gaits": {},
+    }
+    lines = [_sets_line(sets, args.episodes), ""]
+    print(lines[0], flush=True)
     for g, x, kw in gaits:
         card = gait_card(
-            x, kw, names, args.episodes, args.seed, backend=args.backend, workers=args.workers
-        )
+            x, kw, names, args.episodes, sets=sets, targets=TARGETS.get(g),
+            backend=args.backend, workers=args.workers,
+        )  # fmt: skip
         engine = engine_name(kw)
         out["gaits"][g] = {
             "normalized": [float(v) for v in x],
@@ -275,7 +318,18 @@ def add_parsers(sub: Any) -> None:
         help=f"comma-separated condition names (default: all: {','.join(CONDITIONS)})",
     )
     cd.add_argument("--episodes", type=int, default=20, help="held-out episodes per condition")
-    cd.add_argument("--seed", type=int, default=123, help="evaluation seed (123)")
+    cd.add_argument(
+        "--sets",
+        default=None,
+        help="named evaluation sets no search scores on: claim (default: the three claim "
+        "sets, the card's claims) or validation (for choosing among search runs)",
+    )
+    cd.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="instead of --sets: the held-out seeds of this one evaluation seed",
+    )
     engine_arg(cd, "that judges (overrides each gait's; the same held-out seeds)")
     cd.add_argument("--backend", default="process", help="serial | process | ray")
     cd.add_argument("--workers", type=int, default=2, help="workers")
