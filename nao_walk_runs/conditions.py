@@ -271,8 +271,16 @@ def gait_card(
     return out
 
 
+def _ci(ci: Sequence[float] | None, digits: int) -> str:
+    """A mean's 95 % interval as a card cell shows it (nothing without one)."""
+    return "" if ci is None else f" [{ci[0]:.{digits}f}, {ci[1]:.{digits}f}]"
+
+
 def card_rows(card: Mapping[str, Mapping[str, Any]]) -> list[str]:
-    """The card as markdown table rows (header included)."""
+    """The card as markdown table rows (header included).
+
+    Speed and drift cells carry the 95 % interval of their mean (from two episodes on).
+    """
     rows = [
         "| condition | no fall | per set | 95 % interval | distance (m) | speed (m/s) "
         "| abs. drift (m) | target | status |",
@@ -287,7 +295,8 @@ def card_rows(card: Mapping[str, Mapping[str, Any]]) -> list[str]:
             f"| {name}: {CONDITIONS[name][1]} | {r['no_fall']}/{n} | {per} "
             f"| [{lo:.2f}, {hi:.2f}] "
             f"| {r['distance_mean_m']:.2f} +- {r['distance_std_m']:.2f} "
-            f"| {r['speed_mean_mps']:.3f} +- {r['speed_std_mps']:.3f} "
-            f"| {r['abs_drift_mean_m']:.2f} | {r.get('target', '')} | {status} |"
+            f"| {r['speed_mean_mps']:.3f} +- {r['speed_std_mps']:.3f}{_ci(r['speed_ci95'], 3)} "
+            f"| {r['abs_drift_mean_m']:.2f}{_ci(r['abs_drift_ci95'], 2)} "
+            f"| {r.get('target', '')} | {status} |"
         )
     return rows

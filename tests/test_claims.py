@@ -151,6 +151,8 @@ def test_card_walks_the_three_claim_sets_and_names_them(tmp_path, capsys):
     for text in (printed, md):
         assert "claim1, claim2, claim3; 3 x 2 episodes" in text
         assert f"| {row['no_fall']}/6 |" in text and ">= 59/60, >= 0.40 m/s" in text
+        lo, hi = row["speed_ci95"]
+        assert f"[{lo:.3f}, {hi:.3f}]" in text
 
 
 def test_card_on_the_validation_set_or_one_seed(tmp_path, capsys):
