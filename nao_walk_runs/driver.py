@@ -9,6 +9,12 @@ cost the same. Every ``holdout_every`` episodes and at the end, the
 optimizer's recommendation (:meth:`optimizers.Optimizer.recommend`) is
 evaluated on ``holdout`` held-out seeds: those figures are the run's result.
 
+At the end, a run that starts from a point (its ``x0``; see :func:`has_start`)
+also walks the start on the same held-out seeds, and keeps the start as its
+result unless the recommendation is at least as good on both figures
+(:func:`keeps_recommendation`): a search never ships a worse gait than it
+started from.
+
 Resume replays ``trials.jsonl`` through a fresh optimizer, reuses every
 journaled episode and every logged held-out evaluation, and continues: a run
 killed at any point loses no finished episode, and ends identical to an
@@ -46,6 +52,37 @@ from .runfolder import (
     trial_record,
 )
 from .task import ENV_ID, WalkTask, is_count, run_env_kwargs, train_seed
+
+#: Built-in optimizers whose search starts from the run's ``x0`` (the others, ``paper-es``
+#: and ``random``, draw random starts and ignore it). A plugin says so itself with a
+#: ``starts_from_x0`` attribute.
+STARTS_FROM_X0 = frozenset({"cma"})
+
+
+def has_start(cfg: Mapping[str, Any], opt: Optimizer) -> bool:
+    """Whether the run's search starts from its ``x0`` (then the start is judged at the end).
+
+    :param cfg: the run config.
+    :param opt: its optimizer.
+    """
+    flag = getattr(opt, "starts_from_x0", None)
+    if flag is not None:
+        return bool(flag)
+    return str(cfg["optimizer"]) in STARTS_FROM_X0
+
+
+def keeps_recommendation(rec: Mapping[str, Any], start: Mapping[str, Any]) -> bool:
+    """The rule: the recommendation is kept iff it is at least as good as the start on
+    both held-out figures, the episodes without a fall (not fewer) AND the mean forward
+    speed (not lower), on the same seeds. A tie keeps the recommendation; a non-finite
+    speed of the recommendation loses.
+
+    :param rec: the recommendation's final held-out evaluation.
+    :param start: the start's, on the same seeds.
+    """
+    ok_r = int(rec["episodes"]) - int(rec["falls"])
+    ok_s = int(start["episodes"]) - int(start["falls"])
+    return bool(ok_r >= ok_s and float(rec["speed_mean_mps"]) >= float(start["speed_mean_mps"]))
 
 
 def min_candidates(opt: Optimizer) -> int:
@@ -163,6 +200,7 @@ class _Run:
         self.records: dict[int, dict[str, Any]] = {}
         self.pool: dict[tuple[int, int], dict[str, Any]] = {}
         self.holdout: list[dict[str, Any]] = []
+        self.start_hold: dict[str, Any] | None = None  # the start's held-out walk (``of: start``)
         self.best_trial: dict[str, Any] | None = None
 
     @property
@@ -265,6 +303,7 @@ def _run(
             _write_best(st)
             status(False)
         _holdouts(st, backend, final=True, pbar=pbar)
+        _start_holdout(st, backend)
         _write_best(st)
     finally:
         backend.close()
@@ -416,17 +455,81 @@ def _holdouts(st: _Run, backend: Any, final: bool, pbar: Any) -> None:
         pbar.set_postfix_str(_postfix(st), refresh=True)
 
 
+def _start_holdout(st: _Run, backend: Any) -> None:
+    """Walk the run's start on the final evaluation's seeds (once; logged as ``of: start``).
+
+    Its record has ``at_episodes`` None (it is no point of the search's curve, and
+    readers of ``holdout.jsonl`` that follow the search skip it) and the training
+    episodes spent under ``after_episodes``.
+    """
+    cfg = st.cfg
+    n = int(cfg.get("holdout", 0) or 0)
+    if n <= 0 or not st.holdout or st.start_hold is not None or not has_start(cfg, st.opt):
+        return
+    final = st.holdout[-1]
+    x = st.task.x0
+    if np.array_equal(np.asarray(final["normalized"]), x):  # the same gait: the same walk
+        res = {k: final[k] for k in final if k not in _HOLD_CONTEXT}
+    else:
+        seeds = holdout_seeds(int(cfg["holdout_seed"]), n)
+        res = evaluate_action(x, cfg["env_kwargs"], seeds, backend)
+    rec = {
+        "of": "start",
+        "due": "start",
+        "covers": [],
+        "final": False,
+        "at_episodes": None,
+        "after_episodes": st.episodes,
+        "at_trials": len(st.records),
+        "normalized": [float(v) for v in x],
+        "physical": st.task.physical(x),
+        "holdout_seed": int(cfg["holdout_seed"]),
+        **res,
+    }
+    st.folder.log_holdout(rec)
+    st.start_hold = rec
+
+
+#: Entries of a held-out record that say where it was taken, not what it measured.
+_HOLD_CONTEXT = (
+    "of", "due", "covers", "final", "at_episodes", "after_episodes", "at_trials",
+    "generation", "normalized", "physical", "holdout_seed",
+)  # fmt: skip
+
+
+def _figures(h: Mapping[str, Any]) -> dict[str, Any]:
+    """A held-out record as ``best.json`` holds it (without its parameters)."""
+    return {k: v for k, v in h.items() if k not in ("normalized", "physical")}
+
+
 def _write_best(st: _Run) -> dict[str, Any] | None:
+    """Write ``best.json``: the recommendation, or at the end the start if the search
+    did not beat it (:func:`keeps_recommendation`)."""
     if not st.records:
         return None
+    extra: dict[str, Any] = {}
     if st.holdout:
         h = st.holdout[-1]
-        x, phys = h["normalized"], h["physical"]
-        hold = {k: v for k, v in h.items() if k not in ("normalized", "physical")}
+        x, phys, hold = h["normalized"], h["physical"], _figures(h)
+        s = st.start_hold
+        if h["final"] and s is not None:
+            rec = {"normalized": x, "physical": phys, "holdout": hold}
+            start = {"normalized": s["normalized"], "physical": s["physical"]}
+            start["holdout"] = _figures(s)
+            if keeps_recommendation(h, s):
+                extra = {"kept_start": False, "start": start}
+            else:
+                x, phys, hold = start["normalized"], start["physical"], start["holdout"]
+                extra = {
+                    "what": "the run's start: the search's recommendation did not beat it "
+                    "on held-out reset seeds (kept_start)",
+                    "kept_start": True,
+                    "recommendation": rec,
+                }
     else:
         x = st.opt.recommend()
         phys, hold = st.task.physical(x), None
-    b = best_record(st.cfg, x, phys, hold, st.best_trial)
+    b = best_record(st.cfg, x, phys, hold, st.best_trial, **extra)
     st.folder.write_best(b)
     return b
 
@@ -495,7 +598,9 @@ def _restore(st: _Run) -> np.ndarray | None:
     folder.rewrite(PARTIAL, [st.pool[key] for key in sorted(st.pool)])
     # Held-out evaluations logged for the replayed prefix are kept; later ones dropped.
     hold = [h for h in folder.load_holdout() if int(h["at_trials"]) <= len(st.records)]
-    st.holdout = hold
+    st.holdout = [h for h in hold if h.get("of") != "start"]
+    starts = [h for h in hold if h.get("of") == "start"]
+    st.start_hold = starts[-1] if starts else None
     folder.rewrite("holdout.jsonl", hold)
     folder.event(
         {

@@ -128,6 +128,38 @@ def _holdout_table(holdout: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
+#: The summary's sentence when a run keeps its start (see ``nao_walk_runs.driver``).
+KEPT_START = (
+    "The search did not beat its start on the held-out seeds, so the start is kept "
+    "as the recommendation."
+)
+
+
+def _result_figures(h: Mapping[str, Any], best: Mapping[str, Any] | None) -> Mapping[str, Any]:
+    """The held-out figures of the run's result: the start's when it was kept."""
+    if best is not None and best.get("kept_start") and best.get("holdout"):
+        return best["holdout"]
+    return h
+
+
+def _start_lines(best: Mapping[str, Any] | None) -> list[str]:
+    """The summary's lines comparing the recommendation with the start (none: no start)."""
+    if best is None or "kept_start" not in best:
+        return []
+    if best["kept_start"]:
+        rec = best["recommendation"]["holdout"]
+        return [
+            f"{KEPT_START} The search's recommendation on the same seeds: {holdout_line(rec)}.",
+            "",
+        ]
+    start = best["start"]["holdout"]
+    return [
+        f"The start on the same seeds: {holdout_line(start)}; the recommendation is at "
+        "least as good on both success and mean speed, so it is the result.",
+        "",
+    ]
+
+
 def summary_md(
     config: Mapping[str, Any],
     records: list[dict[str, Any]],
@@ -148,8 +180,10 @@ def summary_md(
         h = holdout[-1]
         lines += [
             f"**Result (held-out, {h['episodes']} reset seeds no search used, "
-            f"after {h['at_episodes']} training episodes):** {holdout_line(h)}.",
+            f"after {h['at_episodes']} training episodes):** "
+            f"{holdout_line(_result_figures(h, best))}.",
             "",
+            *_start_lines(best),
         ]
     else:
         lines += ["**No held-out evaluation** (holdout 0): this run has no result to report.", ""]
@@ -169,8 +203,9 @@ def summary_md(
     lines.append("")
     lines += _holdout_table(holdout)
     if best is not None:
+        kept = " (the start, kept: the search did not beat it)" if best.get("kept_start") else ""
         lines += [
-            "## Recommended parameters",
+            f"## Recommended parameters{kept}",
             "",
             "| parameter | physical | normalized |",
             "|---|---|---|",

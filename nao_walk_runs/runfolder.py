@@ -21,9 +21,15 @@ A run folder holds:
   optimizer (bit-for-bit checks) and compares the state with it.
 - ``holdout.jsonl``: the held-out evaluations of the optimizer's
   recommendation (every ``holdout_every`` episodes and at the end), reported
-  apart from the budget.
+  apart from the budget; at the end, when the search starts from ``x0``, one
+  more line ``"of": "start"``: the start on the same seeds (``at_episodes``
+  null: no point of the search's curve).
 - ``best.json``: the run's result: the latest recommendation with its
-  held-out figures, and (for reference only) the best single trial.
+  held-out figures, and (for reference only) the best single trial. At the
+  end of a run with a start, the start instead when the recommendation is not
+  at least as good on both the episodes without a fall and the mean speed
+  (``"kept_start": true``, the recommendation under ``recommendation``;
+  otherwise ``"kept_start": false``, the start under ``start``).
 - ``status.json``: complete or not, episodes spent, wall time over sessions.
 - ``curve.png``, ``summary.md``, ``events.jsonl`` (worker replacements,
   resumes) and ``.lock`` (:mod:`nao_walk_runs.lock`).
@@ -217,7 +223,8 @@ def best_record(
     :param physical: its physical values.
     :param holdout: its latest held-out evaluation (None before any).
     :param best_trial: the trial record with the best fitness, or None.
-    :param extra: more entries (e.g. ``policy`` for SB3 drivers).
+    :param extra: more entries (e.g. ``policy`` for SB3 drivers; ``kept_start`` with
+        ``recommendation``/``start`` and ``what`` at the end of a run with a start).
     """
     bt = None
     if best_trial is not None:

@@ -101,7 +101,7 @@ def test_every_run_on_the_same_budget_and_held_out_seeds(comparison):
         assert [t["episodes"][0]["reset_seed"] for t in trials] == [
             train_seed(int(seed), i, 0) for i in range(len(trials))
         ], d
-        hold = read_holdout(run)
+        hold = [h for h in read_holdout(run) if h.get("of") != "start"]  # cma: its start too
         assert [h["due"] for h in hold] == [12, 24, "final"], d
         for h in hold:
             assert [e["reset_seed"] for e in h["per_episode"]] == seeds, d

@@ -91,6 +91,10 @@ def cmd_optimize(args: argparse.Namespace) -> int:
             f"held-out ({h['episodes']} seeds no search used): {holdout_line(h)}; "
             f"judged on {engine_of(cfg)}"
         )
+        if best.get("kept_start"):
+            from ..run_summary import KEPT_START
+
+            print(KEPT_START)
     return 0
 
 
