@@ -152,3 +152,18 @@ def test_a_kill_during_the_starts_walk_resumes_to_the_same_result(tmp_path):
     assert read_best(run) == read_best(ref) and read_best(run)["kept_start"] is True
     assert _stable_summary(run) == _stable_summary(ref)
     assert len(read_trials(run)) == 4
+
+
+def test_the_cli_says_the_start_is_kept(tmp_path, capsys):
+    from nao_walk_runs.cli import main
+
+    out = tmp_path / "run"
+    rc = main(["optimize", "--optimizer", "cma", "--options", json.dumps(WILD), "--budget", "4",
+               "--holdout", str(HOLD), "--backend", "serial", "--seed", "0",
+               "--env-kwargs", json.dumps(SHORT), "--out", str(out), "--no-progress"])  # fmt: skip
+    assert rc == 0
+    stdout = capsys.readouterr().out
+    best = read_best(out)
+    assert best["kept_start"] is True
+    assert f"held-out ({HOLD} seeds no search used): {holdout_line(best['holdout'])}" in stdout
+    assert KEPT_START in stdout
