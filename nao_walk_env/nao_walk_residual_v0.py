@@ -200,6 +200,7 @@ from nao_walk_env.controller import N_RESIDUALS, RESIDUAL_NAMES, RESIDUAL_SCALES
 from nao_walk_env.gaits import resolve_gait
 from nao_walk_env.joints import LEGS
 from nao_walk_env.params import N_PARAMS, PARAM_HIGH, decode
+from nao_walk_env.sim.base import roll_pitch
 
 _N_LEG = 12
 _OBS_DIM = 2 * _N_LEG + 2 + 3 + 3 + 2 + 2 + 6 + 1 + N_PARAMS  # 60
@@ -207,8 +208,6 @@ _N_VARYING = _OBS_DIM - N_PARAMS  # the entries before the base gait's parameter
 #: Observation bounds (+-): leg joint angle (rad) and rate (rad/s), gyro (rad/s),
 #: accelerometer (m/s^2); foot normal force (N, from 0).
 _ANGLE, _RATE, _GYRO, _ACCEL, _FORCE = 2.0 * math.pi, 50.0, 100.0, 200.0, 500.0
-#: The pitch p.getEulerFromQuaternion returns at +-90 degrees (its constant, not pi / 2).
-_PYBULLET_HALF_PI = 0.5 * 3.141592538
 
 
 __all__ = ["RESIDUAL_ENV_KWARGS", "RESIDUAL_NAMES", "RESIDUAL_SCALES", "NaoWalkResidualEnv"]
@@ -358,16 +357,9 @@ class NaoWalkResidualEnv(NaoWalkBase):
     def _observation_py(self, q: list[float], qd: list[float], fl: float, fr: float) -> np.ndarray:
         """:meth:`_observation` without the compiled kernel: the same bits."""
         trial = self.trial
-        _, (x, y, z, w), _, (wx, wy, wz) = trial.base
-        # roll, pitch: p.getEulerFromQuaternion's formula, the same bits without the call
-        roll = math.atan2(2 * (y * z + w * x), w * w - x * x - y * y + z * z)
-        sarg = -2 * (x * z - w * y)
-        if sarg <= -1.0:
-            pitch = -_PYBULLET_HALF_PI
-        elif sarg >= 1.0:
-            pitch = _PYBULLET_HALF_PI
-        else:
-            pitch = math.asin(sarg)
+        _, orn, _, (wx, wy, wz) = trial.base
+        x, y, z, w = orn
+        roll, pitch = roll_pitch(orn)  # Bullet's Euler arithmetic, the same bits
         # world to torso frame, v_torso = R^T v: dot products with the torso's axes
         # (x and z as the trial computed them from the quaternion, y likewise)
         (xx, xy, xz), (zx, zy, zz) = trial.axes
