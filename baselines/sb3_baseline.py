@@ -71,6 +71,18 @@ def _model_class(algo: str) -> Any:
     return model_class(algo, ALGOS, "SB3 baselines")
 
 
+#: The one-step envs these runs train on (a trial per episode).
+ENV_IDS = (ENV_ID, "nao_walk_env:NaoWalk-v1")
+
+
+def _env_id(env_id: str) -> str:
+    """The full id of one of :data:`ENV_IDS` (given full or short)."""
+    for e in ENV_IDS:
+        if env_id in (e, e.split(":")[-1]):
+            return e
+    raise ValueError(f"SB3 one-step runs train on {', '.join(ENV_IDS)}, not {env_id!r}")
+
+
 def prepare_sb3_config(
     algo: str,
     budget: int,
@@ -82,6 +94,7 @@ def prepare_sb3_config(
     holdout: int = 20,
     holdout_every: int | None = None,
     holdout_seed: int = 0,
+    env_id: str = ENV_ID,
 ) -> dict[str, Any]:
     """Validate an SB3 run and return its ``config.json`` (nothing written).
 
@@ -94,6 +107,7 @@ def prepare_sb3_config(
     :param holdout: held-out episodes per evaluation.
     :param holdout_every: evaluation period in episodes (None: at the end only).
     :param holdout_seed: held-out seed.
+    :param env_id: one of :data:`ENV_IDS`.
     :raises ValueError: unknown algorithm or bad budget; ImportError without SB3.
     """
     if algo not in ALGOS:
@@ -106,7 +120,7 @@ def prepare_sb3_config(
         env_kwargs,
         algo_kwargs,
         model_cls=_model_class,
-        env_id=ENV_ID,
+        env_id=_env_id(env_id),
         seeds_per_candidate=seeds_per_candidate,
         holdout=holdout,
         holdout_every=holdout_every,
@@ -270,7 +284,7 @@ def _driver_run(
 DRIVER = Driver(
     kind="sb3",
     summary="SB3, sb3-contrib on one-step episodes",
-    env_ids=(ENV_ID,),
+    env_ids=ENV_IDS,
     names=lambda: tuple(ALGOS),
     prepare=prepare_sb3_config,
     run=_driver_run,

@@ -77,6 +77,8 @@ from nao_walk_runs.runfolder import CONFIG, STATUS, RunFolder, best_record, tria
 from nao_walk_runs.task import WalkTask, train_seed
 
 ENV_ID = "nao_walk_env:NaoWalkResidual-v0"
+#: The per-cycle envs these runs train on.
+ENV_IDS = (ENV_ID, "nao_walk_env:NaoWalkResidual-v1")
 #: A fine-tuning run's starting weights, copied into its folder (option ``init_policy``).
 INIT_POLICY = "init_policy.pt"
 #: Training episodes of a command-line run without ``--budget``.
@@ -312,7 +314,7 @@ def resume_residual(out: Path, progress: bool = True, budget: int | None = None)
 
     out = Path(out)
     cfg = read_config(out)
-    if cfg.get("env_id") != ENV_ID or "algo" not in cfg:
+    if cfg.get("env_id") not in ENV_IDS or "algo" not in cfg:
         raise RunError(f"{out} is not a run of this driver (python -m baselines.sb3_residual)")
     old = int(cfg["budget"])
     if budget is not None and (not is_count(budget) or budget < old):
@@ -505,7 +507,7 @@ def _base_gait(env_kwargs: Mapping[str, Any]) -> np.ndarray:
 DRIVER = Driver(
     kind="sb3-residual",
     summary="per-cycle policies: SB3, sb3-contrib",
-    env_ids=(ENV_ID,),
+    env_ids=ENV_IDS,
     names=lambda: tuple(ALGOS),
     prepare=prepare_residual_config,
     run=run_residual_config,

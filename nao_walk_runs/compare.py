@@ -248,6 +248,7 @@ def _plan_runs(registry: DriverRegistry, cfg: Mapping[str, Any]) -> list[dict[st
     """
     keys = ("seeds_per_candidate", "holdout", "holdout_every", "holdout_seed")
     common = {k: cfg[k] for k in keys}
+    common["env_id"] = cfg["env_id"]
     seeds = range(int(cfg["seed_base"]), int(cfg["seed_base"]) + int(cfg["seeds"]))
     runs = []
     for e in cfg["entries"]:

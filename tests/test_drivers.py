@@ -21,9 +21,20 @@ def test_installed_drivers_are_found_through_their_entry_points():
     load_entry_points(reg)  # no built-in: the package metadata alone
     assert reg.kinds() == ["optimize", "sb3", "sb3-residual"]
     assert reg.get("optimize") is ASK_TELL
-    assert reg.env_ids() == {"NaoWalk-v0": V0, "NaoWalkResidual-v0": RESIDUAL}
-    assert [d.kind for d in reg.on("NaoWalk-v0")] == ["optimize", "sb3"]
-    assert [d.kind for d in reg.on(RESIDUAL)] == ["sb3-residual"]
+    assert reg.env_ids() == {
+        "NaoWalk-v0": V0,
+        "NaoWalk-v1": "nao_walk_env:NaoWalk-v1",
+        "NaoWalkResidual-v0": RESIDUAL,
+        "NaoWalkResidual-v1": "nao_walk_env:NaoWalkResidual-v1",
+    }
+    for v in ("v0", "v1"):
+        assert [d.kind for d in reg.on(f"NaoWalk-{v}")] == ["optimize", "sb3"]
+        assert [d.kind for d in reg.on(f"NaoWalkResidual-{v}")] == ["sb3-residual"]
+
+
+def test_compare_runs_carry_the_comparisons_env_id():
+    cfg = prepare_comparison("paper-es,sac", seeds=1, budget=80, env_id="NaoWalk-v1")
+    assert {r["config"]["env_id"] for r in cfg["runs"]} == {"nao_walk_env:NaoWalk-v1"}
 
 
 @pytest.mark.parametrize(
@@ -82,7 +93,8 @@ def test_comparison_records_each_runs_driver():
     cfg = prepare_comparison("random,cma,sac", seeds=1, budget=24, check_env=False)
     kinds = {r["entry"]: r["kind"] for r in cfg["runs"]}
     assert kinds == {"random@full": "optimize", "cma@full": "optimize", "sac@full": "sb3"}
-    with pytest.raises(RunError, match="unknown env 'NaoWalk-v9'; known: NaoWalk-v0, NaoWalkRes"):
+    known = "known: NaoWalk-v0, NaoWalk-v1, NaoWalkRes"
+    with pytest.raises(RunError, match=f"unknown env 'NaoWalk-v9'; {known}"):
         prepare_comparison("cma", seeds=1, budget=24, env_id="NaoWalk-v9")
 
 

@@ -100,22 +100,46 @@ def arm_tables(side: str) -> tuple[list[Body], list[Joint]]:
     right = side == "r"
     s = side
     bodies = [
-        Body(f"{s}_shoulder", "torso", "sphere", (0.01,), 0.070,
-             (lr * 0.098, 0, 0.075), False),
-        Body(f"{s}_upperarm", f"{s}_shoulder", "box", (0.07, 0.08, 0.06), 0.150,
-             (lr * 0.01, 0.02, 0), True),
-        Body(f"{s}_elbow", f"{s}_upperarm", "sphere", (0.01,), 0.035,
-             (lr * -0.01, 0.07, 0.009), False),
-        Body(f"{s}_lowerarm", f"{s}_elbow", "box", (0.05, 0.11, 0.05), 0.200,
-             (0, 0.05, 0), True),
+        Body(f"{s}_shoulder", "torso", "sphere", (0.01,), 0.070, (lr * 0.098, 0, 0.075), False),
+        Body(
+            f"{s}_upperarm",
+            f"{s}_shoulder",
+            "box",
+            (0.07, 0.08, 0.06),
+            0.150,
+            (lr * 0.01, 0.02, 0),
+            True,
+        ),
+        Body(
+            f"{s}_elbow",
+            f"{s}_upperarm",
+            "sphere",
+            (0.01,),
+            0.035,
+            (lr * -0.01, 0.07, 0.009),
+            False,
+        ),
+        Body(f"{s}_lowerarm", f"{s}_elbow", "box", (0.05, 0.11, 0.05), 0.200, (0, 0.05, 0), True),
     ]
     joints = [
         Joint(f"{s}aj1", "torso", f"{s}_shoulder", (1, 0, 0), (0, 0, 0), (-120, 120)),
-        Joint(f"{s}aj2", f"{s}_shoulder", f"{s}_upperarm", (0, 0, 1),
-              (-lr * 0.01, -0.02, 0), (-95, 1) if right else (-1, 95)),
+        Joint(
+            f"{s}aj2",
+            f"{s}_shoulder",
+            f"{s}_upperarm",
+            (0, 0, 1),
+            (-lr * 0.01, -0.02, 0),
+            (-95, 1) if right else (-1, 95),
+        ),
         Joint(f"{s}aj3", f"{s}_upperarm", f"{s}_elbow", (0, 1, 0), (0, 0, 0), (-120, 120)),
-        Joint(f"{s}aj4", f"{s}_elbow", f"{s}_lowerarm", (0, 0, 1),
-              (0, -0.05, 0), (-1, 90) if right else (-90, 1)),
+        Joint(
+            f"{s}aj4",
+            f"{s}_elbow",
+            f"{s}_lowerarm",
+            (0, 0, 1),
+            (0, -0.05, 0),
+            (-1, 90) if right else (-90, 1),
+        ),
     ]
     return bodies, joints
 
@@ -126,27 +150,36 @@ def leg_tables(side: str) -> tuple[list[Body], list[Joint]]:
     right = side == "r"
     s = side
     bodies = [
-        Body(f"{s}_hip1", "torso", "sphere", (0.01,), 0.090,
-             (lr * 0.055, -0.01, -0.115), False),
+        Body(f"{s}_hip1", "torso", "sphere", (0.01,), 0.090, (lr * 0.055, -0.01, -0.115), False),
         Body(f"{s}_hip2", f"{s}_hip1", "sphere", (0.01,), 0.125, (0, 0, 0), False),
-        Body(f"{s}_thigh", f"{s}_hip2", "box", (0.07, 0.07, 0.14), 0.275,
-             (0, 0.01, -0.04), True),
-        Body(f"{s}_shank", f"{s}_thigh", "box", (0.08, 0.07, 0.11), 0.225,
-             (0, 0.005, -0.125), True),
-        Body(f"{s}_ankle", f"{s}_shank", "sphere", (0.01,), 0.125,
-             (0, -0.01, -0.055), False),
-        Body(f"{s}_foot", f"{s}_ankle", "box", (0.08, 0.16, 0.02), 0.200,
-             (0, 0.03, -0.04), True),
+        Body(f"{s}_thigh", f"{s}_hip2", "box", (0.07, 0.07, 0.14), 0.275, (0, 0.01, -0.04), True),
+        Body(
+            f"{s}_shank", f"{s}_thigh", "box", (0.08, 0.07, 0.11), 0.225, (0, 0.005, -0.125), True
+        ),
+        Body(f"{s}_ankle", f"{s}_shank", "sphere", (0.01,), 0.125, (0, -0.01, -0.055), False),
+        Body(f"{s}_foot", f"{s}_ankle", "box", (0.08, 0.16, 0.02), 0.200, (0, 0.03, -0.04), True),
     ]
     joints = [
         Joint(f"{s}lj1", "torso", f"{s}_hip1", (-0.7071, 0, lr * 0.7071), (0, 0, 0), (-90, 1)),
-        Joint(f"{s}lj2", f"{s}_hip1", f"{s}_hip2", (0, 1, 0), (0, 0, 0),
-              (-45, 25) if right else (-25, 45)),
+        Joint(
+            f"{s}lj2",
+            f"{s}_hip1",
+            f"{s}_hip2",
+            (0, 1, 0),
+            (0, 0, 0),
+            (-45, 25) if right else (-25, 45),
+        ),
         Joint(f"{s}lj3", f"{s}_hip2", f"{s}_thigh", (1, 0, 0), (0, -0.01, 0.04), (-25, 100)),
         Joint(f"{s}lj4", f"{s}_thigh", f"{s}_shank", (1, 0, 0), (0, -0.01, 0.045), (-130, 1)),
         Joint(f"{s}lj5", f"{s}_shank", f"{s}_ankle", (1, 0, 0), (0, 0, 0), (-45, 75)),
-        Joint(f"{s}lj6", f"{s}_ankle", f"{s}_foot", (0, 1, 0), (0, -0.03, 0.035),
-              (-25, 45) if right else (-45, 25)),
+        Joint(
+            f"{s}lj6",
+            f"{s}_ankle",
+            f"{s}_foot",
+            (0, 1, 0),
+            (0, -0.03, 0.035),
+            (-25, 45) if right else (-45, 25),
+        ),
     ]
     return bodies, joints
 
@@ -155,8 +188,7 @@ def robot_tables() -> tuple[list[Body], list[Joint]]:
     """All bodies and joints, joints in the server's perceptor order."""
     bodies: list[Body] = []
     joints: list[Joint] = []
-    for b, j in (head_tables(), arm_tables("l"), arm_tables("r"),
-                 leg_tables("l"), leg_tables("r")):
+    for b, j in (head_tables(), arm_tables("l"), arm_tables("r"), leg_tables("l"), leg_tables("r")):
         bodies += b
         joints += j
     return bodies, joints
@@ -252,8 +284,7 @@ def link_xml(body: Body, centre: np.ndarray) -> list[str]:
         "    <inertial>",
         f"      {origin}",
         f'      <mass value="{fmt(body.mass)}"/>',
-        f'      <inertia ixx="{ixx:.8g}" ixy="0" ixz="0" iyy="{iyy:.8g}" iyz="0"'
-        f' izz="{izz:.8g}"/>',
+        f'      <inertia ixx="{ixx:.8g}" ixy="0" ixz="0" iyy="{iyy:.8g}" iyz="0" izz="{izz:.8g}"/>',
         "    </inertial>",
     ]
     if body.shape == "capsule":

@@ -144,7 +144,8 @@ def add_parsers(sub: Any) -> None:
     c.add_argument(
         "--env-id",
         default="NaoWalk-v0",
-        help="the env: NaoWalk-v0 (default) or NaoWalkResidual-v0 (per-cycle policies)",
+        help="the env: NaoWalk-v0 (default), NaoWalk-v1, or NaoWalkResidual-v0 / -v1 "
+        "(per-cycle policies)",
     )
     holdout_args(c)
     c.add_argument("--workers", type=int, default=None, help="runs at once (default 2)")
