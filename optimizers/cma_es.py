@@ -4,7 +4,11 @@
   with bounds ``[-1, 1]``); the base class maps it affinely to the user's
   ``[lower, upper]``, so ``sigma0`` is in units of the box's half-width.
 - Start: the constructor's ``x0`` (mapped to the unit box), the box centre
-  when None.
+  when None. With ``start="uniform"`` the start is instead a uniform random
+  point of the box drawn from the seed: the same point as ``paper-es``'s first
+  initial random individual of that seed, so the two can be compared from the
+  same random starts (the run machinery then does not treat ``x0`` as the
+  search's start: ``starts_from_x0`` is false).
 - ``popsize`` 0 (default) means pycma's own default for the dimension,
   ``4 + floor(3 ln dim)``.
 - Seeded privately: start ``k`` (0 the first, ``k`` the ``k``-th restart) uses
@@ -70,6 +74,9 @@ class CMAESOptions(BaseOptions):
     popsize: int = option(0, "population size; 0: pycma's default 4 + floor(3 ln dim) (12 at 17)")
     sigma0: float = option(0.3, "initial step size in units of the box half-width")
     restarts: int = option(9, "restarts allowed when pycma stops early (then the run ends)")
+    start: str = option(
+        "x0", "x0: start at x0 (the box centre without one); uniform: a random point from the seed"
+    )
 
 
 class CMAES(Optimizer):
@@ -92,7 +99,13 @@ class CMAES(Optimizer):
         self.restart_count = 0
         self.resampled = 0  # full batches without a valid trial, not told to pycma
         self.stop_reasons: list[dict[str, Any]] = []
-        self._start = np.zeros(self.dim) if self.x0_unit is None else self.x0_unit.copy()
+        if self.options.start == "uniform":
+            # the optimizer's private generator, as paper-es draws its first individual
+            self._start = self.rng.uniform(-1.0, 1.0, size=self.dim)
+        elif self.x0_unit is None:
+            self._start = np.zeros(self.dim)
+        else:
+            self._start = self.x0_unit.copy()
         self._es = self._new_es(self._start)
         self._asked: list[np.ndarray] | None = None
         self._finished = False
@@ -105,6 +118,13 @@ class CMAES(Optimizer):
             raise OptionsError("sigma0 must be > 0")
         if o.restarts < 0:
             raise OptionsError("restarts must be >= 0")
+        if o.start not in ("x0", "uniform"):
+            raise OptionsError(f"start must be 'x0' or 'uniform', got {o.start!r}")
+
+    @property
+    def starts_from_x0(self) -> bool:
+        """Whether the search starts from the constructor's ``x0`` (``start="x0"``)."""
+        return self.options.start == "x0"
 
     def _new_es(self, x0: np.ndarray) -> Any:
         import cma  # noqa: PLC0415  (lazily: importing optimizers needs numpy only)
@@ -188,6 +208,7 @@ class CMAES(Optimizer):
     def report(self) -> dict[str, Any]:
         return {
             "population size": self.popsize,
+            "start": self.options.start,
             "restarts": self.restart_count,
             "resampled batches (no valid trial)": self.resampled,
             "pycma stops": "; ".join(

@@ -296,6 +296,35 @@ def test_cma_honours_x0_and_sigma_in_half_widths():
     assert np.all(np.abs(opt2.ask().mean(axis=0)) < 0.5)  # the box centre without x0
 
 
+def test_cma_uniform_start_is_paper_es_first_random_individual():
+    lo, hi = np.zeros(DIM), np.full(DIM, 10.0)
+    x0 = np.full(DIM, 7.0)  # ignored by start="uniform"
+    for seed in (0, 3):
+        es = PaperES(DIM, seed=seed, budget=200, bounds=(lo, hi))
+        first = es.ask()[0]
+        opt = CMAES(
+            DIM, seed=seed, budget=200, bounds=(lo, hi), x0=x0, options={"start": "uniform"}
+        )
+        np.testing.assert_allclose(opt.recommend(), first, rtol=0, atol=1e-12)
+        assert not opt.starts_from_x0
+        assert CMAES(DIM, seed=seed, bounds=(lo, hi), x0=x0).starts_from_x0
+        assert not np.allclose(first, x0)
+    other = CMAES(DIM, seed=1, budget=200, options={"start": "uniform"}).recommend()
+    assert not np.allclose(
+        other, CMAES(DIM, seed=0, budget=200, options={"start": "uniform"}).recommend()
+    )
+    with pytest.raises(OptionsError, match="start must be 'x0' or 'uniform'"):
+        CMAES(DIM, options={"start": "centre"})
+
+
+def test_a_cma_run_from_a_uniform_start_has_no_start_to_keep():
+    from nao_walk_runs.driver import has_start
+
+    cfg = {"optimizer": "cma"}
+    assert has_start(cfg, CMAES(DIM, x0=np.zeros(DIM)))
+    assert not has_start(cfg, CMAES(DIM, x0=np.zeros(DIM), options={"start": "uniform"}))
+
+
 # -- paper-es mechanics -----------------------------------------------------------------
 
 
