@@ -347,3 +347,27 @@ def test_optimize_starts_from_x0_a_gait_or_a_runs_best(tmp_path, capsys):
     assert not (tmp_path / "r3").exists()
     line = _error(capsys, [*argv, "--x0", "nope", "--out", str(tmp_path / "r4")])
     assert "nope: no such file or run folder, and not a gait name (default, fast," in line
+
+
+def test_evaluate_judges_a_gait_on_the_env_its_run_trained_on(tmp_path):
+    import gymnasium as gym
+
+    import nao_walk_env
+
+    x = [float(v) for v in nao_walk_env.DEFAULT_ACTION]
+    kw = {**SHORT, "engine": "mujoco"}
+    best = tmp_path / "best.json"
+    best.write_text(json.dumps({"normalized": x, "env_kwargs": kw, "env_id": "NaoWalk-v1"}))
+    js = tmp_path / "eval.json"
+    argv = ["evaluate", str(best), "--episodes", "1", "--backend", "serial", "--json", str(js)]
+    assert main(argv) == 0
+    res = json.loads(js.read_text())
+    assert res["env_id"] == "NaoWalk-v1"
+    got = {}
+    for v in ("v0", "v1"):
+        env = gym.make(f"nao_walk_env:NaoWalk-{v}", **kw)
+        env.reset(seed=holdout_seed(0, 0))
+        got[v] = env.step(nao_walk_env.DEFAULT_ACTION)[4]["forward_distance_m"]
+        env.close()
+    assert got["v0"] != got["v1"]  # so the check below tells the versions apart
+    assert res["per_episode"][0]["forward_distance_m"] == got["v1"]

@@ -31,6 +31,7 @@ def evaluate_gait(
     seed: int = 0,
     backend: str = "process",
     workers: int = 2,
+    env_id: str | None = None,
 ) -> dict[str, Any]:
     """Run a gait over ``episodes`` held-out reset seeds and summarize.
 
@@ -45,16 +46,24 @@ def evaluate_gait(
     :param seed: evaluation seed.
     :param backend: evaluation backend name.
     :param workers: workers of the backend.
+    :param env_id: the env (a run's ``best.json`` records it); None: the task's
+        ``NaoWalk-v0``, on which the shipped gaits were found.
     :return: success rate (no fall), distance and speed mean and std, per-episode rows.
     """
     from ..evaluation import evaluate_action, holdout_seeds
-    from ..task import engine_of
+    from ..task import ENV_ID, engine_of
 
+    env_id = env_id or ENV_ID
     res = evaluate_action(
-        action, env_kwargs, holdout_seeds(seed, episodes), backend_name=backend, workers=workers
+        action,
+        env_kwargs,
+        holdout_seeds(seed, episodes),
+        env_id=env_id,
+        backend_name=backend,
+        workers=workers,
     )
     engine = engine_of({"env_kwargs": env_kwargs})
-    return {"seed": seed, "env_kwargs": env_kwargs, "engine": engine, **res}
+    return {"seed": seed, "env_id": env_id, "env_kwargs": env_kwargs, "engine": engine, **res}
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
@@ -87,6 +96,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         args.seed,
         args.backend,
         args.workers,
+        env_id=best.get("env_id"),
     )
     _print_eval(res, env_kwargs)
     _write(args, res)
