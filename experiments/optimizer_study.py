@@ -291,6 +291,21 @@ def pair_line(r: dict[str, Any]) -> str:
     )
 
 
+def own_check(study: dict[str, list[dict[str, Any]]]) -> list[str]:
+    """Per entry: how often the MuJoCo judgement repeats the run's own final evaluation."""
+    lines = []
+    for label, rows in study.items():
+        pairs = [(r["own"], r["mujoco"]) for r in rows if r.get("mujoco") and r.get("own")]
+        same = sum(o["per_episode"] == j["per_episode"] for o, j in pairs)
+        d_own = np.median([o["distance_mean_m"] for o, _ in pairs]) if pairs else math.nan
+        d_j = np.median([j["distance_mean_m"] for _, j in pairs]) if pairs else math.nan
+        lines.append(
+            f"- {label}: {same}/{len(pairs)} identical episode by episode "
+            f"(median distance {d_own:.2f} m in the run, {d_j:.2f} m judged)"
+        )
+    return lines
+
+
 def _figure(study: dict[str, list[dict[str, Any]]], out: Path) -> str:
     """Final held-out distance per run on both engines, one column per entry."""
     import matplotlib
@@ -346,6 +361,8 @@ def cmd_report(args: argparse.Namespace) -> None:
     lines += ["python experiments/optimizer_study.py judge --runs runs", "```", ""]
     lines += ["Final held-out evaluation of each run's answer (20 episodes), median [IQR]:", ""]
     lines += table_md(table) + ["", f"![distance]({fig})", ""]
+    lines += ["The MuJoCo judgement against each run's own final held-out evaluation:", ""]
+    lines += [*own_check(study), ""]
     for fam in FAMILIES:
         for e in ENGINES:
             lines += [f"## {fam}: distance judged on {e}", ""]

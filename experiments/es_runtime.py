@@ -1,0 +1,219 @@
+"""The paper's claim, measured: episodes the (40+40)-ES needs to reach a gait that holds.
+
+A gait *holds* when it walks the 20 held-out seeds with at least 19/20 without
+a fall and at least 3 m in 10 s (``TARGET``). From uniform random starts, the
+ES and CMA-ES from the same starts (``cma`` with ``start="uniform"``) search
+``NaoWalk-v1`` on MuJoCo for 10,000 episodes at 20 seeds, their recommendation
+walked on the held-out seeds every 250 episodes; beside them the remedies for
+the elite's luck, each an option of ``paper-es`` (re-scoring surviving parents,
+a comma strategy) or of the task (K = 4 reset seeds per candidate). Each is an
+ordinary comparison (:data:`COMMANDS`, one folder each under ``--runs``).
+
+- ``check``: for each run, the first held-out evaluation that holds on MuJoCo;
+  that recommendation walks the same held-out seeds on PyBullet
+  (``<run>/reach-pybullet.json``; made once, so it resumes).
+- ``report``: the runtime ECDF (the fraction of runs that reached the target
+  by each episode count; runs that never do count in the denominator), the
+  median [IQR] held-out success rate and distance against episodes, and how
+  many of the reached gaits hold on PyBullet too, into ``--out``.
+
+    python experiments/es_runtime.py check --runs runs
+    python experiments/es_runtime.py report --runs runs
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from nao_walk_runs.compare import collect_runs, read_comparison
+from nao_walk_runs.stats import curve_quantiles, ecdf, ecdf_at, holdouts
+
+TARGET = (0.95, 3.0)
+OUT = Path(__file__).resolve().parents[1] / "docs" / "results" / "es-runtime"
+_COMMON = (
+    "--seeds 20 --budget 10000 --holdout 20 --holdout-every 250 --env-id NaoWalk-v1 --engine mujoco"
+)
+#: The comparisons: folder -> command.
+COMMANDS: dict[str, str] = {
+    "runtime": "nao-walk compare --optimizers paper-es,cma "
+    f'--options \'{{"cma": {{"start": "uniform"}}}}\' {_COMMON}',
+    "runtime-rescore": "nao-walk compare --optimizers paper-es "
+    f'--options \'{{"paper-es": {{"rescore_parents": true}}}}\' {_COMMON}',
+    "runtime-comma": "nao-walk compare --optimizers paper-es "
+    f'--options \'{{"paper-es": {{"selection": "comma", "mu": 20}}}}\' {_COMMON}',
+    "runtime-k4": f"nao-walk compare --optimizers paper-es --seeds-per-candidate 4 {_COMMON}",
+}
+#: Study entries: label -> (folder, entry).
+ENTRIES: dict[str, tuple[str, str]] = {
+    "paper-es": ("runtime", "paper-es@full"),
+    "cma (same random starts)": ("runtime", "cma@full"),
+    "paper-es, parents re-scored": ("runtime-rescore", "paper-es@full"),
+    "paper-es, (20,40) comma": ("runtime-comma", "paper-es@full"),
+    "paper-es, K = 4": ("runtime-k4", "paper-es@full"),
+}
+
+
+def reaches(rec: dict[str, Any]) -> bool:
+    """Whether one held-out evaluation holds (:data:`TARGET`)."""
+    return rec["success_rate"] >= TARGET[0] and rec["distance_mean_m"] >= TARGET[1]
+
+
+def first_reach(run: dict[str, Any]) -> dict[str, Any] | None:
+    """The run's first held-out evaluation that holds, if any."""
+    return next((h for h in holdouts(run) if reaches(h)), None)
+
+
+def _write_json(path: Path, obj: Any) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        json.dump(obj, f, indent=1)
+    os.replace(tmp, path)
+
+
+def _runs(runs_root: Path) -> dict[str, list[tuple[Path, dict[str, Any], dict[str, Any]]]]:
+    """Per entry: (run folder, run dict, run config) of every run that has started."""
+    out: dict[str, list[tuple[Path, dict[str, Any], dict[str, Any]]]] = {}
+    for label, (name, entry) in ENTRIES.items():
+        folder = runs_root / name
+        if not (folder / "compare.json").exists():
+            continue
+        cfg = read_comparison(folder)
+        conf = {r["dir"]: r["config"] for r in cfg["runs"]}
+        dirs = {(r["entry"], r["seed"]): r["dir"] for r in cfg["runs"]}
+        rows = []
+        for r in collect_runs(folder, cfg):
+            if r["entry"] == entry and holdouts(r):
+                d = dirs[(r["entry"], r["seed"])]
+                rows.append((folder / d, r, conf[d]))
+        out[label] = rows
+    return out
+
+
+def cmd_check(args: argparse.Namespace) -> None:
+    """Walk each run's first holding recommendation on PyBullet (once per run)."""
+    from nao_walk_runs.evaluation import evaluate_action, holdout_seeds
+    from nao_walk_runs.task import run_env_kwargs
+
+    for label, rows in _runs(Path(args.runs)).items():
+        for d, run, cfg in rows:
+            path, rec = d / "reach-pybullet.json", first_reach(run)
+            if rec is None or path.exists():
+                continue
+            kw = {**run_env_kwargs(cfg), "engine": "pybullet"}
+            seeds = holdout_seeds(int(cfg["holdout_seed"]), int(cfg["holdout"]))
+            res = evaluate_action(
+                rec["normalized"], kw, seeds, env_id=cfg["env_id"], workers=args.workers
+            )
+            _write_json(path, {"at_episodes": rec["at_episodes"], "pybullet": res})
+            print(
+                f"{label} seed {run['seed']}: reached at {rec['at_episodes']}, "
+                f"PyBullet {res['success_rate']:.2f} {res['distance_mean_m']:.2f} m",
+                flush=True,
+            )
+
+
+def entry_summary(rows: Sequence[tuple[Path, dict[str, Any], dict[str, Any]]]) -> dict[str, Any]:
+    """Runs, episodes run, runs reached (median episodes), and the PyBullet check."""
+    reached = [first_reach(r) for _, r, _ in rows]
+    at = [float(h["at_episodes"]) for h in reached if h is not None]
+    checks = [
+        json.loads((d / "reach-pybullet.json").read_text())
+        for d, _, _ in rows
+        if (d / "reach-pybullet.json").exists()
+    ]
+    return {
+        "runs": len(rows),
+        "episodes_min": min((r["episodes"] for _, r, _ in rows), default=0),
+        "reached": len(at),
+        "median_episodes": float(np.median(at)) if at else math.nan,
+        "checked": len(checks),
+        "holds_on_pybullet": sum(reaches(c["pybullet"]) for c in checks),
+        "ecdf_2000": ecdf_at([r for _, r, _ in rows], [TARGET], 2000),
+        "ecdf_end": ecdf_at([r for _, r, _ in rows], [TARGET], math.inf),
+    }
+
+
+def _plots(entries: dict[str, list[Any]], out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    for label, rows in entries.items():
+        runs = [r for _, r, _ in rows]
+        xs, ys = ecdf(runs, [TARGET])
+        if xs.size:
+            axes[0].step(np.r_[0, xs], np.r_[0, ys], where="post", label=label)
+        for ax, key in zip(axes[1:], ("success_rate", "distance_mean_m"), strict=True):
+            e, med, lo, hi, _ = curve_quantiles(runs, key)
+            if e.size:
+                ax.plot(e, med, label=label)
+                ax.fill_between(e, lo, hi, alpha=0.15)
+    axes[0].set(
+        xlabel="training episodes",
+        ylabel="fraction of runs holding",
+        title=">= 19/20 without a fall and >= 3 m (MuJoCo held-out)",
+        ylim=(0, 1),
+    )
+    axes[1].set(xlabel="training episodes", ylabel="held-out success rate", title="median, IQR")
+    axes[2].set(xlabel="training episodes", ylabel="held-out distance (m)", title="median, IQR")
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "runtime.png", dpi=110)
+    plt.close(fig)
+
+
+def cmd_report(args: argparse.Namespace) -> None:
+    """README.md and runtime.png from the comparison folders."""
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    entries = _runs(Path(args.runs))
+    _plots(entries, out)
+    lines = ["# Episodes to a gait that holds: the (40+40)-ES, CMA-ES and the remedies", ""]
+    lines += ["```bash", *[f"{c} --out runs/{n}" for n, c in COMMANDS.items()]]
+    lines += ["python experiments/es_runtime.py check --runs runs", "```", ""]
+    lines += [
+        "| entry | runs | episodes run (min) | reached | median episodes to reach "
+        "| reached by 2,000 | reached gaits holding on PyBullet |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for label, rows in entries.items():
+        s = entry_summary(rows)
+        med = f"{s['median_episodes']:.0f}" if math.isfinite(s["median_episodes"]) else "-"
+        lines.append(
+            f"| {label} | {s['runs']} | {s['episodes_min']} | {s['reached']}/{s['runs']} "
+            f"| {med} | {s['ecdf_2000']:.2f} | {s['holds_on_pybullet']}/{s['checked']} |"
+        )
+    lines += ["", "![runtime](runtime.png)", ""]
+    (out / "README.md").write_text("\n".join(lines), encoding="utf-8")
+    print(f"wrote {out / 'README.md'}")
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """The command line."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="cmd", required=True)
+    c = sub.add_parser("check", help="the first holding gait of each run, on PyBullet")
+    c.add_argument("--runs", default="runs")
+    c.add_argument("--workers", type=int, default=2)
+    c.set_defaults(func=cmd_check)
+    r = sub.add_parser("report", help="README.md and runtime.png")
+    r.add_argument("--runs", default="runs")
+    r.add_argument("--out", default=str(OUT))
+    r.set_defaults(func=cmd_report)
+    args = p.parse_args(argv)
+    args.func(args)
+
+
+if __name__ == "__main__":
+    main()
