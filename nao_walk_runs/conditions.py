@@ -32,7 +32,7 @@ from nao_walk_env.presets import CONDITIONS
 
 from .backends import EnvRunner, make_backend
 from .evaluation import evaluate_action, set_seeds
-from .task import summarize
+from .task import ENV_ID, summarize
 
 #: Env kwargs that define the controller (beyond the paper's, when set), which
 #: a gait keeps in every condition; all other kwargs of a run (its training
@@ -232,6 +232,7 @@ def gait_card(
     backend: str = "process",
     workers: int = 2,
     ray_address: str | None = None,
+    env_id: str = ENV_ID,
 ) -> dict[str, dict[str, Any]]:
     """Held-out results of one gait under each condition, pooled over evaluation sets.
 
@@ -248,6 +249,7 @@ def gait_card(
     :param backend: ``serial``, ``process`` or ``ray``.
     :param workers: workers per condition.
     :param ray_address: Ray cluster address.
+    :param env_id: the env (``NaoWalk-v0``, the shipped gaits', or ``NaoWalk-v1``).
     :return: condition name -> :func:`pooled_row` plus ``"env_kwargs"``.
     """
     labels = list(sets) if sets is not None else [seed]
@@ -256,7 +258,7 @@ def gait_card(
     out: dict[str, dict[str, Any]] = {}
     for name in check_conditions(list(conditions)):
         kw = {**dict(base_kwargs or {}), **CONDITIONS[name][0]}
-        runner = EnvRunner(dict(kw))
+        runner = EnvRunner(dict(kw), env_id)
         with make_backend(backend, runner, workers, ray_address=ray_address) as be:
             eps = evaluate_action(x, kw, flat, be)["per_episode"]
         per_set, i = {}, 0

@@ -161,3 +161,26 @@ def test_controller_keys_are_every_controller_keyword_of_the_env() -> None:
     env.close()
     assert ctrl.config.keywords() == kw
     assert ctrl.config == ControllerConfig.from_keywords(kw)
+
+
+def test_card_judges_on_the_runs_env_or_env_id(tmp_path):
+    import gymnasium as gym
+
+    from nao_walk_runs.task import named_seed
+
+    x = [float(v) for v in nao_walk_env.DEFAULT_ACTION]
+    best = tmp_path / "best.json"
+    best.write_text(json.dumps({"normalized": x, "env_kwargs": {}, "env_id": "NaoWalk-v1"}))
+    out = tmp_path / "card.json"
+    argv = ["card", str(best), "default", "--conditions", "flat", "--episodes", "1"]
+    assert main([*argv, "--sets", "validation", "--backend", "serial", "--json", str(out)]) == 0
+    gaits = json.loads(out.read_text())["gaits"]
+    assert gaits[str(best)]["env_id"] == "nao_walk_env:NaoWalk-v1"
+    assert gaits["default"]["env_id"] == "nao_walk_env:NaoWalk-v0"
+    env = gym.make("nao_walk_env:NaoWalk-v1")
+    env.reset(seed=named_seed("validation", 0))
+    d = env.step(nao_walk_env.DEFAULT_ACTION)[4]["forward_distance_m"]
+    env.close()
+    got = gaits[str(best)]["card"]["flat"]["sets"]["validation"]
+    assert got["distance_mean_m"] == d
+    assert main([*argv[:2], "--env-id", "NaoWalk-v7", "--episodes", "1"]) == 2

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from ..atomic import atomic_write_json, atomic_write_text
+from ..drivers import short_env_id
 from ..policies import policy_folder
 from .common import (
     CliError,
@@ -198,8 +199,11 @@ def card_sets(args: argparse.Namespace) -> list[str | int]:
     return list(named[which])
 
 
-def _card_gaits(args: argparse.Namespace) -> list[tuple[str, np.ndarray, dict[str, Any]]]:
-    """Each gait of the command line with the env kwargs it is judged with (checked)."""
+def _card_gaits(args: argparse.Namespace) -> list[tuple[str, np.ndarray, dict[str, Any], str]]:
+    """Each gait of the command line with the env kwargs and env it is judged with (checked).
+
+    The env: ``--env-id``, else the one the gait's run trained on, else ``NaoWalk-v0``.
+    """
     from ..conditions import controller_kwargs
 
     gaits = []
@@ -212,8 +216,24 @@ def _card_gaits(args: argparse.Namespace) -> list[tuple[str, np.ndarray, dict[st
         if args.engine or own.get("engine"):
             kw["engine"] = args.engine or own["engine"]
         check_env(kw)
-        gaits.append((g, np.asarray(best["normalized"]), kw))
+        env_id = _one_step_env(args.env_id or best.get("env_id"))
+        gaits.append((g, np.asarray(best["normalized"]), kw, env_id))
     return gaits
+
+
+#: The envs a gait (one step per trial) is judged on.
+GAIT_ENVS = ("NaoWalk-v0", "NaoWalk-v1")
+
+
+def _one_step_env(env_id: str | None) -> str:
+    """The module-qualified id of a gait's env (``NaoWalk-v0`` when None).
+
+    :raises CliError: not one of :data:`GAIT_ENVS`.
+    """
+    short = short_env_id(env_id or GAIT_ENVS[0])
+    if short not in GAIT_ENVS:
+        raise CliError(f"--env-id {env_id!r}: a gait is judged on {' or '.join(GAIT_ENVS)}")
+    return f"nao_walk_env:{short}"
 
 
 def _sets_line(sets: list[str | int], episodes: int) -> str:
@@ -254,21 +274,22 @@ def cmd_card(args: argparse.Namespace) -> int:
     }
     lines = [_sets_line(sets, args.episodes), ""]
     print(lines[0], flush=True)
-    for g, x, kw in gaits:
+    for g, x, kw, env_id in gaits:
         card = gait_card(
             x, kw, names, args.episodes, sets=sets, targets=TARGETS.get(g),
-            backend=args.backend, workers=args.workers,
+            backend=args.backend, workers=args.workers, env_id=env_id,
         )  # fmt: skip
         engine = engine_name(kw)
         out["gaits"][g] = {
             "normalized": [float(v) for v in x],
+            "env_id": env_id,
             "env_kwargs": kw,
             "engine": engine,
             "card": card,
         }
         shown = {k: v for k, v in kw.items() if k != "engine"}
         block = [f"### {g}" + (f" ({json.dumps(shown)})" if shown else ""), ""]
-        block += [f"Judged on {engine}.", "", *card_rows(card), ""]
+        block += [f"Judged on {engine}, {short_env_id(env_id)}.", "", *card_rows(card), ""]
         lines += block
         print("\n".join(block), flush=True)
     if args.json:
@@ -341,6 +362,11 @@ def add_parsers(sub: Any) -> None:
         help="instead of --sets: the held-out seeds of this one evaluation seed",
     )
     engine_arg(cd, "that judges (overrides each gait's; the same held-out seeds)")
+    cd.add_argument(
+        "--env-id",
+        default=None,
+        help="the env: NaoWalk-v0 or NaoWalk-v1 (default: the gait's run's, else NaoWalk-v0)",
+    )
     cd.add_argument("--backend", default="process", help="serial | process | ray")
     cd.add_argument("--workers", type=int, default=2, help="workers")
     cd.add_argument("--json", help="also write the figures to this JSON file")
