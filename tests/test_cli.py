@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from conftest import REPO, SHORT, error_lines, run_cli
 
@@ -371,3 +372,21 @@ def test_evaluate_judges_a_gait_on_the_env_its_run_trained_on(tmp_path):
         env.close()
     assert got["v0"] != got["v1"]  # so the check below tells the versions apart
     assert res["per_episode"][0]["forward_distance_m"] == got["v1"]
+
+
+def test_optimize_on_v1_records_the_env_and_its_trials_are_v1s(tmp_path):
+    import gymnasium as gym
+
+    run = tmp_path / "run"
+    argv = ["optimize", "--optimizer", "random", "--budget", "2", "--backend", "serial"]
+    argv += ["--holdout", "1", "--env-kwargs", SHORT_JSON, "--no-progress", "--out", str(run)]
+    assert main([*argv, "--env-id", "NaoWalk-v1"]) == 0
+    cfg = json.loads((run / "config.json").read_text())
+    best = json.loads((run / "best.json").read_text())
+    assert cfg["env_id"] == best["env_id"] == "nao_walk_env:NaoWalk-v1"
+    hold = best["holdout"]["per_episode"][0]
+    env = gym.make("nao_walk_env:NaoWalk-v1", **SHORT)
+    env.reset(seed=hold["reset_seed"])
+    info = env.step(np.asarray(best["normalized"], dtype=np.float32))[4]
+    env.close()
+    assert info["forward_distance_m"] == hold["forward_distance_m"]

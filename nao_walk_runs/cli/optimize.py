@@ -63,6 +63,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
                 args.seed,
                 env_kwargs,
                 **run_settings(args),
+                env_id=f"nao_walk_env:{args.env_id}",
                 x0=None if args.x0 is None else load_gait(args.x0)["normalized"],
             )
         except (RegistryError, OptionsError, RunError, ImportError) as exc:
@@ -135,6 +136,13 @@ def add_parsers(sub: Any) -> None:
         help="env keyword arguments: a JSON object, @file, or a preset (flat, robust, rough)",
     )
     engine_arg(o, "of the run (an env keyword, kept on --resume)")
+    o.add_argument(
+        "--env-id",
+        default="NaoWalk-v0",
+        choices=("NaoWalk-v0", "NaoWalk-v1"),
+        help="the env: NaoWalk-v0 (default; the shipped gaits were found on it) or NaoWalk-v1 "
+        "(no self-collision, as SimSpark)",
+    )
     holdout_args(o)
     o.add_argument("--out", help="new run folder (default runs/NAME-seedS-TIME)")
     o.add_argument("--resume", metavar="DIR", help="continue the run in DIR")
