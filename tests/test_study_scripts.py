@@ -1,0 +1,94 @@
+"""The study scripts' own arithmetic (experiments/optimizer_study.py, es_runtime.py): which
+runs hold, which pairs are tested and corrected together, and what a line claims."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(name, EXPERIMENTS / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+study = _load("optimizer_study")
+runtime = _load("es_runtime")
+
+
+def _judged(success: float, distance: float) -> dict:
+    return {"success_rate": success, "distance_mean_m": distance}
+
+
+def test_holds_needs_both_the_rate_and_the_distance():
+    assert study.holds(_judged(0.95, 3.0))
+    assert not study.holds(_judged(0.90, 5.0)) and not study.holds(_judged(1.0, 2.99))
+    assert runtime.reaches(_judged(0.95, 3.0)) and not runtime.reaches(_judged(0.9, 4.0))
+
+
+def test_first_reach_is_the_first_evaluation_that_holds_in_episode_order():
+    run = {
+        "holdout": [
+            {"at_episodes": 500, **_judged(1.0, 3.5)},
+            {"at_episodes": 250, **_judged(0.9, 3.5)},
+            {"at_episodes": 750, **_judged(1.0, 4.0)},
+            {"at_episodes": None, "of": "start", **_judged(1.0, 9.0)},
+        ]
+    }
+    assert runtime.first_reach(run)["at_episodes"] == 500
+    assert runtime.first_reach({"holdout": [{"at_episodes": 1, **_judged(0.5, 1)}]}) is None
+
+
+def _rows(distances: list[float], engine: str = "mujoco") -> list[dict]:
+    return [{engine: _judged(1.0, d), "own": None} for d in distances]
+
+
+def test_family_pairs_are_holm_corrected_within_a_family_and_engine():
+    study_runs = {
+        "paper-es": _rows([3.0 + 0.01 * k for k in range(20)]),
+        "paper-es no stride update": _rows([1.0 + 0.01 * k for k in range(20)]),
+        "paper-es no touch feedback": _rows([3.005 + 0.01 * k for k in range(20)]),
+    }
+    pairs = [p for p in study.family_pairs(study_runs) if p["engine"] == "mujoco"]
+    assert [p["family"] for p in pairs] == ["the paper's mechanisms"] * 2  # "neither" absent
+    clear, same = pairs
+    assert clear["p"] < 1e-6 and clear["significant"] and clear["diff"] == pytest.approx(2.0)
+    assert clear["p_holm"] == pytest.approx(min(1.0, 2 * clear["p"]))  # 2 tests in the family
+    assert not same["significant"] and same["lo"] < 0 < same["hi"]
+    line = study.pair_line(same)
+    assert "not significant; the CI rules out paper-es ahead by more than" in line
+    assert f"{same['hi']:.2f} m" in line and f"{-same['lo']:.2f} m" in line
+    assert "**significant**" in study.pair_line(clear)
+    # the PyBullet family: nothing judged there, nothing tested
+    pb = [p for p in study.family_pairs(study_runs) if p["engine"] == "pybullet"]
+    assert all(math.isnan(p["p"]) for p in pb)
+    assert "not tested" in study.pair_line(pb[0])
+
+
+def test_entry_table_counts_runs_that_hold_per_engine():
+    rows = [
+        {"mujoco": _judged(1.0, 4.0), "pybullet": _judged(0.9, 4.0)},
+        {"mujoco": _judged(1.0, 2.0), "pybullet": None},
+    ]
+    (row,) = study.entry_table({"x": rows})
+    assert (row["mujoco_holds"], row["mujoco_judged"]) == (1, 2)
+    assert (row["pybullet_holds"], row["pybullet_judged"]) == (0, 1)
+    assert row["mujoco_distance_median"] == pytest.approx(3.0)
+
+
+def test_every_study_entry_names_a_comparison_with_a_command():
+    for folder, _ in study.ENTRIES.values():
+        assert folder in study.COMMANDS
+    for folder, _ in runtime.ENTRIES.values():
+        assert folder in runtime.COMMANDS
+    for pairs in study.FAMILIES.values():
+        assert all(a in study.ENTRIES and b in study.ENTRIES for a, b in pairs)
+    json.dumps(study.COMMANDS)  # plain strings
