@@ -50,7 +50,7 @@ def test_optimizers_lists_builtins_with_options(capsys):
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["--optimizer", "nope"], "unknown optimizer 'nope'; known: cma, paper-es, random"),
+        (["--optimizer", "nope"], "unknown optimizer 'nope'; known: cma, ngopt, paper-es, random"),
         (["--backend", "gpu"], "unknown backend 'gpu'"),
         (["--env-kwargs", "{bad json"], "--env-kwargs is not valid JSON"),
         (["--env-kwargs", "[1, 2]"], "--env-kwargs must be a JSON object"),

@@ -58,7 +58,10 @@ def test_unknown_entries_name_every_valid_choice():
         reg.for_entry("dqn", "NaoWalk-v0")
     msg = str(e.value)
     assert msg.startswith("unknown optimizer 'dqn' on NaoWalk-v0; known: ")
-    assert "cma, paper-es, random (optimizer plugins" in msg and "ars, ppo, sac, td3 (SB3" in msg
+    assert (
+        "cma, ngopt, paper-es, random (optimizer plugins" in msg
+        and "ars, ppo, sac, td3 (SB3" in msg
+    )
     with pytest.raises(RunError, match=r"on NaoWalkResidual-v0; known: ars, ppo, sac \(per-cycle"):
         reg.for_entry("td3", "NaoWalkResidual-v0")
     with pytest.raises(RunError, match="unknown driver 'nope'; known: optimize, sb3, sb3-residual"):

@@ -6,7 +6,10 @@ path, so the built-ins and the ``demo-hill`` entry-point plugin are covered
 contract, bounds, the direction (losses are minimized), invalid values (NaN,
 inf, -inf), determinism, checkpoint/restore by replay, improvement over
 ``random``, the registry's refusal of duplicate names, and seeded golden
-values of the built-ins.
+values of the built-ins. ``ngopt`` (nevergrad, in the ``test`` extra) is
+covered like the built-ins but for the golden values, which would change with
+each nevergrad release: for it, as for any plugin, that test checks that a
+run repeats exactly.
 """
 
 from __future__ import annotations
