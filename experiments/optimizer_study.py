@@ -183,6 +183,8 @@ def study_runs(runs_root: Path) -> dict[str, list[dict[str, Any]]]:
                 continue
             d = folder / "runs" / entry / f"seed{r['seed']}"
             row = {"seed": r["seed"], "own": _final(r), "curve": r["holdout"]}
+            best = json.loads((d / "best.json").read_text())
+            row["answer"], row["kept_start"] = best["normalized"], bool(best.get("kept_start"))
             for e in ENGINES:
                 p = _judged_path(d, e)
                 row[e] = json.loads(p.read_text()) if p.exists() else None
@@ -346,6 +348,35 @@ def _write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> None:
         w.writerows(rows)
 
 
+_SUMMARY_KEYS = (
+    "episodes",
+    "success_rate",
+    "falls",
+    "distance_mean_m",
+    "distance_std_m",
+    "speed_mean_mps",
+    "abs_drift_mean_m",
+)
+
+
+def _run_lines(study: dict[str, list[dict[str, Any]]]) -> list[str]:
+    """One JSON line per run: its answer (``best.json``), its recommendation's final
+    held-out figures, and the answer judged on each engine (no per-episode rows)."""
+    out = []
+    for label, rows in study.items():
+        for r in rows:
+            line: dict[str, Any] = {"entry": label, "seed": r["seed"], "answer": r["answer"]}
+            line["kept_start"] = r["kept_start"]
+            if r.get("own"):
+                line["recommendation"] = r["own"].get("normalized")
+                line["recommendation_final"] = {k: r["own"].get(k) for k in _SUMMARY_KEYS}
+            for e in ENGINES:
+                if r.get(e):
+                    line[f"judged_{e}"] = {k: r[e].get(k) for k in _SUMMARY_KEYS}
+            out.append(json.dumps(line))
+    return out
+
+
 def cmd_report(args: argparse.Namespace) -> None:
     """Write the report from the judged run folders."""
     out = Path(args.out)
@@ -354,6 +385,7 @@ def cmd_report(args: argparse.Namespace) -> None:
     table, pairs = entry_table(study), family_pairs(study)
     _write_csv(out / "table.csv", table)
     _write_csv(out / "pairs.csv", pairs)
+    (out / "runs.jsonl").write_text("\n".join(_run_lines(study)) + "\n", encoding="utf-8")
     fig = _figure(study, out)
     lines = ["# Optimizer study at 20 seeds (NaoWalk-v1, searched on MuJoCo)", ""]
     lines += ["Commands (each into `--out <runs>/<name>`):", "", "```bash"]
