@@ -301,9 +301,11 @@ def own_check(study: dict[str, list[dict[str, Any]]]) -> list[str]:
         same = sum(o["per_episode"] == j["per_episode"] for o, j in pairs)
         d_own = np.median([o["distance_mean_m"] for o, _ in pairs]) if pairs else math.nan
         d_j = np.median([j["distance_mean_m"] for _, j in pairs]) if pairs else math.nan
+        kept = sum(bool(r.get("kept_start")) for r in rows)
         lines.append(
             f"- {label}: {same}/{len(pairs)} identical episode by episode "
             f"(median distance {d_own:.2f} m in the run, {d_j:.2f} m judged)"
+            + (f"; {kept} of {len(rows)} runs kept their start" if kept else "")
         )
     return lines
 
