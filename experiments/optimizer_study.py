@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from nao_walk_runs.compare import collect_runs, read_comparison
+from nao_walk_runs.conditions import wilson_interval
 from nao_walk_runs.stats import (
     bootstrap_median_diff_ci,
     holm,
@@ -264,15 +265,17 @@ def _miqr(row: dict[str, Any], prefix: str, fmt: str) -> str:
 def table_md(table: Sequence[dict[str, Any]]) -> list[str]:
     """The entries' table: both engines' median [IQR], and the runs that hold."""
     lines = [
-        "| entry | runs | MuJoCo success | MuJoCo distance (m) | holds | PyBullet success "
-        "| PyBullet distance (m) | holds |",
+        "| entry | runs | MuJoCo success | MuJoCo distance (m) | runs that hold | PyBullet "
+        "success | PyBullet distance (m) | runs that hold |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for r in table:
         cells = [r["entry"], str(r["runs"])]
         for e in ENGINES:
             cells += [_miqr(r, f"{e}_success", ".2f"), _miqr(r, f"{e}_distance", ".2f")]
-            cells.append(f"{r[f'{e}_holds']}/{r[f'{e}_judged']}")
+            k, n = r[f"{e}_holds"], r[f"{e}_judged"]
+            ci = "" if n == 0 else " [{:.2f}, {:.2f}]".format(*wilson_interval(k, n))
+            cells.append(f"{k}/{n}{ci}")
         lines.append("| " + " | ".join(cells) + " |")
     return lines
 
@@ -393,7 +396,12 @@ def cmd_report(args: argparse.Namespace) -> None:
     lines += ["Commands (each into `--out <runs>/<name>`):", "", "```bash"]
     lines += [f"{cmd} --out runs/{name}" for name, cmd in COMMANDS.items()]
     lines += ["python experiments/optimizer_study.py judge --runs runs", "```", ""]
-    lines += ["Final held-out evaluation of each run's answer (20 episodes), median [IQR]:", ""]
+    lines += [
+        "Final held-out evaluation of each run's answer (20 episodes), median [IQR] over runs;",
+        "a run holds when its answer walks >= 19/20 without a fall and >= 3 m in 10 s (runs",
+        "that hold out of the runs judged, Wilson 95 % interval):",
+        "",
+    ]
     lines += table_md(table) + ["", f"![distance]({fig})", ""]
     lines += ["The MuJoCo judgement against each run's own final held-out evaluation:", ""]
     lines += [*own_check(study), ""]
