@@ -3,7 +3,7 @@
 The optimizer study (``docs/results/optimizer-study/``) searched 240 gaits on
 MuJoCo and walked each on the same 20 held-out seeds on both engines: on
 MuJoCo most hold, on PyBullet almost none. This probe re-walks a subset of
-those gaits (every ``--every``-th line of ``runs.jsonl``) on MuJoCo under
+those gaits (every ``--every``-th of the 180 on the full controller) on MuJoCo under
 other contact settings, patched into the compiled model of ``NaoWalk-v1``
 (the start pose settled again under them), and scores each setting by how
 well its figures agree with the recorded PyBullet ones: the rank correlation
@@ -28,6 +28,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 STUDY = ROOT / "docs" / "results" / "optimizer-study" / "runs.jsonl"
 OUT = ROOT / "docs" / "results" / "engines" / "contact-probe.json"
+
+#: Entries of the study whose env kwargs are not the default ones.
+ABLATIONS = ("paper-es no stride update", "paper-es no touch feedback", "paper-es neither")
 
 #: name -> contact settings laid over nao.xml's (MuJoCo's defaults: solref (0.02, 1),
 #: solimp (0.9, 0.95, 0.001), pyramidal cone, impratio 1, no noslip).
@@ -118,7 +121,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     from nao_walk_runs.evaluation import holdout_seeds
 
     lines = [json.loads(s) for s in STUDY.read_text().splitlines() if s.strip()]
-    gaits = [g for g in lines if g.get("judged_pybullet")][:: args.every]
+    # the entries on the full controller (the ablations' env kwargs differ)
+    full = [g for g in lines if g.get("judged_pybullet") and g["entry"] not in ABLATIONS]
+    gaits = full[:: args.every]
     seeds = holdout_seeds(0, 20)  # the study's held-out seeds (holdout seed 0, 20 episodes)
     pb = [g["judged_pybullet"] for g in gaits]
     out: dict[str, Any] = {"gaits": len(gaits), "seeds": len(seeds), "settings": {}}
