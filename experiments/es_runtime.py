@@ -180,6 +180,18 @@ def cmd_report(args: argparse.Namespace) -> None:
     entries = _runs(Path(args.runs))
     _plots(entries, out)
     lines = ["# Episodes to a gait that holds: the (40+40)-ES, CMA-ES and the remedies", ""]
+    done = sum(bool(r["complete"]) for rows in entries.values() for _, r, _ in rows)
+    started = sum(len(rows) for rows in entries.values())
+    planned = 20 * sum(
+        len(c.split("--optimizers ")[1].split()[0].split(",")) for c in COMMANDS.values()
+    )
+    if done < planned:
+        lines += [
+            f"**In progress**: {done} of {planned} runs complete, {started} started; the runs "
+            "continue (`nao-walk compare --resume`). Page: "
+            "[Episodes to a gait that holds](../../studies/es-runtime.md).",
+            "",
+        ]
     lines += ["```bash", *[f"{c} --out runs/{n}" for n, c in COMMANDS.items()]]
     lines += ["python experiments/es_runtime.py check --runs runs", "```", ""]
     lines += [
