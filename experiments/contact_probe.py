@@ -73,12 +73,16 @@ def patch(sim: Any, s: dict[str, Any]) -> None:
     sim.start_state = sim._settle()
 
 
-def walk(job: tuple[str, list[float], list[int]]) -> dict[str, Any]:
-    """One gait on the held-out seeds on MuJoCo under one setting."""
+def walk(job: tuple[str, list[float], list[int]], **env_kwargs: Any) -> dict[str, Any]:
+    """One gait on the held-out seeds on MuJoCo under one setting.
+
+    :param job: ``(setting name, normalized gait, reset seeds)``.
+    :param env_kwargs: more env keywords (the probe uses the defaults).
+    """
     import gymnasium as gym
 
     name, x, seeds = job
-    env = gym.make("nao_walk_env:NaoWalk-v1", engine="mujoco")
+    env = gym.make("nao_walk_env:NaoWalk-v1", engine="mujoco", **env_kwargs)
     patch(env.unwrapped.sim, SETTINGS[name])
     fell, dist = [], []
     for s in seeds:

@@ -92,3 +92,24 @@ def test_every_study_entry_names_a_comparison_with_a_command():
     for pairs in study.FAMILIES.values():
         assert all(a in study.ENTRIES and b in study.ENTRIES for a, b in pairs)
     json.dumps(study.COMMANDS)  # plain strings
+
+
+def test_contact_probe_repeats_the_plain_env_and_patches_the_model():
+    pytest.importorskip("mujoco")
+    import gymnasium as gym
+    import numpy as np
+
+    import nao_walk_env
+
+    probe = _load("contact_probe")
+    x = [float(v) for v in nao_walk_env.DEFAULT_ACTION]
+    env = gym.make("nao_walk_env:NaoWalk-v1", engine="mujoco", trial_seconds=1.0)
+    env.reset(seed=5)
+    plain = env.step(np.asarray(x, dtype=np.float32))[4]
+    sim = env.unwrapped.sim
+    probe.patch(sim, probe.SETTINGS["all of the above"])
+    assert np.all(sim.m.geom_solref[:, 0] == 0.01) and sim.m.opt.noslip_iterations == 10
+    env.close()
+    got = probe.walk(("nao.xml", x, [5]), trial_seconds=1.0)
+    assert got["distance_mean_m"] == plain["forward_distance_m"]
+    assert got["success_rate"] == (0.0 if plain["fell"] else 1.0)
