@@ -11,7 +11,9 @@ of the gaits' mean distance, the mean distance difference, the mean absolute
 difference of the no-fall rate, and how often both engines agree on whether
 the gait holds (>= 19/20 without a fall, >= 3 m).
 
-    python experiments/contact_probe.py --every 4 --workers 2
+    python experiments/contact_probe.py --every 3 --workers 2
+    python experiments/contact_probe.py --gaits agreement --every 1 \
+        --out docs/results/engines/contact-probe-agreement.json
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 STUDY = ROOT / "docs" / "results" / "optimizer-study" / "runs.jsonl"
+AGREEMENT = ROOT / "docs" / "results" / "engines" / "gaits.json"
 OUT = ROOT / "docs" / "results" / "engines" / "contact-probe.json"
 
 #: Entries of the study whose env kwargs are not the default ones.
@@ -116,26 +119,60 @@ def agreement(mj: Sequence[dict[str, Any]], pb: Sequence[dict[str, Any]]) -> dic
     }
 
 
-def main(argv: Sequence[str] | None = None) -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--every", type=int, default=4, help="every k-th gait of runs.jsonl")
-    p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--out", default=str(OUT))
-    args = p.parse_args(argv)
+def study_gaits(every: int) -> list[dict[str, Any]]:
+    """Every ``every``-th answer of the optimizer study on the full controller, its seeds
+    (the study's 20 held-out seeds) and its recorded figures on both engines."""
     from nao_walk_runs.evaluation import holdout_seeds
 
     lines = [json.loads(s) for s in STUDY.read_text().splitlines() if s.strip()]
     # the entries on the full controller (the ablations' env kwargs differ)
     full = [g for g in lines if g.get("judged_pybullet") and g["entry"] not in ABLATIONS]
-    gaits = full[:: args.every]
-    seeds = holdout_seeds(0, 20)  # the study's held-out seeds (holdout seed 0, 20 episodes)
-    pb = [g["judged_pybullet"] for g in gaits]
-    out: dict[str, Any] = {"gaits": len(gaits), "seeds": len(seeds), "settings": {}}
+    seeds = holdout_seeds(0, 20)  # holdout seed 0, 20 episodes: the study's
+    return [
+        {"x": g["answer"], "seeds": seeds, "pybullet": g["judged_pybullet"],
+         "mujoco": g["judged_mujoco"]}
+        for g in full[::every]
+    ]  # fmt: skip
+
+
+def agreement_gaits(every: int) -> list[dict[str, Any]]:
+    """Every ``every``-th gait of the engine agreement study (200 uniform draws, the
+    shipped gaits, a CMA-ES path), chosen by neither engine's verdict, 2 seeds each."""
+
+    def summary(trials: list[dict[str, Any]]) -> dict[str, float]:
+        return {
+            "success_rate": 1.0 - float(np.mean([t["fell"] for t in trials])),
+            "distance_mean_m": float(np.mean([t["distance"] for t in trials])),
+        }
+
+    per = json.loads(AGREEMENT.read_text())["per_gait"][::every]
+    return [
+        {"x": g["x"], "seeds": g["seeds"], "pybullet": summary(g["pybullet"]),
+         "mujoco": summary(g["mujoco"])}
+        for g in per
+    ]  # fmt: skip
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument(
+        "--gaits",
+        choices=("study", "agreement"),
+        default="study",
+        help="the optimizer study's answers, or the engine agreement study's gaits",
+    )
+    p.add_argument("--every", type=int, default=4, help="every k-th gait")
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--out", default=str(OUT))
+    args = p.parse_args(argv)
+    gaits = (study_gaits if args.gaits == "study" else agreement_gaits)(args.every)
+    pb = [g["pybullet"] for g in gaits]
+    out: dict[str, Any] = {"gaits": len(gaits), "source": args.gaits, "settings": {}}
     with Pool(args.workers) as pool:
         for name, setting in SETTINGS.items():
-            mj = pool.map(walk, [(name, g["answer"], seeds) for g in gaits])
+            mj = pool.map(walk, [(name, g["x"], g["seeds"]) for g in gaits])
             out["settings"][name] = {"contact": setting, **agreement(mj, pb)}
-            rec = [g["judged_mujoco"]["distance_mean_m"] for g in gaits]
+            rec = [g["mujoco"]["distance_mean_m"] for g in gaits]
             got = [r["distance_mean_m"] for r in mj]
             # the check: nao.xml's setting repeats the study's own MuJoCo walks
             out["settings"][name]["distance_vs_recorded_mujoco_m"] = float(
