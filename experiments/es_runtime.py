@@ -153,7 +153,8 @@ def _plots(entries: dict[str, list[Any]], out: Path) -> None:
         runs = [r for _, r, _ in rows]
         xs, ys = ecdf(runs, [TARGET])
         if xs.size:
-            axes[0].step(np.r_[0, xs], np.r_[0, ys], where="post", label=label)
+            end = max(xs[-1], max(r["episodes"] for r in runs))  # the ECDF flat to the runs' end
+            axes[0].step(np.r_[0, xs, end], np.r_[0, ys, ys[-1]], where="post", label=label)
         for ax, key in zip(axes[1:], ("success_rate", "distance_mean_m"), strict=True):
             e, med, lo, hi, _ = curve_quantiles(runs, key)
             if e.size:
