@@ -87,14 +87,20 @@ def walk(job: tuple[str, list[float], list[int]], **env_kwargs: Any) -> dict[str
     name, x, seeds = job
     env = gym.make("nao_walk_env:NaoWalk-v1", engine="mujoco", **env_kwargs)
     patch(env.unwrapped.sim, SETTINGS[name])
+    fell, dist = episodes(env, x, seeds)
+    env.close()
+    return {"success_rate": 1.0 - float(np.mean(fell)), "distance_mean_m": float(np.mean(dist))}
+
+
+def episodes(env: Any, x: Sequence[float], seeds: Sequence[int]) -> tuple[list[bool], list[float]]:
+    """One gait on each reset seed of a one-step env: whether it fell, its distance (m)."""
     fell, dist = [], []
     for s in seeds:
         env.reset(seed=int(s))
         info = env.step(np.asarray(x, dtype=np.float32))[4]
         fell.append(bool(info["fell"]))
         dist.append(float(info["forward_distance_m"]))
-    env.close()
-    return {"success_rate": 1.0 - float(np.mean(fell)), "distance_mean_m": float(np.mean(dist))}
+    return fell, dist
 
 
 def holds(r: dict[str, Any]) -> bool:

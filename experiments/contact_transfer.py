@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from contact_probe import SETTINGS, patch
+from contact_probe import SETTINGS, episodes, patch
 
 OUT = (
     Path(__file__).resolve().parents[1] / "docs" / "results" / "engines" / "contact-transfer.jsonl"
@@ -40,12 +40,7 @@ def _mujoco(setting: str) -> Any:
 
 
 def _walk(env: Any, x: np.ndarray, seeds: Sequence[int]) -> dict[str, float]:
-    fell, dist = [], []
-    for s in seeds:
-        env.reset(seed=int(s))
-        info = env.step(np.asarray(x, dtype=np.float32))[4]
-        fell.append(bool(info["fell"]))
-        dist.append(float(info["forward_distance_m"]))
+    fell, dist = episodes(env, x, seeds)
     return {
         "no_fall": int(len(seeds) - sum(fell)),
         "episodes": len(seeds),
