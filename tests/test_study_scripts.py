@@ -113,3 +113,66 @@ def test_contact_probe_repeats_the_plain_env_and_patches_the_model():
     got = probe.walk(("nao.xml", x, [5]), trial_seconds=1.0)
     assert got["distance_mean_m"] == plain["forward_distance_m"]
     assert got["success_rate"] == (0.0 if plain["fell"] else 1.0)
+
+
+gait_search = _load("gait_search")
+
+
+def _row(no_fall: int, speed: float, drift: float = 0.5, episodes: int = 20) -> dict:
+    return {
+        "no_fall": no_fall,
+        "episodes": episodes,
+        "speed_mean_mps": speed,
+        "abs_drift_ci95": [drift - 0.1, drift + 0.1],
+    }
+
+
+def test_validation_rule_reaches_a_target_only_at_its_rate_speed_and_drift():
+    from nao_walk_runs.conditions import Target
+
+    t = Target(no_fall=(57, 60), min_speed_mps=0.4, max_drift_m=1.0)
+    assert gait_search.passes(_row(19, 0.40, 0.9), t)  # 19/20 = 0.95 = 57/60
+    assert not gait_search.passes(_row(18, 0.50, 0.5), t)
+    assert not gait_search.passes(_row(20, 0.39, 0.5), t)
+    assert not gait_search.passes(_row(20, 0.50, 1.0), t)
+
+
+def test_choose_takes_the_most_targets_then_fewest_falls_then_speed_and_the_start_on_ties():
+    card = lambda flat, phys, push, long, v: {  # noqa: E731
+        "flat": _row(flat, v), "physics": _row(phys, v), "pushes": _row(push, v),
+        "long": _row(long, v, 0.5),
+    }  # fmt: skip
+    cards = {
+        "start": card(20, 20, 18, 20, 0.31),  # three targets: flat misses its speed
+        "seed0": card(20, 20, 18, 20, 0.45),  # all four
+        "seed1": card(20, 20, 19, 20, 0.41),  # all four, one fall fewer: chosen
+    }
+    assert gait_search.validation_score("default", cards["start"])[0] == 3
+    assert gait_search.choose("default", cards) == "seed1"
+    assert gait_search.choose("default", {"seed2": cards["start"], "start": cards["start"]}) == (
+        "start"
+    )
+
+
+def test_recipes_cover_the_shipped_gaits_and_rough_ext_is_judged_as_rough():
+    import nao_walk_env
+
+    assert set(gait_search.RECIPES) <= set(nao_walk_env.GAITS)
+    assert gait_search.conditions_of("rough-ext") == gait_search.conditions_of("rough")
+    argv = gait_search.optimize_argv("fast", 3, Path("x"))
+    assert argv[argv.index("--seed") + 1] == "3" and "NaoWalk-v1" in argv
+
+
+def test_shipped_form_is_what_a_gait_name_walks():
+    import numpy as np
+
+    import nao_walk_env
+    from nao_walk_env.params import as_dict, decode, encode, from_dict
+
+    x = np.random.default_rng(0).uniform(-1, 1, 17)
+    got = gait_search.shipped_form(x)
+    assert got == [float(v) for v in encode(from_dict(as_dict(decode(np.asarray(got)))))]
+    assert np.max(np.abs(np.asarray(got) - x)) < 1e-6
+    assert gait_search.shipped_form(nao_walk_env.GAITS["fast"]) == [
+        float(v) for v in nao_walk_env.GAITS["fast"]
+    ]
