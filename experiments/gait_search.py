@@ -138,7 +138,8 @@ def shipped_form(x: Sequence[float]) -> list[float]:
 
 
 def candidates(runs: Path, gait: str) -> dict[str, tuple[list[float], dict[str, Any]]]:
-    """The gait's candidates: ``start`` (the runs' common start) and each complete run.
+    """The gait's candidates: ``start`` (the runs' common start) and each complete run's
+    recommendation (also where the run kept its start, which it judged on 20 seeds only).
 
     :return: name -> (the gait as found, normalized, the controller's env kwargs); cards
         walk its :func:`shipped_form`.
@@ -154,7 +155,9 @@ def candidates(runs: Path, gait: str) -> dict[str, tuple[list[float], dict[str, 
         best = json.loads((d / "best.json").read_text())
         kw = controller_kwargs(cfg["env_kwargs"])
         out.setdefault(START, ([float(v) for v in cfg["x0"]], kw))
-        out[f"seed{s}"] = ([float(v) for v in best["normalized"]], kw)
+        # the search's answer, also where the run kept its start (the start is a candidate)
+        found = (best["recommendation"] if best.get("kept_start") else best)["normalized"]
+        out[f"seed{s}"] = ([float(v) for v in found], kw)
     return out
 
 
