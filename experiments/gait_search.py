@@ -285,6 +285,53 @@ def spread_lines(gait: str, claims: Mapping[str, Mapping[str, Any]], engine: str
     return lines
 
 
+#: Speed bins (m/s) of :func:`frontier`.
+SPEED_BINS = (0.0, 0.10, 0.15, 0.20, 0.25, 0.30, 0.35, 0.40, 0.45, 0.50, 0.55, 0.58, 0.62, 1.0)
+
+
+def frontier(runs: Path, gait: str) -> list[dict[str, Any]]:
+    """What the searches met: every candidate of the five runs by its mean speed, and how
+    many of its K training episodes fell (the training distribution, not held out).
+
+    A target's speed bin whose candidates all fall is out of this controller's reach on
+    that floor as far as the searches looked.
+
+    :return: per non-empty speed bin: ``low``, ``high``, ``candidates``, ``episodes``,
+        ``no_fall`` (episodes without a fall) and ``all_stood`` (candidates with none).
+    """
+    rows = [dict(low=lo, high=hi, candidates=0, episodes=0, no_fall=0, all_stood=0)
+            for lo, hi in zip(SPEED_BINS, SPEED_BINS[1:], strict=False)]  # fmt: skip
+    for s in SEEDS:
+        path = runs / gait / f"seed{s}" / "trials.jsonl"
+        if not path.exists():
+            continue
+        for line in path.read_text().splitlines():
+            eps = json.loads(line)["episodes"]
+            speed = statistics.fmean(e["info"]["mean_forward_speed_mps"] for e in eps)
+            stood = sum(not e["info"]["fell"] for e in eps)
+            row = next((r for r in rows if r["low"] <= speed < r["high"]), None)
+            if row is None:
+                continue
+            row["candidates"] += 1
+            row["episodes"] += len(eps)
+            row["no_fall"] += stood
+            row["all_stood"] += stood == len(eps)
+    return [r for r in rows if r["candidates"]]
+
+
+def frontier_lines(gait: str, rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    """:func:`frontier` as a markdown table."""
+    kw, k, _ = RECIPES[gait]
+    lines = [f"What the searches met on their training distribution (K = {k} episodes per "
+             "candidate, every candidate of the five runs):", "",
+             "| mean speed (m/s) | candidates | episodes without a fall | candidates that "
+             "never fell |", "|---|---|---|---|"]  # fmt: skip
+    for r in rows:
+        lines.append(f"| {r['low']:.2f}-{r['high']:.2f} | {r['candidates']} "
+                     f"| {r['no_fall']}/{r['episodes']} | {r['all_stood']} |")  # fmt: skip
+    return [*lines, ""]
+
+
 def _export(runs: Path, gait: str, out: Path) -> None:
     """Each run's small files (its config, answer, held-out log, summary) into ``out``."""
     for s in SEEDS:
@@ -320,7 +367,7 @@ def gait_section(runs: Path, gait: str) -> tuple[list[str], dict[str, Any] | Non
                  f"{c} {validation_score(gait, v)[0]}, {validation_score(gait, v)[1]}, "
                  f"{validation_score(gait, v)[2]:.3f} m/s" for c, v in val.items())
              + f". Chosen: **{chosen}**.", ""]  # fmt: skip
-    entry: dict[str, Any] = {"chosen": chosen, "claims": {}}
+    entry: dict[str, Any] = {"chosen": chosen, "claims": {}, "frontier": frontier(runs, gait)}
     found, kw = candidates(runs, gait)[chosen]
     entry["normalized"], entry["env_kwargs"] = shipped_form(found), kw
     entry["params"] = physical(found)
@@ -334,7 +381,7 @@ def gait_section(runs: Path, gait: str) -> tuple[list[str], dict[str, Any] | Non
             lines += [f"The chosen gait's claim-set card, {engine}:", "",
                       *card_rows(claims[chosen]), ""]  # fmt: skip
             entry["claims"][engine] = _strip(claims[chosen])
-    return lines, entry
+    return lines + frontier_lines(gait, entry["frontier"]), entry
 
 
 def cmd_report(args: argparse.Namespace) -> None:
