@@ -169,7 +169,7 @@ def prepare_residual_config(
     init = None
     if isinstance(opts, dict) and "init_policy" in opts:
         init = init_policy_record(opts.pop("init_policy"), algo, observation)
-    from nao_walk_env.gaits import resolve_gait
+    from nao_walk_env.gaits import env_version, resolve_gait
 
     ekw = dict(env_kwargs or {}) if isinstance(env_kwargs, Mapping) else env_kwargs
     base_name = None
@@ -178,7 +178,7 @@ def prepare_residual_config(
         # the same base gait when the named gaits of nao_walk_env.GAITS change
         base = ekw.get("base_gait", "default")
         base_name = base if isinstance(base, str) else None
-        ekw["base_gait"] = [float(v) for v in resolve_gait(base)]
+        ekw["base_gait"] = [float(v) for v in resolve_gait(base, env_version(env_id))]
     return build_sb3_config(
         ALGOS,
         algo,
@@ -400,7 +400,7 @@ def run_residual_config(
     check_env_kwargs(cfg["env_kwargs"], cfg["env_id"])  # bad kwargs fail before any file
     ckpt = read_checkpoint(Path(out)) if resume else None
     task = WalkTask.from_config(cfg)
-    base = [float(v) for v in _base_gait(cfg["env_kwargs"])]
+    base = [float(v) for v in _base_gait(cfg["env_kwargs"], cfg["env_id"])]
     phys = task.physical(base)
     model: Any = None
 
@@ -497,10 +497,11 @@ def _max_steps(cfg: Mapping[str, Any], model: Any, resume: bool) -> int:
     return int(cfg["budget"]) * n_cycles + 1 - (int(model.num_timesteps) if resume else 0)
 
 
-def _base_gait(env_kwargs: Mapping[str, Any]) -> np.ndarray:
-    from nao_walk_env.gaits import resolve_gait
+def _base_gait(env_kwargs: Mapping[str, Any], env_id: str) -> np.ndarray:
+    from nao_walk_env.gaits import env_version, resolve_gait
 
-    return np.asarray(resolve_gait(env_kwargs.get("base_gait", "default")), dtype=np.float64)
+    base = env_kwargs.get("base_gait", "default")
+    return np.asarray(resolve_gait(base, env_version(env_id)), dtype=np.float64)
 
 
 #: This driver, registered as ``sb3-residual`` (setup.cfg's ``nao_walk_runs.drivers``).

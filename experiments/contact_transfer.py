@@ -65,7 +65,7 @@ def search(job: tuple[str, int]) -> dict[str, Any]:
         dim=17,
         seed=seed,
         budget=BUDGET // K,
-        x0=np.asarray(nao_walk_env.DEFAULT_ACTION, dtype=np.float64),
+        x0=np.asarray(nao_walk_env.GAITS["default-v0"], dtype=np.float64),  # the start then
     )
     trial = 0
     while not opt.done():

@@ -38,7 +38,13 @@ from typing import Any
 
 import numpy as np
 
+from nao_walk_env import gaits as _gaits
+
 ENV_ID = "nao_walk_env:NaoWalk-v1"
+#: The gaits this study walked: those shipped when it ran (searched on NaoWalk-v0),
+#: today's ``-v0`` entries of nao_walk_env.GAITS, under their names then.
+SHIPPED = {g: _gaits.GAITS[f"{g}-v0"] for g in _gaits.GAIT_NAMES}
+SHIPPED_KWARGS = {g: _gaits.GAIT_ENV_KWARGS.get(f"{g}-v0", {}) for g in _gaits.GAIT_NAMES}
 ENGINES = ("pybullet", "mujoco")
 OUT = Path(__file__).resolve().parents[1] / "docs" / "results" / "engines"
 WORK = Path("runs/engine-agreement")  # resume data, outside git (runs/ is ignored)
@@ -114,10 +120,9 @@ def cma_path(pool: Any, work: Path, generations: int) -> list[dict[str, Any]]:
         return read_json(path)
     import cma
 
-    import nao_walk_env
 
     es = cma.CMAEvolutionStrategy(
-        list(nao_walk_env.DEFAULT_ACTION), 0.3, {"bounds": [-1, 1], "seed": 1, "verbose": -9}
+        list(SHIPPED["default"]), 0.3, {"bounds": [-1, 1], "seed": 1, "verbose": -9}
     )
     out, n = [], 0
     for g in range(generations):
@@ -136,11 +141,10 @@ def cma_path(pool: Any, work: Path, generations: int) -> list[dict[str, Any]]:
 
 def gait_set(pool: Any, work: Path, n_uniform: int, n_path: int, gens: int) -> list[dict]:
     """The gaits: uniform draws, the shipped gaits, every 2nd CMA generation's candidates."""
-    import nao_walk_env
 
     rng = np.random.default_rng(2026)
     gaits = [{"source": "uniform", "x": list(v)} for v in rng.uniform(-1, 1, (n_uniform, 17))]
-    gaits += [{"source": f"shipped:{k}", "x": list(v)} for k, v in nao_walk_env.GAITS.items()]
+    gaits += [{"source": f"shipped:{k}", "x": list(v)} for k, v in SHIPPED.items()]
     path = [c for c in cma_path(pool, work, gens) if c["generation"] % 2 == 0]
     kept: list[dict] = []
     for g in sorted({c["generation"] for c in path}):
@@ -475,14 +479,13 @@ def card_summary(trials: list[dict]) -> dict[str, Any]:
 
 
 def cmd_cards(args: argparse.Namespace) -> None:
-    import nao_walk_env
     from nao_walk_runs.evaluation import holdout_seeds
 
     t0 = time.time()
     cards: dict[str, Any] = {}
     with Pool(args.workers) as pool:
-        for g, x in nao_walk_env.GAITS.items():
-            kw = dict(nao_walk_env.GAIT_ENV_KWARGS.get(g, {}))
+        for g, x in SHIPPED.items():
+            kw = dict(SHIPPED_KWARGS.get(g, {}))
             cards[g] = {"env_kwargs": kw}
             for e in ENGINES:
                 path = args.work / "cards" / f"{g}-{e}.json"
@@ -564,11 +567,10 @@ def trace(gait: str, engine: str, seed: int) -> dict[str, Any]:
     """One trial of a shipped gait with per-cycle readings: penetration, leg rate error, height."""
     import gymnasium as gym
 
-    import nao_walk_env
     from nao_walk_env.joints import LEGS
 
-    x = nao_walk_env.GAITS[gait]
-    env = gym.make(ENV_ID, engine=engine, **nao_walk_env.GAIT_ENV_KWARGS.get(gait, {}))
+    x = SHIPPED[gait]
+    env = gym.make(ENV_ID, engine=engine, **SHIPPED_KWARGS.get(gait, {}))
     env.reset(seed=int(seed))
     sim = env.unwrapped.sim
     sent: list[np.ndarray] = []
@@ -655,7 +657,6 @@ def engine_settings() -> dict[str, Any]:
 
 
 def cmd_probe(args: argparse.Namespace) -> None:
-    import nao_walk_env
     from nao_walk_runs.evaluation import holdout_seeds
 
     path = args.out / "probe.json"
@@ -664,11 +665,11 @@ def cmd_probe(args: argparse.Namespace) -> None:
         return
     t0 = time.time()
     seeds = holdout_seeds(7, args.episodes)
-    gaits = dict(nao_walk_env.GAITS)
+    gaits = dict(SHIPPED)
     tasks = [
         (
             e,
-            json.dumps({"friction": f, **nao_walk_env.GAIT_ENV_KWARGS.get(g, {})}, sort_keys=True),
+            json.dumps({"friction": f, **SHIPPED_KWARGS.get(g, {})}, sort_keys=True),
             list(x),
             s,
         )

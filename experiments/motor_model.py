@@ -3,7 +3,7 @@
 PyBullet's velocity motor is a constraint (the target rate is reached within
 the torque limit); MuJoCo's velocity actuator is a damper ``kv (u - qd)``
 clipped to the torque limit, and needs joint armature to be stable at 5 ms.
-For each (kv, armature) this walks the ``default`` gait on ``NaoWalk-v1``
+For each (kv, armature) this walks the ``default-v0`` gait on ``NaoWalk-v1``
 (MuJoCo) over reset seeds and reports the distance, the falls, how closely the
 leg joints track their commanded rates (RMS of ``qd - u`` over the trial) and
 the cost of a trial; PyBullet's row is the reference.
@@ -72,7 +72,7 @@ def walk(engine: str, kv: float | None, armature: float | None, seeds: int) -> d
 
         sim.advance = step_and_read
         t = time.process_time()
-        _, _, _, _, info = env.step(nao_walk_env.DEFAULT_ACTION)
+        _, _, _, _, info = env.step(nao_walk_env.GAITS["default-v0"])
         secs.append(time.process_time() - t)
         sim.advance = advance
         dist.append(info["forward_distance_m"])

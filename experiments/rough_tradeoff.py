@@ -36,9 +36,11 @@ def main() -> None:
     args = ap.parse_args()
     best = load_gait(args.gait)
     kw = controller_kwargs(best.get("env_kwargs"))
+    # the env the gait was searched on (a name's: NaoWalk-v1, or -v0 for the -v0 gaits)
+    env_id = best.get("env_id") or "nao_walk_env:NaoWalk-v0"
     phys = decode(np.asarray(best["normalized"], dtype=np.float32))
     i = PARAM_INDEX["alpha_max"]
-    print(f"gait {args.gait} (alpha_max {phys[i]:.4f} m), {args.episodes} held-out seeds")
+    print(f"gait {args.gait} (alpha_max {phys[i]:.4f} m) on {env_id}, {args.episodes} seeds")
     print("| alpha_max (m) | flat: no fall | flat speed (m/s) | rough 1 cm: no fall "
           "| rough distance (m) |")  # fmt: skip
     print("|---|---|---|---|---|")
@@ -47,7 +49,7 @@ def main() -> None:
         p = phys.copy()
         p[i] = a
         card = gait_card(encode(p), kw, ["flat", "rough1"], args.episodes, args.seed,
-                         workers=args.workers)  # fmt: skip
+                         workers=args.workers, env_id=env_id)  # fmt: skip
         f, r = card["flat"], card["rough1"]
         n = args.episodes
         rows.append({"alpha_max": a, "flat": f, "rough1": r})
@@ -58,8 +60,8 @@ def main() -> None:
         )
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump({"gait": args.gait, "episodes": args.episodes, "seed": args.seed,
-                       "rows": rows}, fh, indent=1)  # fmt: skip
+            json.dump({"gait": args.gait, "env_id": env_id, "episodes": args.episodes,
+                       "seed": args.seed, "rows": rows}, fh, indent=1)  # fmt: skip
 
 
 if __name__ == "__main__":

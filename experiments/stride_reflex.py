@@ -35,14 +35,14 @@ RUN_SEED = 99
 
 
 def walk(kw: dict, seed: int) -> dict:
-    """``info`` of a ``NaoWalk-v0`` trial of ``DEFAULT_ACTION`` (keywords ``kw``, from ``seed``)."""
+    """``info`` of a ``NaoWalk-v0`` trial of ``default-v0`` (keywords ``kw``, from ``seed``)."""
     import gymnasium as gym
 
     import nao_walk_env
 
     env = gym.make("NaoWalk-v0", **kw)
     env.reset(seed=seed)
-    _, _, _, _, info = env.step(nao_walk_env.DEFAULT_ACTION)
+    _, _, _, _, info = env.step(nao_walk_env.GAITS["default-v0"])
     env.close()
     return info
 

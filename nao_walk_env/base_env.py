@@ -95,6 +95,9 @@ class NaoWalkBase(gym.Env):
     #: Whether the robot's own bodies collide (v0: yes, but ancestor pairs;
     #: v1: no, as in SimSpark, ``docs/reference/self_collision.md``).
     self_collision = True
+    #: The env's version: a gait name means the gait shipped for it
+    #: (:func:`nao_walk_env.gaits.gait_name`; v0: the ``-v0`` gaits).
+    version = 0
     #: The configuration the controller keywords build (a subclass adds keywords).
     controller_config_class: ClassVar[type[ControllerConfig]] = ControllerConfig
     #: The env's own keywords before :func:`~nao_walk_env.config.env_specs`.

@@ -633,7 +633,7 @@ RESIDUAL_SPECS: tuple[Spec, ...] = (
         "str or 17 floats",
         "default",
         "",
-        "a name of :data:`nao_walk_env.GAITS` or a normalized 17-vector",
+        "a :data:`~nao_walk_env.GAITS` name (per version) or a 17-vector",
         gait,
     ),
     Spec(

@@ -104,7 +104,7 @@ This env's own keywords first, then ``NaoWalk-v0``'s:
 |---|---|---|---|
 | ``preset`` | None | | a preset name (:mod:`nao_walk_env.presets`), overridden by given keywords |
 | ``residual_scale`` | 1.0 | 1 | multiplies every channel's scale (0 makes the policy powerless) |
-| ``base_gait`` | "default" | | a name of :data:`nao_walk_env.GAITS` or a normalized 17-vector |
+| ``base_gait`` | "default" | | a :data:`~nao_walk_env.GAITS` name (per version) or a 17-vector |
 | ``residual_after_reflex`` | False | | the action acts only after the stride reflex fired (***) |
 | ``engine`` | "pybullet" | | ``"pybullet"`` or ``"mujoco"`` (the extra ``nao-walk[mujoco]``) |
 | ``trial_seconds`` | 10.0 | s | simulated length of a trial (of an episode) |
@@ -231,7 +231,7 @@ class NaoWalkResidualEnv(NaoWalkBase):
     own_specs = RESIDUAL_SPECS
 
     def _configure(self) -> None:
-        self.base_gait = resolve_gait(self.keywords["base_gait"])
+        self.base_gait = resolve_gait(self.keywords["base_gait"], self.version)
         self._params = decode(self.base_gait)
         self._scales = (self.residual_scale * RESIDUAL_SCALES).tolist()
 

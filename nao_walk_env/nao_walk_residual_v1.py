@@ -14,7 +14,7 @@ The same as ``NaoWalkResidual-v0``'s:
 |---|---|---|---|
 | ``preset`` | None | | a preset name (:mod:`nao_walk_env.presets`), overridden by given keywords |
 | ``residual_scale`` | 1.0 | 1 | multiplies every channel's scale (0 makes the policy powerless) |
-| ``base_gait`` | "default" | | a name of :data:`nao_walk_env.GAITS` or a normalized 17-vector |
+| ``base_gait`` | "default" | | a :data:`~nao_walk_env.GAITS` name (per version) or a 17-vector |
 | ``residual_after_reflex`` | False | | the action acts only after the stride reflex fired (***) |
 | ``engine`` | "pybullet" | | ``"pybullet"`` or ``"mujoco"`` (the extra ``nao-walk[mujoco]``) |
 | ``trial_seconds`` | 10.0 | s | simulated length of a trial (of an episode) |
@@ -97,3 +97,4 @@ class NaoWalkResidualV1Env(NaoWalkResidualEnv):
     """``NaoWalkResidual-v0`` without self-collision; see the module docstrings."""
 
     self_collision = False
+    version = 1

@@ -95,3 +95,4 @@ class NaoWalkV1Env(NaoWalkEnv):
     """``NaoWalk-v0`` without self-collision; see the module docstrings."""
 
     self_collision = False
+    version = 1

@@ -278,9 +278,10 @@ class WalkTask:
         """The start: ``start``, else the shipped default gait (normalized)."""
         if self.start is not None:
             return np.array(self.start, dtype=np.float64)
-        import nao_walk_env
+        from nao_walk_env.gaits import env_version, resolve_gait
 
-        return np.asarray(nao_walk_env.DEFAULT_ACTION, dtype=np.float64).copy()
+        # the default gait shipped for the task's env version (v0: default-v0)
+        return resolve_gait("default", env_version(self.env_id))
 
     def action(self, x: Sequence[float]) -> np.ndarray:
         """The env action of a candidate (float32, as the env's action space)."""

@@ -114,8 +114,8 @@ def test_optimize_refuses_non_empty_out_and_bad_resume(capsys, tmp_path):
 def test_unknown_subcommand_and_replay_evaluate_bad_files(capsys, tmp_path):
     _error(capsys, ["fly"])
     line = _error(capsys, ["replay", str(tmp_path / "best.json"), "--gif", "a"])
-    assert line.endswith("best.json: no such file or run folder, and not a gait name (default, "
-                         "fast, rough, rough-ext)")  # fmt: skip
+    names = "default, fast, rough, rough-ext, default-v0, fast-v0, rough-v0, rough-ext-v0"
+    assert line.endswith(f"best.json: no such file or run folder, and not a gait name ({names})")
     assert "no such file (the run has no result yet)" in _error(capsys, ["evaluate", str(tmp_path)])
     corrupt = tmp_path / "best.json"
     corrupt.write_text('{"normalized": [1, 2]}')
@@ -339,7 +339,8 @@ def test_optimize_starts_from_x0_a_gait_or_a_runs_best(tmp_path, capsys):
     assert main(["optimize", "--resume", str(run), "--no-progress"]) == 0
     assert main([*argv, "--x0", "default", "--out", str(tmp_path / "run2")]) == 0
     cfg2 = json.loads((tmp_path / "run2" / "config.json").read_text())
-    assert cfg2["x0"] == [float(v) for v in nao_walk_env.GAITS["default"]]
+    # on NaoWalk-v0 (the run machinery's default env) the name means default-v0
+    assert cfg2["x0"] == [float(v) for v in nao_walk_env.GAITS["default-v0"]]
     capsys.readouterr()
     (tmp_path / "bad.json").write_text(json.dumps({"normalized": [2.0] * 17}))
     bad = [*argv, "--x0", str(tmp_path / "bad.json"), "--out", str(tmp_path / "r3")]

@@ -176,7 +176,7 @@ def test_card_judges_on_the_runs_env_or_env_id(tmp_path):
     assert main([*argv, "--sets", "validation", "--backend", "serial", "--json", str(out)]) == 0
     gaits = json.loads(out.read_text())["gaits"]
     assert gaits[str(best)]["env_id"] == "nao_walk_env:NaoWalk-v1"
-    assert gaits["default"]["env_id"] == "nao_walk_env:NaoWalk-v0"
+    assert gaits["default"]["env_id"] == "nao_walk_env:NaoWalk-v1"  # a name: where it was searched
     env = gym.make("nao_walk_env:NaoWalk-v1")
     env.reset(seed=named_seed("validation", 0))
     d = env.step(nao_walk_env.DEFAULT_ACTION)[4]["forward_distance_m"]

@@ -156,7 +156,7 @@ def test_card_and_replay_on_mujoco(capsys, tmp_path):
     argv = ["card", "default", "--conditions", "flat", "--episodes", "1", "--backend", "serial",
             "--engine", "mujoco", "--json", str(js), "--md", str(md)]  # fmt: skip
     assert main(argv) == 0
-    assert "Judged on mujoco, NaoWalk-v0." in capsys.readouterr().out
+    assert "Judged on mujoco, NaoWalk-v1." in capsys.readouterr().out
     card = json.loads(js.read_text())["gaits"]["default"]
     assert card["engine"] == "mujoco" and card["card"]["flat"]["env_kwargs"]["engine"] == "mujoco"
     assert "### default\n" in md.read_text()

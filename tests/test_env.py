@@ -341,17 +341,23 @@ def test_ik_matches_the_urdf_in_pybullet():
     assert ANKLE_TO_SOLE == 0.05
 
 
+#: (env, gait, drift bound in 10 s): the v1 default's claim-set mean |drift| is 0.32 m on
+#: flat ground, single seeds reach 0.7 m
+_DEFAULTS = [("NaoWalk-v1", "default", 1.0), ("NaoWalk-v0", "default-v0", 0.5)]
+
+
 @pytest.mark.slow
-def test_default_gait_walks():
-    """The shipped gait: >= 3 m in 10 s, no fall, drift < 0.5 m, alternating steps."""
-    e = gym.make("NaoWalk-v0")
+@pytest.mark.parametrize("env_id,gait,drift", _DEFAULTS)
+def test_default_gait_walks(env_id, gait, drift):
+    """The shipped gait on its env: >= 3 m in 10 s, no fall, small drift, alternating steps."""
+    e = gym.make(env_id)
     for seed in (0, 1, 2):
         e.reset(seed=seed)
-        info = e.step(nao_walk_env.DEFAULT_ACTION)[4]
+        info = e.step(nao_walk_env.GAITS[gait])[4]
         assert info["fell"] is False, (seed, info)
         assert info["sim_time_s"] == pytest.approx(10.0)
         assert info["forward_distance_m"] >= 3.0, (seed, info)
-        assert abs(info["sideways_drift_m"]) < 0.5, (seed, info)
+        assert abs(info["sideways_drift_m"]) < drift, (seed, info)
         order = info["touchdown_order"]
         assert info["touchdowns_left"] >= 8 and info["touchdowns_right"] >= 8
         # real alternation: the feet land in turn (L R L R ...), allowing rare double taps
@@ -498,7 +504,7 @@ def test_rough_fraction_mixes_flat_resets_into_the_rough_floors():
         for seed in range(10):
             mixed.reset(seed=seed)
             h = _floor_heights(mixed)
-            got = mixed.step(nao_walk_env.DEFAULT_ACTION)
+            got = mixed.step(nao_walk_env.GAITS["default-v0"])
             ph = got[4]["physics"]
             kinds.append(ph["terrain_rough"])
             if ph["terrain_rough"]:
@@ -506,7 +512,7 @@ def test_rough_fraction_mixes_flat_resets_into_the_rough_floors():
                 _, ir = rough.reset(seed=seed)
                 assert ph["terrain_floor"] == ir["physics"]["terrain_floor"]
                 assert np.array_equal(h, _floor_heights(rough))
-                ref = rough.step(nao_walk_env.DEFAULT_ACTION)
+                ref = rough.step(nao_walk_env.GAITS["default-v0"])
                 assert got[1] == ref[1] and np.array_equal(got[0], ref[0])
                 assert h.max() - h.min() > 0.005
             else:
@@ -514,16 +520,16 @@ def test_rough_fraction_mixes_flat_resets_into_the_rough_floors():
                 assert ph["terrain_floor"] is None and "terrain_offset_m" not in ph
                 assert np.allclose(h, 0.01)
                 flat.reset(seed=seed)
-                ref = flat.step(nao_walk_env.DEFAULT_ACTION)
+                ref = flat.step(nao_walk_env.GAITS["default-v0"])
                 assert not got[4]["fell"] and not ref[4]["fell"]
                 d, dref = got[4]["forward_distance_m"], ref[4]["forward_distance_m"]
                 assert abs(d - dref) < 0.05 * dref, (d, dref)  # the flat env's 3.1 m
         assert 2 <= sum(kinds) <= 8  # about half rough
         # the same seed gives the same kind of floor and trial again
         mixed.reset(seed=0)
-        again = mixed.step(nao_walk_env.DEFAULT_ACTION)
+        again = mixed.step(nao_walk_env.GAITS["default-v0"])
         mixed.reset(seed=0)
-        assert mixed.step(nao_walk_env.DEFAULT_ACTION)[1] == again[1]
+        assert mixed.step(nao_walk_env.GAITS["default-v0"])[1] == again[1]
     finally:
         for e in (mixed, rough, flat):
             e.close()

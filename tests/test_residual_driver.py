@@ -121,7 +121,7 @@ def test_run_folder_on_budget_with_held_out_seeds(runs, algo):
     # the base gait is recorded as its vector (the run outlives changes of GAITS)
     base = cfg["env_kwargs"].pop("base_gait")
     assert cfg["env_kwargs"] == ref["env_kwargs"] and cfg["base_gait_name"] == "default"
-    assert base == [float(v) for v in nao_walk_env.DEFAULT_ACTION]
+    assert base == [float(v) for v in nao_walk_env.GAITS["default-v0"]]  # the -v0 env's default
     assert cfg["env_id"] == "nao_walk_env:NaoWalkResidual-v0"
     assert cfg["optimizer"] == f"sb3-{algo}" and cfg["algo"] == algo
     assert cfg["obs_scale"] == [float(v) for v in OBS_SCALE] and len(cfg["obs_scale"]) == 60
@@ -157,7 +157,8 @@ def test_loaded_policy_acts_as_the_model(runs, algo):
 def _open_loop(tmp_path, env: dict, n: int) -> list[dict]:
     """``nao-walk evaluate default --seed 0`` on NaoWalk-v0 (per-episode rows)."""
     js = tmp_path / "open.json"
-    rc = cli(["evaluate", "default", "--seed", "0", "--episodes", str(n), "--backend", "serial",
+    # the -v0 residual env's base gait, walked open loop on NaoWalk-v0
+    rc = cli(["evaluate", "default-v0", "--seed", "0", "--episodes", str(n), "--backend", "serial",
               "--env-kwargs", json.dumps(env), "--json", str(js)])  # fmt: skip
     assert rc == 0
     return json.loads(js.read_text())["per_episode"]
@@ -527,7 +528,7 @@ def test_tiny_residual_comparison(tmp_path, capsys):
         run_cfg = json.loads((run / "config.json").read_text())
         base = run_cfg["env_kwargs"].pop("base_gait")
         assert run_cfg["env_kwargs"] == {"trial_seconds": 0.2, **variants[variant]}, d
-        assert base == [float(v) for v in nao_walk_env.DEFAULT_ACTION], d
+        assert base == [float(v) for v in nao_walk_env.GAITS["default-v0"]], d
     report = (out / "report.md").read_text()
     for e in ("ars@flat", "ars@rough", "ppo@flat", "ppo@rough"):
         assert f"`{e}`" in report

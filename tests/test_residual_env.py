@@ -98,7 +98,7 @@ def test_spaces_and_start_observation():
     # phases (0, 0, pi) as sin/cos
     assert np.allclose(obs[36:42], [0, 1, 0, 1, 0, -1], atol=1e-6)
     assert obs[42] == 0.0  # stride before the first touchdown
-    assert np.array_equal(obs[43:], np.float32(nao_walk_env.DEFAULT_ACTION))
+    assert np.array_equal(obs[43:], np.float32(nao_walk_env.GAITS["default-v0"]))  # -v0's default
     assert "physics" in info
     e.close()
     assert "default" in nao_walk_env.GAITS

@@ -135,7 +135,7 @@ def test_bad_reflex_keywords_fail_at_construction(kw):
 def _trial(seed: int = SEED, **kw):
     e = gym.make("NaoWalk-v0", **kw)
     e.reset(seed=seed)
-    out = e.step(nao_walk_env.DEFAULT_ACTION)
+    out = e.step(nao_walk_env.GAITS["default-v0"])  # the -v0 envs' default gait
     e.close()
     return out
 
@@ -198,10 +198,10 @@ def test_replay_beside_walks_the_open_loop_with_its_own_controller(tmp_path, cap
     left = next(line for line in out.splitlines() if line.startswith("default (left):"))
     right = out.splitlines()[-1]
 
-    def distance(**extra):
-        e = gym.make("NaoWalk-v0", trial_seconds=1.0, **extra)
+    def distance(**extra):  # a gait's name walks on the env it was searched on, NaoWalk-v1
+        e = gym.make("NaoWalk-v1", trial_seconds=1.0, **extra)
         e.reset(seed=3)
-        d = e.step(nao_walk_env.DEFAULT_ACTION)[4]["forward_distance_m"]
+        d = e.step(nao_walk_env.GAITS["default"])[4]["forward_distance_m"]
         e.close()
         return f"distance {d:.3f} m"
 

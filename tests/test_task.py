@@ -119,7 +119,8 @@ def test_box_start_and_config_round_trip():
     task = WalkTask({"trial_seconds": 0.3}, seeds_per_candidate=2)
     assert task.dim == 17 and task.bounds == (-1.0, 1.0)
     assert task.x0.dtype == np.float64
-    np.testing.assert_array_equal(task.x0, np.asarray(nao_walk_env.DEFAULT_ACTION, np.float64))
+    # the default gait of the task's env version (NaoWalk-v0: default-v0)
+    np.testing.assert_array_equal(task.x0, np.asarray(nao_walk_env.GAITS["default-v0"], np.float64))
     task.x0[0] = 5.0  # a copy each time
     assert task.x0[0] != 5.0
     assert task.action(task.x0).dtype == np.float32

@@ -139,25 +139,35 @@ def gait_names() -> str:
     return ", ".join(nao_walk_env.GAITS)
 
 
-def load_gait(path: str) -> dict[str, Any]:
+def load_gait(path: str, env_id: str | None = None) -> dict[str, Any]:
     """A gait: a name of ``nao_walk_env.GAITS``, a ``best.json``, or a run folder's.
 
     Any JSON object with a 17-long ``normalized`` list is a gait; a name of
     ``nao_walk_env.GAITS`` (e.g. ``default``) stands for that shipped gait, with
-    its controller's env kwargs.
+    its controller's env kwargs and the env it was searched on (``NaoWalk-v1``;
+    ``NaoWalk-v0`` for the ``-v0`` names). Given ``env_id``, a plain name means
+    the gait shipped for that env's version (``nao_walk_env.gaits.gait_name``).
 
     :param path: the gait's name, or a file or run folder.
-    :return: the ``best.json`` content (``normalized``, ``env_kwargs``...).
+    :param env_id: the env the gait will walk on, if known.
+    :return: the ``best.json`` content (``normalized``, ``env_kwargs``, ``env_id``...).
     :raises CliError: neither a gait name nor a file, a corrupt file, or a trained
         policy's result without its ``policy.json``.
     """
     import nao_walk_env
+    from nao_walk_env.gaits import env_version, gait_name
     from nao_walk_env.params import N_PARAMS
 
     gaits = nao_walk_env.GAITS
     if path in gaits:
-        kw = dict(nao_walk_env.GAIT_ENV_KWARGS.get(path, {}))
-        return {"normalized": [float(v) for v in gaits[path]], "env_kwargs": kw}
+        name = gait_name(path, env_version(env_id)) if env_id else path
+        kw = dict(nao_walk_env.GAIT_ENV_KWARGS.get(name, {}))
+        searched_on = "NaoWalk-v0" if name.endswith("-v0") else "NaoWalk-v1"
+        return {
+            "normalized": [float(v) for v in gaits[name]],
+            "env_kwargs": kw,
+            "env_id": env_id or f"nao_walk_env:{searched_on}",
+        }
     p = Path(path)
     if p.is_dir():  # a run folder
         p = p / "best.json"

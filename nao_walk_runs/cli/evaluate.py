@@ -208,7 +208,7 @@ def _card_gaits(args: argparse.Namespace) -> list[tuple[str, np.ndarray, dict[st
 
     gaits = []
     for g in args.gaits:  # check every input before the first episode
-        best = load_gait(g)
+        best = load_gait(g, args.env_id)
         # a run's best.json carries its training distribution: keep the controller
         # only, and the engine (--engine overrides it)
         own = best.get("env_kwargs") or {}
@@ -276,7 +276,7 @@ def cmd_card(args: argparse.Namespace) -> int:
     print(lines[0], flush=True)
     for g, x, kw, env_id in gaits:
         card = gait_card(
-            x, kw, names, args.episodes, sets=sets, targets=TARGETS.get(g),
+            x, kw, names, args.episodes, sets=sets, targets=TARGETS.get(g.removesuffix("-v0")),
             backend=args.backend, workers=args.workers, env_id=env_id,
         )  # fmt: skip
         engine = engine_name(kw)

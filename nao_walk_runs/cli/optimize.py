@@ -64,7 +64,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
                 env_kwargs,
                 **run_settings(args),
                 env_id=f"nao_walk_env:{args.env_id}",
-                x0=None if args.x0 is None else load_gait(args.x0)["normalized"],
+                x0=None if args.x0 is None else load_gait(args.x0, args.env_id)["normalized"],
             )
         except (RegistryError, OptionsError, RunError, ImportError) as exc:
             raise CliError(str(exc)) from exc

@@ -28,9 +28,10 @@ from .common import (
 def _rollout(
     best: dict[str, Any], policy: Any, env_kwargs: dict[str, Any], seed: int, render_mode: str
 ) -> tuple[list[np.ndarray] | None, float, dict[str, Any]]:
-    """One episode of a gait (NaoWalk-v0) or of a trained policy (its per-cycle env).
+    """One episode of a gait (on its ``env_id``, else NaoWalk-v0) or of a trained policy
+    (its per-cycle env).
 
-    :param best: the gait (``normalized``); ignored for a policy.
+    :param best: the gait (``normalized``, ``env_id``); ignored for a policy.
     :param policy: ``(policy.json content, act)``, or None for the gait.
     :param env_kwargs: the episode's env kwargs.
     :param seed: its reset seed.
@@ -46,7 +47,8 @@ def _rollout(
         env = make_env(meta["env_id"], env_kwargs, observation(meta), render_mode=render_mode)
         ((reward, info),) = run_episodes(act, env, [seed])
     else:
-        env = gym.make("nao_walk_env:NaoWalk-v0", render_mode=render_mode, **env_kwargs)
+        env_id = best.get("env_id") or "nao_walk_env:NaoWalk-v0"
+        env = gym.make(env_id, render_mode=render_mode, **env_kwargs)
         env.reset(seed=seed)
         _, reward, _, _, info = env.step(np.asarray(best["normalized"], dtype=np.float32))
     frames = env.render() if render_mode == "rgb_array_list" else None
@@ -134,7 +136,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
         print(f"reward {reward:.4f}, distance {info['forward_distance_m']:.3f} m, on {engine}")
         return 0
     if args.beside:
-        other, other_kwargs = _beside(args.beside, base_kwargs)
+        other, other_kwargs = _beside(args.beside, base_kwargs, _one_step_env(best, policy))
     frames, reward, info = _rollout(best, policy, env_kwargs, seed, "rgb_array_list")
     if args.beside:
         oframes, oreward, oinfo = _rollout(other, None, other_kwargs, seed, "rgb_array_list")
@@ -154,7 +156,17 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return 0
 
 
-def _beside(gait: str, base_kwargs: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+def _one_step_env(best: dict[str, Any], policy: Any) -> str:
+    """The one-step env of the replayed episode's version (NaoWalk-v0 when unrecorded)."""
+    from nao_walk_env.gaits import env_version
+
+    env_id = policy[0]["env_id"] if policy is not None else best.get("env_id")
+    return f"nao_walk_env:NaoWalk-v{env_version(env_id) if env_id else 0}"
+
+
+def _beside(
+    gait: str, base_kwargs: dict[str, Any], env_id: str
+) -> tuple[dict[str, Any], dict[str, Any]]:
     """``--beside GAIT``: the gait and its env kwargs, checked before anything is rendered.
 
     The open-loop gait runs on the same reset seed (the same rough floor), on the
@@ -163,10 +175,12 @@ def _beside(gait: str, base_kwargs: dict[str, Any]) -> tuple[dict[str, Any], dic
 
     :param gait: ``--beside``.
     :param base_kwargs: the replayed episode's env kwargs without the residual env's own.
+    :param env_id: the one-step env of the replayed episode's version: a name means the
+        gait shipped for it, and walks on it.
     """
     from ..conditions import CONTROLLER_KEYS, controller_kwargs
 
-    other = load_gait(gait)
+    other = {**load_gait(gait, env_id), "env_id": env_id}
     other_kwargs = {k: v for k, v in base_kwargs.items() if k not in CONTROLLER_KEYS}
     other_kwargs.update(controller_kwargs(other.get("env_kwargs")))
     check_env(other_kwargs)
