@@ -21,102 +21,6 @@ from nao_walk_env.params import N_PARAMS, PARAM_NAMES, encode, from_dict
 #: The names of the shipped gaits (each also with ``-v0``).
 GAIT_NAMES = ("default", "fast", "rough", "rough-ext")
 
-#: The shipped gaits of ``NaoWalk-v1``, physical values: for each, five CMA-ES
-#: runs from the ``-v0`` gait on PyBullet; of their answers and that start, the
-#: one chosen on the validation set is shipped; runs, spread and claim-set cards in
-#: ``docs/results/gaits-v1/`` (``experiments/gait_search.py``), targets and
-#: figures in ``docs/studies/gaits.md``.
-#:
-#: - ``default``: the all-round gait, searched on the ``robust`` preset (joint
-#:   noise, randomized friction, torque and masses, pushes) with drift weight 3;
-#: - ``fast``: the fastest that does not fall on flat ground;
-#: - ``rough``: for 1 cm rough floors, a new floor per reset (short steps);
-#: - ``rough-ext``: a rough-floor gait for the three controller extensions
-#:   (beyond the paper; :data:`GAIT_ENV_KWARGS`): linear stance, heading and
-#:   ankle feedback.
-GAIT_PARAMS: dict[str, dict[str, float]] = {
-    # docs/results/gaits-v1/default/seed3/: chosen on the validation set
-    "default": {
-        "omega": 13.459889373615244,
-        "K12": -2.3348604141155676,
-        "K23": -9.99999268312691,
-        "H": 0.2484158599230786,
-        "h": 0.020182285787190977,
-        "gamma": 0.20374778218228998,
-        "p_gain1": 30.89058535735579,
-        "d_gain1": 0.15101906044767277,
-        "p_gain2": 29.429816801417655,
-        "d_gain2": 0.3518838658748713,
-        "p_gain3": 34.08744802856995,
-        "d_gain3": 0.07299178013659682,
-        "p_gain4": 27.642437195149554,
-        "d_gain4": 0.0812950643850733,
-        "roll": 0.09707959243524861,
-        "stride": 0.016906690955732266,
-        "alpha_max": 0.10666683345020062,
-    },
-    # docs/results/gaits-v1/fast/seed2/: chosen on the validation set
-    "fast": {
-        "omega": 14.652536974262446,
-        "K12": -2.3927234052380513,
-        "K23": -6.67606906287936,
-        "H": 0.25198448919835476,
-        "h": 0.029870231189670814,
-        "gamma": 0.29351108366645984,
-        "p_gain1": 25.26565018326111,
-        "d_gain1": 0.0944747327371018,
-        "p_gain2": 16.719255836227983,
-        "d_gain2": 0.17866211881996988,
-        "p_gain3": 12.827480121365515,
-        "d_gain3": 0.21449520905788066,
-        "p_gain4": 17.37899824164502,
-        "d_gain4": 0.21954352536553923,
-        "roll": 0.12248735253604968,
-        "stride": 0.022001500629315385,
-        "alpha_max": 0.1447448897507587,
-    },
-    # rough-v0, kept: chosen on the validation set over docs/results/gaits-v1/rough/
-    "rough": {
-        "omega": 15.219891477411243,
-        "K12": -2.473447322845459,
-        "K23": -9.98771458864212,
-        "H": 0.21874682913068683,
-        "h": 0.02843433175235987,
-        "gamma": 0.22534866034984588,
-        "p_gain1": 33.812948279082775,
-        "d_gain1": 0.0034015625715255737,
-        "p_gain2": 28.746280262246728,
-        "d_gain2": 0.315772645175457,
-        "p_gain3": 18.74470290541649,
-        "d_gain3": 0.17871110141277313,
-        "p_gain4": 19.494384840130806,
-        "d_gain4": 0.03300680220127106,
-        "roll": 0.050421643257141116,
-        "stride": 0.01701877775788307,
-        "alpha_max": 0.04319623112678528,
-    },
-    # docs/results/gaits-v1/rough-ext/seed4/: chosen on the validation set
-    "rough-ext": {
-        "omega": 14.984506944522307,
-        "K12": -1.5107918783249001,
-        "K23": -9.197447675602923,
-        "H": 0.20224303436113478,
-        "h": 0.02919708884857456,
-        "gamma": 0.2275865467793898,
-        "p_gain1": 36.74078046895155,
-        "d_gain1": 0.030436344080610828,
-        "p_gain2": 37.636710883817095,
-        "d_gain2": 0.23395968875738926,
-        "p_gain3": 27.419120522907644,
-        "d_gain3": 0.031174075115700167,
-        "p_gain4": 47.01707763454262,
-        "d_gain4": 0.05014262934493843,
-        "roll": 0.04728057191500478,
-        "stride": 0.017222732509678953,
-        "alpha_max": 0.042078505427140006,
-    },
-}
-
 #: The gaits shipped before, searched on ``NaoWalk-v0`` (self-collision on),
 #: each the final recommendation (CMA-ES's mean) of one ``nao-walk optimize``
 #: run kept in ``docs/results/<name>/`` (``default``, ``fast``, ``rough``,
@@ -201,6 +105,84 @@ GAIT_PARAMS_V0: dict[str, dict[str, float]] = {
         "roll": 0.06351315677165985,
         "stride": 0.016884740695357323,
         "alpha_max": 0.051745283603668216,
+    },
+}
+
+#: The shipped gaits of ``NaoWalk-v1``, physical values: for each, five CMA-ES
+#: runs from the ``-v0`` gait on PyBullet; of their answers and that start, the
+#: one chosen on the validation set is shipped; runs, spread and claim-set cards in
+#: ``docs/results/gaits-v1/`` (``experiments/gait_search.py``), targets and
+#: figures in ``docs/studies/gaits.md``.
+#:
+#: - ``default``: the all-round gait, searched on the ``robust`` preset (joint
+#:   noise, randomized friction, torque and masses, pushes) with drift weight 3;
+#: - ``fast``: the fastest that does not fall on flat ground;
+#: - ``rough``: for 1 cm rough floors, a new floor per reset (short steps);
+#: - ``rough-ext``: a rough-floor gait for the three controller extensions
+#:   (beyond the paper; :data:`GAIT_ENV_KWARGS`): linear stance, heading and
+#:   ankle feedback.
+GAIT_PARAMS: dict[str, dict[str, float]] = {
+    # docs/results/gaits-v1/default/seed3/: chosen on the validation set
+    "default": {
+        "omega": 13.459889373615244,
+        "K12": -2.3348604141155676,
+        "K23": -9.99999268312691,
+        "H": 0.2484158599230786,
+        "h": 0.020182285787190977,
+        "gamma": 0.20374778218228998,
+        "p_gain1": 30.89058535735579,
+        "d_gain1": 0.15101906044767277,
+        "p_gain2": 29.429816801417655,
+        "d_gain2": 0.3518838658748713,
+        "p_gain3": 34.08744802856995,
+        "d_gain3": 0.07299178013659682,
+        "p_gain4": 27.642437195149554,
+        "d_gain4": 0.0812950643850733,
+        "roll": 0.09707959243524861,
+        "stride": 0.016906690955732266,
+        "alpha_max": 0.10666683345020062,
+    },
+    # docs/results/gaits-v1/fast/seed2/: chosen on the validation set
+    "fast": {
+        "omega": 14.652536974262446,
+        "K12": -2.3927234052380513,
+        "K23": -6.67606906287936,
+        "H": 0.25198448919835476,
+        "h": 0.029870231189670814,
+        "gamma": 0.29351108366645984,
+        "p_gain1": 25.26565018326111,
+        "d_gain1": 0.0944747327371018,
+        "p_gain2": 16.719255836227983,
+        "d_gain2": 0.17866211881996988,
+        "p_gain3": 12.827480121365515,
+        "d_gain3": 0.21449520905788066,
+        "p_gain4": 17.37899824164502,
+        "d_gain4": 0.21954352536553923,
+        "roll": 0.12248735253604968,
+        "stride": 0.022001500629315385,
+        "alpha_max": 0.1447448897507587,
+    },
+    # rough-v0, kept: chosen on the validation set over docs/results/gaits-v1/rough/
+    "rough": dict(GAIT_PARAMS_V0["rough-v0"]),
+    # docs/results/gaits-v1/rough-ext/seed4/: chosen on the validation set
+    "rough-ext": {
+        "omega": 14.984506944522307,
+        "K12": -1.5107918783249001,
+        "K23": -9.197447675602923,
+        "H": 0.20224303436113478,
+        "h": 0.02919708884857456,
+        "gamma": 0.2275865467793898,
+        "p_gain1": 36.74078046895155,
+        "d_gain1": 0.030436344080610828,
+        "p_gain2": 37.636710883817095,
+        "d_gain2": 0.23395968875738926,
+        "p_gain3": 27.419120522907644,
+        "d_gain3": 0.031174075115700167,
+        "p_gain4": 47.01707763454262,
+        "d_gain4": 0.05014262934493843,
+        "roll": 0.04728057191500478,
+        "stride": 0.017222732509678953,
+        "alpha_max": 0.042078505427140006,
     },
 }
 
