@@ -106,6 +106,27 @@ def checkpointer(run: SB3Run, rng: Any) -> Any:
     return Checkpoint()
 
 
+def trim_run(run: SB3Run, n: int) -> None:
+    """Keep a resumed run's first ``n`` trials and the held-out evaluations up to them.
+
+    What came after a checkpoint is walked again, identically; a "final"
+    evaluation closes a run, so the resumed one (maybe on a larger budget) makes its own.
+
+    :raises RunError: ``trials.jsonl`` holds fewer than ``n`` trials.
+    """
+    folder = run.run_folder
+    records, _ = folder.load_trials()
+    if len(records) < n:
+        raise RunError(
+            f"{folder.dir}: the checkpoint counts {n} trials, trials.jsonl holds {len(records)}"
+        )
+    keep = records[:n]
+    hold = [h for h in folder.load_holdout() if int(h["at_trials"]) <= n and h["due"] != "final"]
+    folder.rewrite(TRIALS, keep)
+    folder.rewrite(HOLDOUT, hold)
+    run.restore(keep, hold)
+
+
 def restore(run: SB3Run, model: Any, ckpt: dict[str, Any] | None) -> None:
     """Put a resumed ARS run back at the start of its checkpoint's update.
 
@@ -115,18 +136,7 @@ def restore(run: SB3Run, model: Any, ckpt: dict[str, Any] | None) -> None:
     import torch
 
     folder = run.run_folder
-    records, _ = folder.load_trials()
-    n = 0 if ckpt is None else ckpt["trials"]
-    if len(records) < n:
-        raise RunError(
-            f"{folder.dir}: the checkpoint counts {n} trials, trials.jsonl holds {len(records)}"
-        )
-    keep = records[:n]
-    # a "final" evaluation closes a run: the resumed one (maybe on a larger budget) makes its own
-    hold = [h for h in folder.load_holdout() if int(h["at_trials"]) <= n and h["due"] != "final"]
-    folder.rewrite(TRIALS, keep)
-    folder.rewrite(HOLDOUT, hold)
-    run.restore(keep, hold)
+    trim_run(run, 0 if ckpt is None else ckpt["trials"])
     if ckpt is None:  # killed before the first update: a fresh start
         return
     if ckpt["weights"].shape != model.weights.shape:

@@ -17,15 +17,15 @@ is the run machinery's (:mod:`nao_walk_runs.policies`); this module trains,
 and rebuilds its policies for that loader (:func:`rebuild_policy`). The
 driver registers itself as ``sb3-residual`` (:data:`DRIVER`).
 
-ARS runs resume (``--resume DIR``, also after ``kill -9``) from the
-``checkpoint.pt`` written at the start of every update
-(:mod:`baselines.ars_checkpoint`): a resumed run walks again the episodes of
-the unfinished update (at most ``2 n_delta``), bit for bit, so the run folder
+ARS and PPO runs resume (``--resume DIR``, also after ``kill -9``) from the
+``checkpoint.pt`` written at the start of every ARS update
+(:mod:`baselines.ars_checkpoint`) or PPO rollout (:mod:`baselines.ppo_checkpoint`,
+which also walks the open episode again with its recorded actions): a resumed
+run walks again what came after the checkpoint, bit for bit, so the run folder
 ends as an uninterrupted run's. ``--resume DIR --budget N`` extends a killed or
-complete ARS run to a larger budget: the run it would have been with that
-budget from the start. SAC and PPO runs do not
-resume (their replay buffer or rollout would need SB3's pickled checkpoints):
-started again, they reproduce their trials from the first.
+complete ARS or PPO run to a larger budget: the run it would have been with that
+budget from the start. SAC runs do not resume (their replay buffer would need
+SB3's pickled checkpoints): started again, they reproduce their trials from the first.
 
     python -m baselines.sb3_residual --algo ars --budget 200 --env-kwargs rough --out runs/ars
     python -m baselines.sb3_residual --resume runs/ars [--budget 400]
@@ -43,7 +43,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from baselines.ars_checkpoint import CHECKPOINT_PT, checkpointer, read_checkpoint, restore
+from baselines import ars_checkpoint, ppo_checkpoint
+from baselines.ars_checkpoint import CHECKPOINT_PT
 from baselines.common import (
     POLICY,
     BudgetSpent,
@@ -81,6 +82,8 @@ ENV_ID = "nao_walk_env:NaoWalkResidual-v0"
 ENV_IDS = (ENV_ID, "nao_walk_env:NaoWalkResidual-v1")
 #: A fine-tuning run's starting weights, copied into its folder (option ``init_policy``).
 INIT_POLICY = "init_policy.pt"
+#: The algorithms whose runs resume from ``checkpoint.pt``, with their checkpoint module.
+RESUMABLE = {"ars": ars_checkpoint, "ppo": ppo_checkpoint}
 #: Training episodes of a command-line run without ``--budget``.
 DEFAULT_BUDGET = 200
 
@@ -301,7 +304,7 @@ def rebuild_policy(meta: Mapping[str, Any], env: Any, weights: Path) -> Act:
 
 
 def resume_residual(out: Path, progress: bool = True, budget: int | None = None) -> dict:
-    """Continue the killed ARS run in ``out`` with its own settings (see the module docstring).
+    """Continue the killed ARS or PPO run in ``out`` with its own settings (module docstring).
 
     :param budget: a larger budget (episodes): extend the run, killed or complete, to the
         run it would have been with that budget (:mod:`baselines.ars_checkpoint`).
@@ -322,12 +325,12 @@ def resume_residual(out: Path, progress: bool = True, budget: int | None = None)
     complete = bool(read_status(out).get("complete"))
     if complete and budget in (None, old):
         return json.loads((out / "best.json").read_text(encoding="utf-8"))
-    if cfg["algo"] != "ars":
+    if cfg["algo"] not in RESUMABLE:
         raise RunError(
-            f"{out}: {cfg['algo']} runs do not resume (only ARS's); start it again with "
-            "the same settings, which reproduces its trials"
+            f"{out}: {cfg['algo']} runs do not resume (only {' and '.join(RESUMABLE)}'s); "
+            "start it again with the same settings, which reproduces its trials"
         )
-    if complete and read_checkpoint(out) is None:
+    if complete and read_checkpoint(out, cfg["algo"]) is None:
         raise RunError(f"{out}: the complete run has no {CHECKPOINT_PT} to extend it from")
     if budget is not None and budget != old:
         cfg = {**cfg, "budget": int(budget)}
@@ -351,6 +354,8 @@ class EpisodeLogger(gym.Wrapper):
         self.run_seed, self.budget = int(cfg["seed"]), int(cfg["budget"])
         self.n_pair = int(cfg["options"].get("n_delta", 8)) if cfg.get("paired_seeds") else 0
         self.reset_seed = 0
+        #: The open episode's actions so far (PPO's checkpoint walks them again).
+        self.actions: list[np.ndarray] = []
 
     def seed_index(self, trial: int) -> int:
         """Which training seed episode ``trial`` gets: its own, or with ``paired_seeds``
@@ -367,9 +372,11 @@ class EpisodeLogger(gym.Wrapper):
         if self.run.trials >= self.budget:
             raise BudgetSpent  # the episode after the budget is never started
         self.reset_seed = train_seed(self.run_seed, self.seed_index(self.run.trials), 0)
+        self.actions = []
         return self.env.reset(seed=self.reset_seed, options=options)
 
     def step(self, action: np.ndarray):
+        self.actions.append(np.array(action, copy=True))
         obs, reward, term, trunc, info = self.env.step(action)
         if term or trunc:
             r, inf = float(info["trial_reward"]), episode_info(info)
@@ -398,7 +405,7 @@ def run_residual_config(
 
     torch.set_num_threads(1)  # one core per run: comparisons run runs side by side
     check_env_kwargs(cfg["env_kwargs"], cfg["env_id"])  # bad kwargs fail before any file
-    ckpt = read_checkpoint(Path(out)) if resume else None
+    ckpt = read_checkpoint(Path(out), cfg["algo"]) if resume else None
     task = WalkTask.from_config(cfg)
     base = [float(v) for v in _base_gait(cfg["env_kwargs"], cfg["env_id"])]
     phys = task.physical(base)
@@ -427,8 +434,12 @@ def run_residual_config(
     callback = None
     if cfg["algo"] == "ars":
         if resume:
-            _resume_ars(run, model, ckpt)
-        callback = checkpointer(run, torch.get_rng_state())
+            _resume(run, model, ckpt)
+        callback = ars_checkpoint.checkpointer(run, torch.get_rng_state())
+    elif cfg["algo"] == "ppo":
+        if resume:
+            _resume(run, model, ckpt)
+        callback = ppo_checkpoint.checkpointer(run, lambda: env.actions)
     try:
         run.train(model, _max_steps(cfg, model, resume), callback=callback, resumed=resume)
         if not run.holdout:  # no held-out evaluation saved it (holdout 0)
@@ -478,15 +489,25 @@ def _start(run: SB3Run, env: Any, out: Path, resume: bool) -> Any:
     return model
 
 
-def _resume_ars(run: SB3Run, model: Any, ckpt: dict[str, Any] | None) -> None:
-    """Put a resumed ARS run back at its checkpoint; record a larger budget if it got one."""
+def read_checkpoint(folder: Path, algo: str = "ars") -> dict[str, Any] | None:
+    """The resume state of ``algo``'s run in ``folder`` (None if there is none yet).
+
+    :param folder: the run folder.
+    :param algo: one of :data:`RESUMABLE`.
+    :raises RunError: a corrupt or foreign ``checkpoint.pt``.
+    """
+    return RESUMABLE[algo].read_checkpoint(folder)
+
+
+def _resume(run: SB3Run, model: Any, ckpt: dict[str, Any] | None) -> None:
+    """Put a resumed run back at its checkpoint; record a larger budget if it got one."""
     folder, budget = run.run_folder, int(run.cfg["budget"])
     extended = folder.read_config()["budget"]
     if extended != budget:  # a larger budget: the run is no longer complete
         folder.event({"event": "budget", "from": extended, "to": budget})
         (folder.dir / STATUS).unlink(missing_ok=True)
         atomic_write_json(folder.dir / CONFIG, dict(run.cfg))
-    restore(run, model, ckpt)
+    RESUMABLE[run.cfg["algo"]].restore(run, model, ckpt)
 
 
 def _max_steps(cfg: Mapping[str, Any], model: Any, resume: bool) -> int:
@@ -512,7 +533,7 @@ DRIVER = Driver(
     names=lambda: tuple(ALGOS),
     prepare=prepare_residual_config,
     run=run_residual_config,
-    resumes=lambda cfg: cfg.get("algo") == "ars",  # from checkpoint.pt
+    resumes=lambda cfg: cfg.get("algo") in RESUMABLE,  # from checkpoint.pt
     load_policy=rebuild_policy,
 )
 

@@ -21,8 +21,7 @@ training curve: the policy judged is the last one, and nothing is chosen on them
 
 - ``commands``: the training commands for ``--seeds`` and ``--seed-base``,
   and how each resumes. ``nao-walk compare --resume`` continues a killed ARS
-  run from its checkpoint, bit for bit. A killed PPO run starts again from
-  its first episode, which reproduces its trials.
+  or PPO run from its checkpoint, bit for bit.
 - ``judge``: each complete run's final policy walks PyBullet's held-out 1 cm
   rough floors and flat resets of evaluation seeds 0-19 (20 sets of 20; the
   landing-trigger study's floors, so the test against the reflex is paired

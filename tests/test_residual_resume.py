@@ -5,7 +5,7 @@ A run is killed (``os._exit``, no clean-up, as ``kill -9``) right after a given
 trial was logged, in a child process; ``--resume`` then finishes it, and its
 run folder must be the uninterrupted run's: the same trials, held-out
 evaluations, policy and best record. A corrupt checkpoint is one clear error
-that changes nothing; SAC and PPO runs refuse to resume.
+that changes nothing; SAC runs refuse to resume (PPO's: tests/test_ppo_resume.py).
 """
 
 from __future__ import annotations
@@ -166,11 +166,11 @@ def test_foreign_checkpoint_entries_are_refused(tmp_path):
     assert read_checkpoint(tmp_path / "nowhere") is None
 
 
-def test_sac_and_ppo_runs_do_not_resume(tmp_path):
-    cfg = prepare_residual_config("ppo", 4, SEED, ENV, {"n_steps": 8, "batch_size": 8},
+def test_sac_runs_do_not_resume(tmp_path):
+    cfg = prepare_residual_config("sac", 4, SEED, ENV, {"learning_starts": 8, "batch_size": 8},
                                   holdout=0)  # fmt: skip
     (tmp_path / "config.json").write_text(json.dumps(cfg))
-    with pytest.raises(RunError, match="ppo runs do not resume"):
+    with pytest.raises(RunError, match="sac runs do not resume"):
         resume_residual(tmp_path, progress=False)
     with pytest.raises(RunError, match="not a run folder|config"):
         resume_residual(tmp_path / "nowhere", progress=False)
@@ -234,9 +234,9 @@ def test_a_run_extended_to_a_larger_budget_is_the_longer_run(reference, tmp_path
     assert main(["--resume", str(tmp_path / "k2"), "--budget", str(BUDGET), "--no-progress"]) == 0
     _same_run(reference, tmp_path / "k2")
     capsys.readouterr()
-    # a PPO run does not resume, extended or not
-    ppo = prepare_residual_config("ppo", 4, SEED, ENV, {"n_steps": 8, "batch_size": 8}, holdout=0)
-    (tmp_path / "ppo").mkdir()
-    (tmp_path / "ppo" / "config.json").write_text(json.dumps(ppo))
-    assert main(["--resume", str(tmp_path / "ppo"), "--budget", "9", "--no-progress"]) == 2
+    # a SAC run does not resume, extended or not
+    sac = prepare_residual_config("sac", 4, SEED, ENV, {"learning_starts": 8}, holdout=0)
+    (tmp_path / "sac").mkdir()
+    (tmp_path / "sac" / "config.json").write_text(json.dumps(sac))
+    assert main(["--resume", str(tmp_path / "sac"), "--budget", "9", "--no-progress"]) == 2
     assert "do not resume" in capsys.readouterr().err

@@ -1,0 +1,195 @@
+"""PPO's resume state for the per-cycle driver (:mod:`baselines.sb3_residual`).
+
+At the start of every PPO rollout :func:`checkpointer` writes ``checkpoint.pt``
+atomically: the policy's and Adam's state dicts, the torch, numpy and Python
+random states (torch samples the actions, numpy shuffles the minibatches),
+the step and update counts, the trials so far, the run's elapsed time, and the
+actions the open episode has taken so far (a rollout of ``n_steps`` ends
+inside an episode). It is a torch file of tensors and numbers, loaded with
+``weights_only=True``; never a pickle, so no env or buffer is stored.
+
+:func:`restore` puts a resumed run back at the start of that rollout: the
+trials and held-out evaluations logged after it are dropped; the open episode
+is walked again from its reset with its recorded actions, which puts the env
+(physics, oscillators, observation) where it was, bit for bit, since the env is
+deterministic; then PPO's observation and state are set and training goes on.
+The rollout buffer is empty at a rollout's start, so nothing else is lost.
+
+A complete run keeps its last checkpoint (the start of the rollout its budget
+cut short), so it can be extended to a larger budget: with the driver's
+constant learning rate and clip range PPO's updates do not depend on the
+budget, so the extended run is the run that had the larger budget from the start.
+"""
+
+from __future__ import annotations
+
+import io
+import pickle
+import random
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from baselines.ars_checkpoint import CHECKPOINT_PT, trim_run
+from baselines.common import SB3Run
+from nao_walk_runs.atomic import atomic_write_bytes
+from nao_walk_runs.errors import RunError
+
+#: What a PPO ``checkpoint.pt`` holds: name -> type ("tensor", "state" = a state dict).
+_CHECKPOINT_KEYS: dict[str, Any] = {
+    "algo": str,
+    "policy": "state",
+    "optimizer": "state",
+    "torch_rng": "tensor",
+    "numpy_rng": "tensor",
+    "numpy_rng_pos": int,
+    "numpy_gauss": "tensor",
+    "python_rng": "tensor",
+    "python_gauss": "tensor",
+    "episode_actions": "tensor",
+    "trials": int,
+    "num_timesteps": int,
+    "n_updates": int,
+    "elapsed_s": float,
+}
+
+
+def read_checkpoint(folder: Path) -> dict[str, Any] | None:
+    """PPO's resume state in ``folder`` (None if there is none yet).
+
+    :raises RunError: a corrupt or foreign ``checkpoint.pt``.
+    """
+    import torch
+
+    path = Path(folder) / CHECKPOINT_PT
+    if not path.exists():
+        return None
+    try:
+        state = torch.load(path, weights_only=True, map_location="cpu")
+        if not isinstance(state, dict) or set(state) != set(_CHECKPOINT_KEYS):
+            raise ValueError(f"expected the entries {', '.join(_CHECKPOINT_KEYS)}")
+        if state["algo"] != "ppo":
+            raise ValueError(f"a checkpoint of {state['algo']!r}, not of PPO")
+        for key, kind in _CHECKPOINT_KEYS.items():
+            v = state[key]
+            if kind == "tensor":
+                ok = isinstance(v, torch.Tensor)
+            elif kind == "state":
+                ok = isinstance(v, dict)
+            else:
+                ok = type(v) is kind
+            if not ok:
+                raise ValueError(f"{key} is not a {getattr(kind, '__name__', kind)}")
+    except (OSError, ValueError, RuntimeError, EOFError, pickle.UnpicklingError) as exc:
+        msg = " ".join(str(exc).split())
+        raise RunError(
+            f"{path}: not a checkpoint of this driver: {type(exc).__name__}: {msg}"
+        ) from exc
+    return state
+
+
+def _random_states() -> dict[str, Any]:
+    """The torch, numpy and Python random states, as tensors and numbers."""
+    import torch
+
+    _, keys, pos, has_gauss, gauss = np.random.get_state()
+    version, py_state, py_gauss = random.getstate()
+    del version  # always 3 (Mersenne Twister)
+    return {
+        "torch_rng": torch.get_rng_state(),
+        "numpy_rng": torch.from_numpy(np.asarray(keys, dtype=np.int64)),
+        "numpy_rng_pos": int(pos),
+        # [has_gauss, cached value]: numpy's Box-Muller cache
+        "numpy_gauss": torch.tensor([float(has_gauss), float(gauss)], dtype=torch.float64),
+        "python_rng": torch.tensor(py_state, dtype=torch.int64),
+        "python_gauss": torch.tensor(
+            [py_gauss is not None, 0.0 if py_gauss is None else py_gauss], dtype=torch.float64
+        ),
+    }
+
+
+def _set_random_states(ckpt: dict[str, Any]) -> None:
+    import torch
+
+    torch.set_rng_state(ckpt["torch_rng"])
+    has_gauss, gauss = (float(v) for v in ckpt["numpy_gauss"])
+    keys = ckpt["numpy_rng"].numpy().astype(np.uint32)
+    np.random.set_state(("MT19937", keys, ckpt["numpy_rng_pos"], int(has_gauss), gauss))
+    has_py, py_gauss = (float(v) for v in ckpt["python_gauss"])
+    py_state = tuple(int(v) for v in ckpt["python_rng"])
+    random.setstate((3, py_state, py_gauss if has_py else None))
+
+
+def checkpointer(run: SB3Run, episode_actions: Any) -> Any:
+    """The SB3 callback that writes ``checkpoint.pt`` at the start of each PPO rollout.
+
+    :param run: the run (its trials and start time).
+    :param episode_actions: ``() -> list of arrays``: the open episode's actions so far.
+    """
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Checkpoint(BaseCallback):
+        def _on_rollout_start(self) -> None:
+            m = self.model
+            actions = [np.asarray(a) for a in episode_actions()]
+            dim = int(np.prod(m.action_space.shape))
+            acts = np.stack(actions) if actions else np.zeros((0, dim), np.float32)
+            state = {
+                "algo": "ppo",
+                "policy": m.policy.state_dict(),
+                "optimizer": m.policy.optimizer.state_dict(),
+                **_random_states(),
+                "episode_actions": torch.from_numpy(np.ascontiguousarray(acts)),
+                "trials": run.trials,
+                "num_timesteps": int(m.num_timesteps),
+                "n_updates": int(m._n_updates),
+                "elapsed_s": float(time.time() - run.t0),
+            }
+            buf = io.BytesIO()
+            torch.save(state, buf)
+            atomic_write_bytes(run.run_folder.dir / CHECKPOINT_PT, buf.getvalue())
+
+        def _on_step(self) -> bool:
+            return True
+
+    return Checkpoint()
+
+
+def restore(run: SB3Run, model: Any, ckpt: dict[str, Any] | None) -> None:
+    """Put a resumed PPO run back at the start of its checkpoint's rollout.
+
+    Drops from ``trials.jsonl`` and ``holdout.jsonl`` what came after the
+    checkpoint, walks the open episode again with its recorded actions through
+    the model's own (vectorized) env, and sets PPO's last observation from it.
+
+    :raises RunError: a checkpoint that does not fit the run, or an episode
+        that does not walk again as it did (the env is not deterministic).
+    """
+    n = 0 if ckpt is None else ckpt["trials"]
+    trim_run(run, n)
+    if ckpt is None:  # killed before the first rollout: a fresh start
+        return
+    try:
+        model.policy.load_state_dict(ckpt["policy"])
+        model.policy.optimizer.load_state_dict(ckpt["optimizer"])
+    except (RuntimeError, KeyError, ValueError) as exc:
+        msg = f"{run.run_folder.dir}: the checkpoint's policy does not fit this run's"
+        raise RunError(msg) from exc
+    env = model.env
+    obs = env.reset()
+    for i, a in enumerate(ckpt["episode_actions"].numpy()):
+        obs, _, dones, _ = env.step(a[None])
+        if dones[0]:
+            raise RunError(
+                f"{run.run_folder.dir}: the open episode ended at step {i + 1} when walked "
+                "again: the env did not repeat itself"
+            )
+    model._last_obs = obs
+    model._last_episode_starts = np.array([len(ckpt["episode_actions"]) == 0])
+    run.t0 = time.time() - ckpt["elapsed_s"]
+    model.num_timesteps = ckpt["num_timesteps"]
+    model._n_updates = ckpt["n_updates"]
+    _set_random_states(ckpt)

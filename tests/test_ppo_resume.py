@@ -1,0 +1,165 @@
+"""PPO runs of the per-cycle driver resume after a kill at any point, and extend to a larger
+budget, bit for bit.
+
+A run is killed (``os._exit``, no clean-up, as ``kill -9``) in a child process,
+right after a given trial was logged or in the middle of an episode; ``--resume``
+then finishes it, and its run folder must be the uninterrupted run's: the same
+trials, held-out evaluations, policy and best record. Rollouts of 16 steps end
+inside the 20-cycle episodes, so a checkpoint usually holds an open episode,
+which the resumed run walks again with its recorded actions.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+from conftest import REPO, cli_env, read_best
+
+pytest.importorskip("stable_baselines3")
+
+from baselines.sb3_residual import (  # noqa: E402
+    CHECKPOINT_PT,
+    main,
+    prepare_residual_config,
+    read_checkpoint,
+    resume_residual,
+    run_residual_config,
+)
+from nao_walk_runs.atomic import RunError  # noqa: E402
+
+ENV = {"trial_seconds": 0.4, "terrain": "rough", "terrain_amplitude": 0.01}
+#: Rollouts of 16 steps (episodes: at most 20), 2 epochs of minibatches of 8.
+OPTS = {"n_steps": 16, "batch_size": 8, "n_epochs": 2}
+BUDGET, SEED, HOLDOUT, EVERY = 14, 5, 2, 6
+FILES = ("trials.jsonl", "holdout.jsonl", "policy.json", "status.json")
+
+#: Runs the driver in a child that dies (os._exit, no clean-up) right after trial K is
+#: logged ("trial"), or right after env step K of the run ("step": inside an episode).
+KILLER = """
+import json, os, sys
+from pathlib import Path
+from baselines import common, sb3_residual
+from baselines.sb3_residual import run_residual_config
+out, cfg, mode, k = Path(sys.argv[1]), json.loads(sys.argv[2]), sys.argv[3], int(sys.argv[4])
+if mode == "trial":
+    log = common.SB3Run.log_trial
+    def log_trial(self, rec):
+        log(self, rec)
+        if self.trials == k:
+            os._exit(9)
+    common.SB3Run.log_trial = log_trial
+else:
+    step, n = sb3_residual.EpisodeLogger.step, [0]
+    def env_step(self, action):
+        out = step(self, action)
+        n[0] += 1
+        if n[0] == k:
+            os._exit(9)
+        return out
+    sb3_residual.EpisodeLogger.step = env_step
+run_residual_config(out, cfg, progress=False)
+"""
+
+
+def _cfg(budget: int = BUDGET) -> dict:
+    return prepare_residual_config(
+        "ppo", budget, SEED, ENV, dict(OPTS), holdout=HOLDOUT, holdout_every=EVERY
+    )
+
+
+def _kill(out, cfg, mode: str, k: int) -> None:
+    r = subprocess.run(
+        [sys.executable, "-c", KILLER, str(out), json.dumps(cfg), mode, str(k)],
+        capture_output=True, text=True, timeout=300, env=cli_env(), cwd=REPO,
+    )  # fmt: skip
+    assert r.returncode == 9, r.stderr
+    assert not (out / "status.json").exists()
+
+
+def _same_run(a, b) -> None:
+    import torch
+
+    for name in FILES:
+        ta, tb = (a / name).read_text(), (b / name).read_text()
+        if name == "status.json":  # wall time aside
+            ta, tb = (
+                {k: v for k, v in json.loads(t).items() if k != "wall_time_s"} for t in (ta, tb)
+            )
+        assert ta == tb, name
+    pa = torch.load(a / "policy.pt", weights_only=True)
+    pb = torch.load(b / "policy.pt", weights_only=True)
+    assert pa.keys() == pb.keys() and all(torch.equal(pa[k], pb[k]) for k in pa)
+    assert read_best(a) == read_best(b)
+    assert (b / CHECKPOINT_PT).exists()  # a complete run can still be extended
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The uninterrupted run."""
+    out = tmp_path_factory.mktemp("ppo") / "ref"
+    run_residual_config(out, _cfg(), progress=False)
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("mode", "k"), [("trial", 3), ("trial", 6), ("trial", 13),
+                                         ("step", 16), ("step", 41), ("step", 90)])  # fmt: skip
+def test_killed_ppo_run_resumes_to_the_uninterrupted_run(reference, tmp_path, mode, k):
+    # trial 6: just before a held-out evaluation; trial 13: in the last rollout; steps 16,
+    # 41, 90: at a rollout's end, and inside episodes between rollout boundaries
+    out = tmp_path / "run"
+    _kill(out, _cfg(), mode, k)
+    ckpt = read_checkpoint(out, "ppo")
+    assert ckpt is not None and ckpt["num_timesteps"] % OPTS["n_steps"] == 0
+    resume_residual(out, progress=False)
+    _same_run(reference, out)
+    before = {n: (out / n).read_bytes() for n in FILES}
+    resume_residual(out, progress=False)  # a complete run: nothing changes
+    assert before == {n: (out / n).read_bytes() for n in FILES}
+
+
+@pytest.mark.slow
+def test_checkpoints_hold_open_episodes(tmp_path):
+    """The kills above do test the walk-again path: rollouts end inside episodes."""
+    out = tmp_path / "run"
+    _kill(out, _cfg(), "step", 41)
+    ckpt = read_checkpoint(out, "ppo")
+    assert ckpt["num_timesteps"] == 32
+    assert 0 < len(ckpt["episode_actions"]) < 20
+    assert ckpt["episode_actions"].ndim == 2  # one row per step
+
+
+@pytest.mark.slow
+def test_a_ppo_run_extended_to_a_larger_budget_is_the_longer_run(reference, tmp_path):
+    out = tmp_path / "run"
+    run_residual_config(out, _cfg(8), progress=False)
+    with pytest.raises(RunError, match="can only grow"):
+        resume_residual(out, progress=False, budget=7)
+    assert main(["--resume", str(out), "--budget", str(BUDGET), "--no-progress"]) == 0
+    _same_run(reference, out)
+
+
+def test_foreign_and_corrupt_ppo_checkpoints_are_one_error(tmp_path, capsys):
+    import torch
+
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "config.json").write_text(json.dumps(_cfg()))
+    (out / "trials.jsonl").write_text("")
+    for bad in (b"not a torch file", b""):
+        (out / CHECKPOINT_PT).write_bytes(bad)
+        before = {p.name: p.read_bytes() for p in out.iterdir()}
+        with pytest.raises(RunError, match="not a checkpoint of this driver"):
+            resume_residual(out, progress=False)
+        assert main(["--resume", str(out), "--no-progress"]) == 2
+        assert {p.name: p.read_bytes() for p in out.iterdir() if p.name != ".lock"} == {
+            k: v for k, v in before.items() if k != ".lock"
+        }
+    capsys.readouterr()
+    torch.save({"weights": torch.zeros(3), "rng": torch.zeros(3)}, out / CHECKPOINT_PT)
+    with pytest.raises(RunError, match="expected the entries"):
+        read_checkpoint(out, "ppo")  # an ARS checkpoint is not PPO's
+    assert read_checkpoint(tmp_path / "nowhere", "ppo") is None
