@@ -11,11 +11,17 @@ ordinary comparison (:data:`COMMANDS`, one folder each under ``--runs``).
 
 - ``check``: for each run, the first held-out evaluation that holds on MuJoCo;
   that recommendation walks the same held-out seeds on PyBullet
-  (``<run>/reach-pybullet.json``; made once, so it resumes).
+  (``<run>/reach-pybullet.json``), and the evaluation set ``claim1`` (:data:`FRESH`,
+  seeds that no search or selection used: the held-out seeds chose the
+  evaluation) on both engines (``<run>/reach-fresh.json``). A complete run's
+  final recommendation walks ``claim1`` on both engines too
+  (``<run>/final-fresh.json``: does the gait still hold after 10,000 episodes?).
+  Each file is made once, so the check resumes.
 - ``report``: the runtime ECDF (the fraction of runs that reached the target
   by each episode count; runs that never do count in the denominator), the
   median [IQR] held-out success rate and distance against episodes, and how
-  many of the reached gaits hold on PyBullet too, into ``--out``.
+  many of the reached and of the final gaits hold on fresh seeds of each
+  engine (Wilson 95 % intervals over the runs), into ``--out``.
 
     python experiments/es_runtime.py check --runs runs
     python experiments/es_runtime.py report --runs runs
@@ -38,6 +44,9 @@ from nao_walk_runs.compare import collect_runs, read_comparison
 from nao_walk_runs.stats import curve_quantiles, ecdf, ecdf_at, holdouts
 
 TARGET = (0.95, 3.0)
+#: The fresh evaluation set the reached and final gaits are judged on (20 episodes).
+FRESH = "claim1"
+ENGINES = ("mujoco", "pybullet")
 OUT = Path(__file__).resolve().parents[1] / "docs" / "results" / "es-runtime"
 _COMMON = (
     "--seeds 20 --budget 10000 --holdout 20 --holdout-every 250 --env-id NaoWalk-v1 --engine mujoco"
@@ -98,39 +107,69 @@ def _runs(runs_root: Path) -> dict[str, list[tuple[Path, dict[str, Any], dict[st
     return out
 
 
-def cmd_check(args: argparse.Namespace) -> None:
-    """Walk each run's first holding recommendation on PyBullet (once per run)."""
-    from nao_walk_runs.evaluation import evaluate_action, holdout_seeds
+def _walk(rec: dict[str, Any], cfg: dict[str, Any], engine: str, seeds: list[int], workers: int):
+    """The held-out record's recommendation on ``seeds``, on ``engine``, with the run's env."""
+    from nao_walk_runs.evaluation import evaluate_action
     from nao_walk_runs.task import run_env_kwargs
+
+    kw = {**run_env_kwargs(cfg), "engine": engine}
+    return evaluate_action(rec["normalized"], kw, seeds, env_id=cfg["env_id"], workers=workers)
+
+
+def _fresh(rec: dict[str, Any], cfg: dict[str, Any], workers: int) -> dict[str, Any]:
+    from nao_walk_runs.evaluation import named_seeds
+
+    seeds = named_seeds(FRESH, int(cfg["holdout"]))
+    walked = {e: _walk(rec, cfg, e, seeds, workers) for e in ENGINES}
+    return {"at_episodes": rec["at_episodes"], "set": FRESH, **walked}
+
+
+def _say(label: str, run: dict[str, Any], what: str, res: dict[str, Any]) -> None:
+    s = ", ".join(f"{e} {res[e]['success_rate']:.2f} {res[e]['distance_mean_m']:.2f} m"
+                  for e in ENGINES if e in res)  # fmt: skip
+    print(f"{label} seed {run['seed']}: {what} at {res['at_episodes']}: {s}", flush=True)
+
+
+def cmd_check(args: argparse.Namespace) -> None:
+    """Walk each run's first holding and final recommendations (once per run and file)."""
+    from nao_walk_runs.evaluation import holdout_seeds
 
     for label, rows in _runs(Path(args.runs)).items():
         for d, run, cfg in rows:
-            path, rec = d / "reach-pybullet.json", first_reach(run)
-            if rec is None or path.exists():
-                continue
-            kw = {**run_env_kwargs(cfg), "engine": "pybullet"}
-            seeds = holdout_seeds(int(cfg["holdout_seed"]), int(cfg["holdout"]))
-            res = evaluate_action(
-                rec["normalized"], kw, seeds, env_id=cfg["env_id"], workers=args.workers
-            )
-            _write_json(path, {"at_episodes": rec["at_episodes"], "pybullet": res})
-            print(
-                f"{label} seed {run['seed']}: reached at {rec['at_episodes']}, "
-                f"PyBullet {res['success_rate']:.2f} {res['distance_mean_m']:.2f} m",
-                flush=True,
-            )
+            rec = first_reach(run)
+            if rec is not None and not (d / "reach-pybullet.json").exists():
+                seeds = holdout_seeds(int(cfg["holdout_seed"]), int(cfg["holdout"]))
+                res = {"at_episodes": rec["at_episodes"],
+                       "pybullet": _walk(rec, cfg, "pybullet", seeds, args.workers)}  # fmt: skip
+                _write_json(d / "reach-pybullet.json", res)
+                _say(label, run, "reached, held-out seeds", res)
+            if rec is not None and not (d / "reach-fresh.json").exists():
+                _write_json(d / "reach-fresh.json", res := _fresh(rec, cfg, args.workers))
+                _say(label, run, f"reached, {FRESH}", res)
+            last = holdouts(run)[-1]
+            if run["complete"] and not (d / "final-fresh.json").exists():
+                _write_json(d / "final-fresh.json", res := _fresh(last, cfg, args.workers))
+                _say(label, run, f"final, {FRESH}", res)
+
+
+def _checks(rows: Sequence[tuple[Path, Any, Any]], name: str) -> list[dict[str, Any]]:
+    return [json.loads((d / name).read_text()) for d, _, _ in rows if (d / name).exists()]
+
+
+def _holding(checks: Sequence[dict[str, Any]], engine: str) -> tuple[int, int]:
+    """(gaits that hold on ``engine``, gaits checked)."""
+    return sum(reaches(c[engine]) for c in checks), len(checks)
 
 
 def entry_summary(rows: Sequence[tuple[Path, dict[str, Any], dict[str, Any]]]) -> dict[str, Any]:
-    """Runs, episodes run, runs reached (median episodes), and the PyBullet check."""
+    """Runs, episodes run, runs reached (median episodes), and the checks on fresh seeds."""
     reached = [first_reach(r) for _, r, _ in rows]
     at = [float(h["at_episodes"]) for h in reached if h is not None]
-    checks = [
-        json.loads((d / "reach-pybullet.json").read_text())
-        for d, _, _ in rows
-        if (d / "reach-pybullet.json").exists()
-    ]
+    checks = _checks(rows, "reach-pybullet.json")
+    fresh, final = _checks(rows, "reach-fresh.json"), _checks(rows, "final-fresh.json")
     return {
+        **{f"reach_fresh_{e}": _holding(fresh, e) for e in ENGINES},
+        **{f"final_fresh_{e}": _holding(final, e) for e in ENGINES},
         "runs": len(rows),
         "episodes_min": min((r["episodes"] for _, r, _ in rows), default=0),
         "reached": len(at),
@@ -174,6 +213,53 @@ def _plots(entries: dict[str, list[Any]], out: Path) -> None:
     plt.close(fig)
 
 
+def frac(k: int, n: int) -> str:
+    """``k/n [lo, hi]``: a fraction of runs with its Wilson 95 % interval (``-`` if n = 0)."""
+    from nao_walk_runs.conditions import wilson_interval
+
+    if n == 0:
+        return "-"
+    lo, hi = wilson_interval(k, n)
+    return f"{k}/{n} [{lo:.2f}, {hi:.2f}]"
+
+
+def _table(entries: dict[str, list[Any]]) -> list[str]:
+    """The report's tables: reaching the target, then the reached and final gaits on fresh seeds."""
+    lines = [
+        "| entry | runs | episodes run (min) | reached (MuJoCo held-out) "
+        "| median [IQR] episodes to reach | reached by 2,000 |",
+        "|---|---|---|---|---|---|",
+    ]
+    for label, rows in entries.items():
+        s = entry_summary(rows)
+        at = [float(h["at_episodes"]) for h in map(first_reach, (r for _, r, _ in rows)) if h]
+        med = "-"
+        if at:
+            q = np.percentile(at, [50, 25, 75])
+            med = f"{q[0]:.0f} [{q[1]:.0f}, {q[2]:.0f}]"
+        lines.append(
+            f"| {label} | {s['runs']} | {s['episodes_min']} | {frac(s['reached'], s['runs'])} "
+            f"| {med} | {s['ecdf_2000']:.2f} |"
+        )
+    lines += [
+        "",
+        f"Gaits that hold (>= 19/20 without a fall, >= 3 m): the first-reached gait on "
+        f"PyBullet's same held-out seeds, and on the fresh set `{FRESH}` on each engine; the "
+        f"final recommendation (complete runs) on `{FRESH}`. Fractions of the runs checked, "
+        "Wilson 95 %.",
+        "",
+        "| entry | reached: PyBullet, same seeds | reached: MuJoCo, fresh | reached: PyBullet, "
+        "fresh | final: MuJoCo, fresh | final: PyBullet, fresh |",
+        "|---|---|---|---|---|---|",
+    ]
+    for label, rows in entries.items():
+        s = entry_summary(rows)
+        cells = [frac(s["holds_on_pybullet"], s["checked"])]
+        cells += [frac(*s[f"{w}_fresh_{e}"]) for w in ("reach", "final") for e in ENGINES]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def cmd_report(args: argparse.Namespace) -> None:
     """README.md and runtime.png from the comparison folders."""
     out = Path(args.out)
@@ -195,18 +281,7 @@ def cmd_report(args: argparse.Namespace) -> None:
         ]
     lines += ["```bash", *[f"{c} --out runs/{n}" for n, c in COMMANDS.items()]]
     lines += ["python experiments/es_runtime.py check --runs runs", "```", ""]
-    lines += [
-        "| entry | runs | episodes run (min) | reached | median episodes to reach "
-        "| reached by 2,000 | reached gaits holding on PyBullet |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for label, rows in entries.items():
-        s = entry_summary(rows)
-        med = f"{s['median_episodes']:.0f}" if math.isfinite(s["median_episodes"]) else "-"
-        lines.append(
-            f"| {label} | {s['runs']} | {s['episodes_min']} | {s['reached']}/{s['runs']} "
-            f"| {med} | {s['ecdf_2000']:.2f} | {s['holds_on_pybullet']}/{s['checked']} |"
-        )
+    lines += _table(entries)
     lines += ["", "![runtime](runtime.png)", ""]
     (out / "README.md").write_text("\n".join(lines), encoding="utf-8")
     print(f"wrote {out / 'README.md'}")
