@@ -260,6 +260,61 @@ def _table(entries: dict[str, list[Any]]) -> list[str]:
     return lines
 
 
+def _per_seed(rows: Sequence[tuple[Path, dict[str, Any], dict[str, Any]]]) -> dict[int, Any]:
+    """Complete runs: seed -> (episodes to reach or inf, final gait holds on fresh PyBullet)."""
+    out = {}
+    for d, run, _ in rows:
+        if not run["complete"]:
+            continue
+        h = first_reach(run)
+        final = d / "final-fresh.json"
+        holds = reaches(json.loads(final.read_text())["pybullet"]) if final.exists() else None
+        out[int(run["seed"])] = (math.inf if h is None else float(h["at_episodes"]), holds)
+    return out
+
+
+def paired_rows(entries: dict[str, list[Any]], base: str = "paper-es") -> list[str]:
+    """Each entry against ``base`` on the seeds both completed (the same random starts).
+
+    Two exact sign tests over the seeds (Holm over the entries, each test its own
+    family): which run reached the target first (a run that never reached counts as
+    later than any that did; equal episodes are ties, dropped), and whose final gait
+    holds on fresh PyBullet seeds (discordant seeds only).
+    """
+    from nao_walk_runs.stats import holm
+    from nao_walk_runs.tally import sign_test
+
+    ref = _per_seed(entries.get(base, []))
+    rows, p_first, p_final = [], [], []
+    for label, got in entries.items():
+        if label == base:
+            continue
+        other = _per_seed(got)
+        seeds = sorted(set(ref) & set(other))
+        first = [(other[k][0] < ref[k][0], other[k][0] > ref[k][0]) for k in seeds]
+        fin = [(other[k][1], ref[k][1]) for k in seeds
+               if other[k][1] is not None and ref[k][1] is not None]  # fmt: skip
+        wins, losses = sum(w for w, _ in first), sum(lo for _, lo in first)
+        fw, fl = sum(a and not b for a, b in fin), sum(b and not a for a, b in fin)
+        rows.append([label, len(seeds), wins, losses, fw, fl])
+        p_first.append(sign_test(wins, losses))
+        p_final.append(sign_test(fw, fl))
+    if not rows:
+        return []
+    adj1, adj2 = holm(p_first)[0], holm(p_final)[0]
+    lines = [
+        f"Paired with `{base}` seed by seed (the same random starts; complete runs): "
+        "exact sign tests, Holm-adjusted p over the entries.",
+        "",
+        "| entry | seeds | reached first: entry / ES | p (Holm) "
+        "| final gait holds on fresh PyBullet, only entry / only ES | p (Holm) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for (label, n, w, lo, fw, fl), a1, a2 in zip(rows, adj1, adj2, strict=True):
+        lines.append(f"| {label} | {n} | {w} / {lo} | {a1:.3g} | {fw} / {fl} | {a2:.3g} |")
+    return ["", *lines]
+
+
 def cmd_report(args: argparse.Namespace) -> None:
     """README.md and runtime.png from the comparison folders."""
     out = Path(args.out)
@@ -282,6 +337,7 @@ def cmd_report(args: argparse.Namespace) -> None:
     lines += ["```bash", *[f"{c} --out runs/{n}" for n, c in COMMANDS.items()]]
     lines += ["python experiments/es_runtime.py check --runs runs", "```", ""]
     lines += _table(entries)
+    lines += paired_rows(entries)
     lines += ["", "![runtime](runtime.png)", ""]
     (out / "README.md").write_text("\n".join(lines), encoding="utf-8")
     print(f"wrote {out / 'README.md'}")

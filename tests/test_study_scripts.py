@@ -176,3 +176,31 @@ def test_shipped_form_is_what_a_gait_name_walks():
     assert gait_search.shipped_form(nao_walk_env.GAITS["fast"]) == [
         float(v) for v in nao_walk_env.GAITS["fast"]
     ]
+
+
+def _runtime_run(tmp_path, seed: int, reach_at: float | None, final_holds: bool | None,
+                 complete: bool = True):  # fmt: skip
+    d = tmp_path / f"seed{seed}"
+    d.mkdir(parents=True)
+    hold = [{"at_episodes": 250, **_judged(0.5, 1.0)}]
+    if reach_at is not None:
+        hold.append({"at_episodes": reach_at, **_judged(1.0, 4.0)})
+    if final_holds is not None:
+        final = _judged(1.0 if final_holds else 0.5, 4.0)
+        (d / "final-fresh.json").write_text(json.dumps({"pybullet": final, "mujoco": final}))
+    return (d, {"seed": seed, "complete": complete, "holdout": hold, "episodes": 1000}, {})
+
+
+def test_runtime_pairs_count_who_reached_first_and_whose_final_gait_holds(tmp_path):
+    es = [_runtime_run(tmp_path / "es", s, r, f) for s, r, f in
+          [(0, 250.0, True), (1, None, False), (2, 500.0, False), (3, 750.0, None)]]  # fmt: skip
+    cma = [_runtime_run(tmp_path / "cma", s, r, f, c) for s, r, f, c in
+           [(0, 500.0, True, True), (1, 1000.0, True, True), (2, 500.0, True, True),
+            (3, None, None, False)]]  # fmt: skip
+    lines = runtime.paired_rows({"paper-es": es, "cma": cma})
+    row = next(x for x in lines if x.startswith("| cma |"))
+    # seeds 0-2 (seed 3 incomplete); first: 0 ES, 1 CMA (ES never reached), 2 a tie;
+    # final: seeds 1 and 2 hold for CMA only, seed 0 for both
+    assert row.split(" | ")[1:3] == ["3", "1 / 1"]
+    assert row.split(" | ")[4] == "2 / 0"
+    assert runtime.frac(19, 20).startswith("19/20 [0.7") and runtime.frac(0, 0) == "-"
