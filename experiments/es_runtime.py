@@ -47,6 +47,8 @@ TARGET = (0.95, 3.0)
 #: The fresh evaluation set the reached and final gaits are judged on (20 episodes).
 FRESH = "claim1"
 ENGINES = ("mujoco", "pybullet")
+#: The markers around the report's tables, which docs/studies/es-runtime.md includes.
+TABLES = ("<!-- tables -->", "<!-- /tables -->")
 OUT = Path(__file__).resolve().parents[1] / "docs" / "results" / "es-runtime"
 _COMMON = (
     "--seeds 20 --budget 10000 --holdout 20 --holdout-every 250 --env-id NaoWalk-v1 --engine mujoco"
@@ -336,8 +338,8 @@ def cmd_report(args: argparse.Namespace) -> None:
         ]
     lines += ["```bash", *[f"{c} --out runs/{n}" for n, c in COMMANDS.items()]]
     lines += ["python experiments/es_runtime.py check --runs runs", "```", ""]
-    lines += _table(entries)
-    lines += paired_rows(entries)
+    # the study page includes what is between the markers: one source for its tables
+    lines += [TABLES[0], "", *_table(entries), *paired_rows(entries), "", TABLES[1]]
     lines += ["", "![runtime](runtime.png)", ""]
     (out / "README.md").write_text("\n".join(lines), encoding="utf-8")
     print(f"wrote {out / 'README.md'}")
