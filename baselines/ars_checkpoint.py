@@ -18,18 +18,14 @@ the run that would have had the larger budget from the start.
 from __future__ import annotations
 
 import time
-from pathlib import Path
 from typing import Any
 
+from baselines.checkpoint import trim_run, write_state
 from baselines.common import SB3Run
-from nao_walk_runs.atomic import atomic_write_bytes
 from nao_walk_runs.errors import RunError
-from nao_walk_runs.runfolder import HOLDOUT, TRIALS
 
-#: ARS's resume state in a run folder (kept when the run completes: it can be extended).
-CHECKPOINT_PT = "checkpoint.pt"
 #: What ``checkpoint.pt`` holds: name -> type.
-_CHECKPOINT_KEYS = {
+CHECKPOINT_KEYS = {
     "weights": "tensor",
     "rng": "tensor",
     "trials": int,
@@ -37,35 +33,6 @@ _CHECKPOINT_KEYS = {
     "n_updates": int,
     "elapsed_s": float,
 }
-
-
-def read_checkpoint(folder: Path) -> dict[str, Any] | None:
-    """ARS's resume state in ``folder`` (None if there is none yet).
-
-    :raises RunError: a corrupt or foreign ``checkpoint.pt``.
-    """
-    import pickle
-
-    import torch
-
-    path = Path(folder) / CHECKPOINT_PT
-    if not path.exists():
-        return None
-    try:
-        state = torch.load(path, weights_only=True, map_location="cpu")
-        if not isinstance(state, dict) or set(state) != set(_CHECKPOINT_KEYS):
-            raise ValueError(f"expected the entries {', '.join(_CHECKPOINT_KEYS)}")
-        for key, kind in _CHECKPOINT_KEYS.items():
-            v = state[key]
-            ok = isinstance(v, torch.Tensor) if kind == "tensor" else type(v) is kind
-            if not ok:
-                raise ValueError(f"{key} is not a {getattr(kind, '__name__', kind)}")
-    except (OSError, ValueError, RuntimeError, EOFError, pickle.UnpicklingError) as exc:
-        msg = " ".join(str(exc).split())
-        raise RunError(
-            f"{path}: not a checkpoint of this driver: {type(exc).__name__}: {msg}"
-        ) from exc
-    return state
 
 
 def checkpointer(run: SB3Run, rng: Any) -> Any:
@@ -76,7 +43,6 @@ def checkpointer(run: SB3Run, rng: Any) -> Any:
     start of update ``u - 1`` (after its draw; nothing else draws from torch's
     generator), or ``rng`` (the state before the first draw) for the first.
     """
-    import io
 
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
@@ -87,44 +53,13 @@ def checkpointer(run: SB3Run, rng: Any) -> Any:
 
         def _on_rollout_start(self) -> None:
             m = self.model
-            state = {
-                "weights": m.weights.detach().clone(),
-                "rng": self.rng,
-                "trials": run.trials,
-                "num_timesteps": int(m.num_timesteps),
-                "n_updates": int(m._n_updates),
-                "elapsed_s": float(time.time() - run.t0),
-            }
-            buf = io.BytesIO()
-            torch.save(state, buf)
-            atomic_write_bytes(run.run_folder.dir / CHECKPOINT_PT, buf.getvalue())
+            write_state(run, m, {"weights": m.weights.detach().clone(), "rng": self.rng})
             self.rng = torch.get_rng_state()  # after this update's draw: the next one's start
 
         def _on_step(self) -> bool:
             return True
 
     return Checkpoint()
-
-
-def trim_run(run: SB3Run, n: int) -> None:
-    """Keep a resumed run's first ``n`` trials and the held-out evaluations up to them.
-
-    What came after a checkpoint is walked again, identically; a "final"
-    evaluation closes a run, so the resumed one (maybe on a larger budget) makes its own.
-
-    :raises RunError: ``trials.jsonl`` holds fewer than ``n`` trials.
-    """
-    folder = run.run_folder
-    records, _ = folder.load_trials()
-    if len(records) < n:
-        raise RunError(
-            f"{folder.dir}: the checkpoint counts {n} trials, trials.jsonl holds {len(records)}"
-        )
-    keep = records[:n]
-    hold = [h for h in folder.load_holdout() if int(h["at_trials"]) <= n and h["due"] != "final"]
-    folder.rewrite(TRIALS, keep)
-    folder.rewrite(HOLDOUT, hold)
-    run.restore(keep, hold)
 
 
 def restore(run: SB3Run, model: Any, ckpt: dict[str, Any] | None) -> None:

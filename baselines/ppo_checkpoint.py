@@ -23,22 +23,18 @@ budget, so the extended run is the run that had the larger budget from the start
 
 from __future__ import annotations
 
-import io
-import pickle
 import random
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from baselines.ars_checkpoint import CHECKPOINT_PT, trim_run
+from baselines.checkpoint import trim_run, write_state
 from baselines.common import SB3Run
-from nao_walk_runs.atomic import atomic_write_bytes
 from nao_walk_runs.errors import RunError
 
 #: What a PPO ``checkpoint.pt`` holds: name -> type ("tensor", "state" = a state dict).
-_CHECKPOINT_KEYS: dict[str, Any] = {
+CHECKPOINT_KEYS: dict[str, Any] = {
     "algo": str,
     "policy": "state",
     "optimizer": "state",
@@ -54,40 +50,6 @@ _CHECKPOINT_KEYS: dict[str, Any] = {
     "n_updates": int,
     "elapsed_s": float,
 }
-
-
-def read_checkpoint(folder: Path) -> dict[str, Any] | None:
-    """PPO's resume state in ``folder`` (None if there is none yet).
-
-    :raises RunError: a corrupt or foreign ``checkpoint.pt``.
-    """
-    import torch
-
-    path = Path(folder) / CHECKPOINT_PT
-    if not path.exists():
-        return None
-    try:
-        state = torch.load(path, weights_only=True, map_location="cpu")
-        if not isinstance(state, dict) or set(state) != set(_CHECKPOINT_KEYS):
-            raise ValueError(f"expected the entries {', '.join(_CHECKPOINT_KEYS)}")
-        if state["algo"] != "ppo":
-            raise ValueError(f"a checkpoint of {state['algo']!r}, not of PPO")
-        for key, kind in _CHECKPOINT_KEYS.items():
-            v = state[key]
-            if kind == "tensor":
-                ok = isinstance(v, torch.Tensor)
-            elif kind == "state":
-                ok = isinstance(v, dict)
-            else:
-                ok = type(v) is kind
-            if not ok:
-                raise ValueError(f"{key} is not a {getattr(kind, '__name__', kind)}")
-    except (OSError, ValueError, RuntimeError, EOFError, pickle.UnpicklingError) as exc:
-        msg = " ".join(str(exc).split())
-        raise RunError(
-            f"{path}: not a checkpoint of this driver: {type(exc).__name__}: {msg}"
-        ) from exc
-    return state
 
 
 def _random_states() -> dict[str, Any]:
@@ -143,14 +105,8 @@ def checkpointer(run: SB3Run, episode_actions: Any) -> Any:
                 "optimizer": m.policy.optimizer.state_dict(),
                 **_random_states(),
                 "episode_actions": torch.from_numpy(np.ascontiguousarray(acts)),
-                "trials": run.trials,
-                "num_timesteps": int(m.num_timesteps),
-                "n_updates": int(m._n_updates),
-                "elapsed_s": float(time.time() - run.t0),
             }
-            buf = io.BytesIO()
-            torch.save(state, buf)
-            atomic_write_bytes(run.run_folder.dir / CHECKPOINT_PT, buf.getvalue())
+            write_state(run, m, state)
 
         def _on_step(self) -> bool:
             return True

@@ -44,7 +44,7 @@ import gymnasium as gym
 import numpy as np
 
 from baselines import ars_checkpoint, ppo_checkpoint
-from baselines.ars_checkpoint import CHECKPOINT_PT
+from baselines.checkpoint import CHECKPOINT_PT, read_state
 from baselines.common import (
     POLICY,
     BudgetSpent,
@@ -496,7 +496,7 @@ def read_checkpoint(folder: Path, algo: str = "ars") -> dict[str, Any] | None:
     :param algo: one of :data:`RESUMABLE`.
     :raises RunError: a corrupt or foreign ``checkpoint.pt``.
     """
-    return RESUMABLE[algo].read_checkpoint(folder)
+    return read_state(folder, RESUMABLE[algo].CHECKPOINT_KEYS, algo)
 
 
 def _resume(run: SB3Run, model: Any, ckpt: dict[str, Any] | None) -> None:

@@ -159,3 +159,22 @@ def snapshot(folder: Path) -> dict[str, bytes]:
     """Every file under ``folder`` (relative path -> bytes)."""
     folder = Path(folder)
     return {str(p.relative_to(folder)): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+
+
+def same_residual_run(a: Path, b: Path, files: tuple[str, ...]) -> None:
+    """Two per-cycle run folders are the same run: ``files`` (wall time aside), the policy's
+    weights and the best record; the second keeps its checkpoint (it can be extended)."""
+    import torch
+
+    for name in files:
+        ta, tb = (a / name).read_text(), (b / name).read_text()
+        if name == "status.json":  # wall time aside
+            ta, tb = (
+                {k: v for k, v in json.loads(t).items() if k != "wall_time_s"} for t in (ta, tb)
+            )
+        assert ta == tb, name
+    pa = torch.load(a / "policy.pt", weights_only=True)
+    pb = torch.load(b / "policy.pt", weights_only=True)
+    assert pa.keys() == pb.keys() and all(torch.equal(pa[k], pb[k]) for k in pa)
+    assert read_best(a) == read_best(b)
+    assert (b / "checkpoint.pt").exists()

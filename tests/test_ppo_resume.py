@@ -16,7 +16,7 @@ import subprocess
 import sys
 
 import pytest
-from conftest import REPO, cli_env, read_best
+from conftest import REPO, cli_env, same_residual_run
 
 pytest.importorskip("stable_baselines3")
 
@@ -79,23 +79,6 @@ def _kill(out, cfg, mode: str, k: int) -> None:
     assert not (out / "status.json").exists()
 
 
-def _same_run(a, b) -> None:
-    import torch
-
-    for name in FILES:
-        ta, tb = (a / name).read_text(), (b / name).read_text()
-        if name == "status.json":  # wall time aside
-            ta, tb = (
-                {k: v for k, v in json.loads(t).items() if k != "wall_time_s"} for t in (ta, tb)
-            )
-        assert ta == tb, name
-    pa = torch.load(a / "policy.pt", weights_only=True)
-    pb = torch.load(b / "policy.pt", weights_only=True)
-    assert pa.keys() == pb.keys() and all(torch.equal(pa[k], pb[k]) for k in pa)
-    assert read_best(a) == read_best(b)
-    assert (b / CHECKPOINT_PT).exists()  # a complete run can still be extended
-
-
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     """The uninterrupted run."""
@@ -115,7 +98,7 @@ def test_killed_ppo_run_resumes_to_the_uninterrupted_run(reference, tmp_path, mo
     ckpt = read_checkpoint(out, "ppo")
     assert ckpt is not None and ckpt["num_timesteps"] % OPTS["n_steps"] == 0
     resume_residual(out, progress=False)
-    _same_run(reference, out)
+    same_residual_run(reference, out, FILES)
     before = {n: (out / n).read_bytes() for n in FILES}
     resume_residual(out, progress=False)  # a complete run: nothing changes
     assert before == {n: (out / n).read_bytes() for n in FILES}
@@ -139,7 +122,7 @@ def test_a_ppo_run_extended_to_a_larger_budget_is_the_longer_run(reference, tmp_
     with pytest.raises(RunError, match="can only grow"):
         resume_residual(out, progress=False, budget=7)
     assert main(["--resume", str(out), "--budget", str(BUDGET), "--no-progress"]) == 0
-    _same_run(reference, out)
+    same_residual_run(reference, out, FILES)
 
 
 def test_foreign_and_corrupt_ppo_checkpoints_are_one_error(tmp_path, capsys):

@@ -18,7 +18,7 @@ import sys
 import time
 
 import pytest
-from conftest import REPO, cli_env, error_lines, read_best
+from conftest import REPO, cli_env, error_lines, same_residual_run
 
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("sb3_contrib")
@@ -62,23 +62,6 @@ def _cfg() -> dict:
     )
 
 
-def _same_run(a, b) -> None:
-    import torch
-
-    for name in FILES:
-        ta, tb = (a / name).read_text(), (b / name).read_text()
-        if name == "status.json":  # wall time aside
-            ta, tb = (
-                {k: v for k, v in json.loads(t).items() if k != "wall_time_s"} for t in (ta, tb)
-            )
-        assert ta == tb, name
-    pa = torch.load(a / "policy.pt", weights_only=True)
-    pb = torch.load(b / "policy.pt", weights_only=True)
-    assert pa.keys() == pb.keys() and all(torch.equal(pa[k], pb[k]) for k in pa)
-    assert read_best(a) == read_best(b)
-    assert (b / CHECKPOINT_PT).exists()  # a complete run can still be extended
-
-
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     """The uninterrupted run."""
@@ -103,7 +86,7 @@ def test_killed_ars_run_resumes_to_the_uninterrupted_run(reference, tmp_path, k)
     ckpt = read_checkpoint(out)
     assert ckpt is not None and ckpt["trials"] == 4 * ((k - 1) // 4)  # the last update's start
     resume_residual(out, progress=False)
-    _same_run(reference, out)
+    same_residual_run(reference, out, FILES)
     # resuming a complete run changes nothing
     before = {n: (out / n).read_bytes() for n in FILES}
     resume_residual(out, progress=False)
@@ -134,7 +117,7 @@ def test_command_line_resume_after_kill_9(reference, tmp_path):
     )  # fmt: skip
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith("held-out: ")
-    _same_run(reference, out)
+    same_residual_run(reference, out, FILES)
 
 
 def test_corrupt_checkpoint_is_one_error_and_changes_nothing(tmp_path, capsys):
@@ -200,7 +183,7 @@ def test_comparison_resumes_an_unfinished_ars_run(reference, tmp_path, monkeypat
     res = run_one(str(out), {"dir": "runs/ars", "kind": "sb3-residual", "config": _cfg()})
     assert not res["skipped"]
     assert walked == list(range(start, BUDGET))
-    _same_run(reference, d)
+    same_residual_run(reference, d, FILES)
 
 
 @pytest.mark.slow
@@ -220,7 +203,7 @@ def test_a_run_extended_to_a_larger_budget_is_the_longer_run(reference, tmp_path
         (out / "best.json").read_text()
     )  # its own budget: nothing to do
     resume_residual(out, progress=False, budget=BUDGET)
-    _same_run(reference, out)
+    same_residual_run(reference, out, FILES)
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["budget"] == BUDGET
     events = [json.loads(x) for x in (out / "events.jsonl").read_text().splitlines()]
@@ -232,7 +215,7 @@ def test_a_run_extended_to_a_larger_budget_is_the_longer_run(reference, tmp_path
     )  # fmt: skip
     assert r.returncode == 9, r.stderr
     assert main(["--resume", str(tmp_path / "k2"), "--budget", str(BUDGET), "--no-progress"]) == 0
-    _same_run(reference, tmp_path / "k2")
+    same_residual_run(reference, tmp_path / "k2", FILES)
     capsys.readouterr()
     # a SAC run does not resume, extended or not
     sac = prepare_residual_config("sac", 4, SEED, ENV, {"learning_starts": 8}, holdout=0)
