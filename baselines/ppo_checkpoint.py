@@ -3,13 +3,13 @@
 At the start of every PPO rollout :func:`checkpointer` writes ``checkpoint.pt``
 atomically: the policy's and Adam's state dicts, the torch, numpy and Python
 random states (torch samples the actions, numpy shuffles the minibatches),
-the step and update counts, the trials so far, the run's elapsed time, and the
-actions the open episode has taken so far (a rollout of ``n_steps`` ends
-inside an episode). It is a torch file of tensors and numbers, loaded with
+the step and update counts, the trials so far, the run's elapsed time, and
+for each env its open episode's number and actions so far (a rollout of
+``n_steps`` ends inside episodes). It is a torch file of tensors and numbers, loaded with
 ``weights_only=True``; never a pickle, so no env or buffer is stored.
 
 :func:`restore` puts a resumed run back at the start of that rollout: the
-trials and held-out evaluations logged after it are dropped; the open episode
+trials and held-out evaluations logged after it are dropped; each open episode
 is walked again from its reset with its recorded actions, which puts the env
 (physics, oscillators, observation) where it was, bit for bit, since the env is
 deterministic; then PPO's observation and state are set and training goes on.
@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import random
 import time
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -45,6 +46,9 @@ CHECKPOINT_KEYS: dict[str, Any] = {
     "python_rng": "tensor",
     "python_gauss": "tensor",
     "episode_actions": "tensor",
+    "episode_steps": "tensor",
+    "episode_index": "tensor",
+    "started": int,
     "trials": int,
     "num_timesteps": int,
     "n_updates": int,
@@ -84,11 +88,12 @@ def _set_random_states(ckpt: dict[str, Any]) -> None:
     random.setstate((3, py_state, py_gauss if has_py else None))
 
 
-def checkpointer(run: SB3Run, episode_actions: Any) -> Any:
+def checkpointer(run: SB3Run, loggers: Sequence[Any]) -> Any:
     """The SB3 callback that writes ``checkpoint.pt`` at the start of each PPO rollout.
 
     :param run: the run (its trials and start time).
-    :param episode_actions: ``() -> list of arrays``: the open episode's actions so far.
+    :param loggers: the envs' :class:`~baselines.episodes.EpisodeLogger` (their open
+        episodes: number and actions so far), in the order of the model's envs.
     """
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
@@ -96,15 +101,22 @@ def checkpointer(run: SB3Run, episode_actions: Any) -> Any:
     class Checkpoint(BaseCallback):
         def _on_rollout_start(self) -> None:
             m = self.model
-            actions = [np.asarray(a) for a in episode_actions()]
             dim = int(np.prod(m.action_space.shape))
-            acts = np.stack(actions) if actions else np.zeros((0, dim), np.float32)
+            steps = [len(lg.actions) for lg in loggers]
+            acts = np.zeros((len(loggers), max(steps, default=0), dim), np.float32)
+            for i, lg in enumerate(loggers):
+                if lg.actions:
+                    acts[i, : steps[i]] = np.stack(lg.actions).reshape(steps[i], dim)
+            starts = loggers[0].starts
             state = {
                 "algo": "ppo",
                 "policy": m.policy.state_dict(),
                 "optimizer": m.policy.optimizer.state_dict(),
                 **_random_states(),
-                "episode_actions": torch.from_numpy(np.ascontiguousarray(acts)),
+                "episode_actions": torch.from_numpy(acts),
+                "episode_steps": torch.tensor(steps, dtype=torch.int64),
+                "episode_index": torch.tensor([lg.index for lg in loggers], dtype=torch.int64),
+                "started": run.trials if starts is None else int(starts.next),
             }
             write_state(run, m, state)
 
@@ -114,37 +126,53 @@ def checkpointer(run: SB3Run, episode_actions: Any) -> Any:
     return Checkpoint()
 
 
-def restore(run: SB3Run, model: Any, ckpt: dict[str, Any] | None) -> None:
+def _walk_again(model: Any, ckpt: dict[str, Any], loggers: Sequence[Any], where: Any) -> None:
+    """Walk each env's open episode again from its reset; set PPO's last observation."""
+    venv, starts = model.env, loggers[0].starts
+    n = len(loggers)
+    if len(venv.envs) != n or ckpt["episode_steps"].shape != (n,):
+        raise RunError(f"{where}: the checkpoint's {len(ckpt['episode_steps'])} envs are not {n}")
+    space = venv.observation_space
+    last = np.zeros((n, *space.shape), dtype=space.dtype)  # as DummyVecEnv holds them
+    for i, env in enumerate(venv.envs):  # each env's Monitor, around its logger
+        if starts is not None:
+            starts.next = int(ckpt["episode_index"][i])  # the open episode keeps its number
+        obs, _ = env.reset()
+        for k, a in enumerate(ckpt["episode_actions"][i, : int(ckpt["episode_steps"][i])]):
+            obs, _, term, trunc, _ = env.step(a.numpy())
+            if term or trunc:
+                raise RunError(
+                    f"{where}: env {i}'s open episode ended at step {k + 1} when walked "
+                    "again: the env did not repeat itself"
+                )
+        last[i] = obs
+    if starts is not None:
+        starts.next = ckpt["started"]
+    model._last_obs = last
+    model._last_episode_starts = ckpt["episode_steps"].numpy() == 0
+
+
+def restore(run: SB3Run, model: Any, ckpt: dict[str, Any] | None, loggers: Sequence[Any]) -> None:
     """Put a resumed PPO run back at the start of its checkpoint's rollout.
 
     Drops from ``trials.jsonl`` and ``holdout.jsonl`` what came after the
-    checkpoint, walks the open episode again with its recorded actions through
-    the model's own (vectorized) env, and sets PPO's last observation from it.
+    checkpoint, walks each env's open episode again with its recorded actions
+    (through the model's own envs), and sets PPO's last observations from them.
 
+    :param loggers: the envs' episode loggers, in the order of the model's envs.
     :raises RunError: a checkpoint that does not fit the run, or an episode
         that does not walk again as it did (the env is not deterministic).
     """
-    n = 0 if ckpt is None else ckpt["trials"]
-    trim_run(run, n)
+    where = run.run_folder.dir
+    trim_run(run, 0 if ckpt is None else ckpt["trials"])
     if ckpt is None:  # killed before the first rollout: a fresh start
         return
     try:
         model.policy.load_state_dict(ckpt["policy"])
         model.policy.optimizer.load_state_dict(ckpt["optimizer"])
     except (RuntimeError, KeyError, ValueError) as exc:
-        msg = f"{run.run_folder.dir}: the checkpoint's policy does not fit this run's"
-        raise RunError(msg) from exc
-    env = model.env
-    obs = env.reset()
-    for i, a in enumerate(ckpt["episode_actions"].numpy()):
-        obs, _, dones, _ = env.step(a[None])
-        if dones[0]:
-            raise RunError(
-                f"{run.run_folder.dir}: the open episode ended at step {i + 1} when walked "
-                "again: the env did not repeat itself"
-            )
-    model._last_obs = obs
-    model._last_episode_starts = np.array([len(ckpt["episode_actions"]) == 0])
+        raise RunError(f"{where}: the checkpoint's policy does not fit this run's") from exc
+    _walk_again(model, ckpt, loggers, where)
     run.t0 = time.time() - ckpt["elapsed_s"]
     model.num_timesteps = ckpt["num_timesteps"]
     model._n_updates = ckpt["n_updates"]

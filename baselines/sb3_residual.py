@@ -40,14 +40,12 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
 from baselines import ars_checkpoint, ppo_checkpoint
 from baselines.checkpoint import CHECKPOINT_PT, read_state
 from baselines.common import (
     POLICY,
-    BudgetSpent,
     SB3Run,
     build_sb3_config,
     cli_inputs,
@@ -57,6 +55,7 @@ from baselines.common import (
     parse_cli,
     save_weights,
 )
+from baselines.episodes import n_envs, training_env
 from baselines.exact_policy import exact_act
 from nao_walk_runs.atomic import atomic_write_bytes, atomic_write_json
 from nao_walk_runs.checks import check_env_kwargs
@@ -68,14 +67,13 @@ from nao_walk_runs.policies import (
     OBSERVATIONS,
     POLICY_JSON,
     Act,
-    episode_info,
     make_env,
     observation,
     read_policy,
     run_episodes,
 )
-from nao_walk_runs.runfolder import CONFIG, STATUS, RunFolder, best_record, trial_record
-from nao_walk_runs.task import WalkTask, train_seed
+from nao_walk_runs.runfolder import CONFIG, STATUS, RunFolder, best_record
+from nao_walk_runs.task import WalkTask, is_count
 
 ENV_ID = "nao_walk_env:NaoWalkResidual-v0"
 #: The per-cycle envs these runs train on.
@@ -169,6 +167,15 @@ def prepare_residual_config(
             raise ValueError(
                 f"observation must be one of {', '.join(OBSERVATIONS)}, got {observation!r}"
             )
+    extra: dict[str, Any] = {}
+    if isinstance(opts, dict) and "n_envs" in opts:
+        n = opts.pop("n_envs")
+        if not is_count(n):
+            raise ValueError(f"n_envs must be a positive integer, got {n!r}")
+        if n != 1 and algo != "ppo":
+            raise ValueError("n_envs is an option of ppo only")
+        if n != 1:  # absent means 1: the configs of before stay as they were
+            extra["n_envs"] = int(n)
     init = None
     if isinstance(opts, dict) and "init_policy" in opts:
         init = init_policy_record(opts.pop("init_policy"), algo, observation)
@@ -201,6 +208,7 @@ def prepare_residual_config(
         base_gait_name=base_name,
         observation=observation,
         init_policy=init,
+        **extra,
     )
 
 
@@ -313,7 +321,6 @@ def resume_residual(out: Path, progress: bool = True, budget: int | None = None)
         a complete run without its checkpoint, a corrupt checkpoint.
     """
     from nao_walk_runs.runfolder import read_config, read_status
-    from nao_walk_runs.task import is_count
 
     out = Path(out)
     cfg = read_config(out)
@@ -335,59 +342,6 @@ def resume_residual(out: Path, progress: bool = True, budget: int | None = None)
     if budget is not None and budget != old:
         cfg = {**cfg, "budget": int(budget)}
     return run_residual_config(out, cfg, progress=progress, resume=True)
-
-
-class EpisodeLogger(gym.Wrapper):
-    """Seeds each reset from the run seed; logs each finished episode as a trial.
-
-    :param env: the training env (:func:`nao_walk_runs.policies.make_env`).
-    :param run: the run's state (its config, trials and held-out evaluations).
-    :param task: the run's task.
-    :param base: the base gait (normalized), which each trial record names.
-    """
-
-    def __init__(self, env: Any, run: SB3Run, task: WalkTask, base: list[float]) -> None:
-        super().__init__(env)
-        self.run, self.task, self.base = run, task, base
-        self.phys = task.physical(base)
-        cfg = run.cfg
-        self.run_seed, self.budget = int(cfg["seed"]), int(cfg["budget"])
-        self.n_pair = int(cfg["options"].get("n_delta", 8)) if cfg.get("paired_seeds") else 0
-        self.reset_seed = 0
-        #: The open episode's actions so far (PPO's checkpoint walks them again).
-        self.actions: list[np.ndarray] = []
-
-    def seed_index(self, trial: int) -> int:
-        """Which training seed episode ``trial`` gets: its own, or with ``paired_seeds``
-        its antithetic twin's. ARS evaluates ``w + delta_i`` (i < n) then ``w - delta_i``,
-        one episode each, so episodes ``i`` and ``i + n`` of each block of ``2 n``
-        share a floor and the update compares the pair on the same terrain."""
-        if not self.n_pair:
-            return trial
-        block, j = divmod(trial, 2 * self.n_pair)
-        return block * self.n_pair + j % self.n_pair
-
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        del seed
-        if self.run.trials >= self.budget:
-            raise BudgetSpent  # the episode after the budget is never started
-        self.reset_seed = train_seed(self.run_seed, self.seed_index(self.run.trials), 0)
-        self.actions = []
-        return self.env.reset(seed=self.reset_seed, options=options)
-
-    def step(self, action: np.ndarray):
-        self.actions.append(np.array(action, copy=True))
-        obs, reward, term, trunc, info = self.env.step(action)
-        if term or trunc:
-            r, inf = float(info["trial_reward"]), episode_info(info)
-            res = self.task.result([(r, inf)])
-            n = self.run.trials
-            eps = [{"k": 0, "reset_seed": self.reset_seed, "reward": r, "info": inf}]
-            value = -res.loss  # the trial's reward
-            rec = trial_record(n, n, 0, self.base, self.phys, eps, value, res.metrics, value)
-            self.run.log_trial(rec)
-            self.run.evaluate(final=False)
-        return obs, reward, term, trunc, info
 
 
 def run_residual_config(
@@ -427,9 +381,7 @@ def run_residual_config(
         save_policy=lambda: _save_policy(model, run.run_folder.dir, cfg),
         progress=progress,
     )
-    env = EpisodeLogger(
-        make_env(cfg["env_id"], cfg["env_kwargs"], observation(cfg)), run, task, base
-    )
+    env, loggers = training_env(cfg, run, task, base)
     model = _start(run, env, Path(out), resume)
     callback = None
     if cfg["algo"] == "ars":
@@ -438,8 +390,8 @@ def run_residual_config(
         callback = ars_checkpoint.checkpointer(run, torch.get_rng_state())
     elif cfg["algo"] == "ppo":
         if resume:
-            _resume(run, model, ckpt)
-        callback = ppo_checkpoint.checkpointer(run, lambda: env.actions)
+            _resume(run, model, ckpt, loggers)
+        callback = ppo_checkpoint.checkpointer(run, loggers)
     try:
         run.train(model, _max_steps(cfg, model, resume), callback=callback, resumed=resume)
         if not run.holdout:  # no held-out evaluation saved it (holdout 0)
@@ -499,15 +451,21 @@ def read_checkpoint(folder: Path, algo: str = "ars") -> dict[str, Any] | None:
     return read_state(folder, RESUMABLE[algo].CHECKPOINT_KEYS, algo)
 
 
-def _resume(run: SB3Run, model: Any, ckpt: dict[str, Any] | None) -> None:
-    """Put a resumed run back at its checkpoint; record a larger budget if it got one."""
+def _resume(run: SB3Run, model: Any, ckpt: dict[str, Any] | None, loggers: Any = None) -> None:
+    """Put a resumed run back at its checkpoint; record a larger budget if it got one.
+
+    :param loggers: PPO's episode loggers (their open episodes are walked again).
+    """
     folder, budget = run.run_folder, int(run.cfg["budget"])
     extended = folder.read_config()["budget"]
     if extended != budget:  # a larger budget: the run is no longer complete
         folder.event({"event": "budget", "from": extended, "to": budget})
         (folder.dir / STATUS).unlink(missing_ok=True)
         atomic_write_json(folder.dir / CONFIG, dict(run.cfg))
-    RESUMABLE[run.cfg["algo"]].restore(run, model, ckpt)
+    if run.cfg["algo"] == "ppo":
+        ppo_checkpoint.restore(run, model, ckpt, loggers)
+    else:
+        ars_checkpoint.restore(run, model, ckpt)
 
 
 def _max_steps(cfg: Mapping[str, Any], model: Any, resume: bool) -> int:
@@ -515,7 +473,9 @@ def _max_steps(cfg: Mapping[str, Any], model: Any, resume: bool) -> int:
     kw = cfg["env_kwargs"]
     dt = float(kw.get("control_dt", 0.02))
     n_cycles = max(1, int(round(float(kw.get("trial_seconds", 10.0)) / dt)))
-    return int(cfg["budget"]) * n_cycles + 1 - (int(model.num_timesteps) if resume else 0)
+    # the envs side by side may have n_envs - 1 episodes open past the budget
+    episodes = int(cfg["budget"]) + n_envs(cfg) - 1
+    return episodes * n_cycles + 1 - (int(model.num_timesteps) if resume else 0)
 
 
 def _base_gait(env_kwargs: Mapping[str, Any], env_id: str) -> np.ndarray:

@@ -13,7 +13,9 @@ stride cap walks at about 0.09 m/s, below the 0.15 m/s asked. ARS keeps the
 reflex study's settings (paired seeds, 8 directions, 4 kept, ``delta_std``
 0.03, step 0.02, ``imu-phase``, ``residual_scale`` 0.3, fall penalty 2 m).
 PPO keeps the driver's settings on the same observation (the PPO row of
-``docs/results/rl-ars-variants/``). Each algorithm is one ordinary comparison
+``docs/results/rl-ars-variants/``), with 8 envs side by side (``n_envs`` 8,
+``n_steps`` 128 each: the same 1,024 samples per update), which halves its
+time per step. Each algorithm is one ordinary comparison
 (:func:`commands`; one run at a time, so one core each). Its held-out
 evaluations during training walk MuJoCo floors of evaluation seed
 :data:`MONITOR_SEED`, apart from the judging floors. They only draw the
@@ -127,7 +129,9 @@ OPTIONS: dict[str, dict[str, Any]] = {
         "paired_seeds": True,
         "observation": "imu-phase",
     },
-    "ppo": {"observation": "imu-phase"},
+    # the driver's PPO with 8 envs side by side: the same 1,024 samples per update in
+    # half the time per step (benchmarks/bench_ppo_envs.py)
+    "ppo": {"observation": "imu-phase", "n_envs": 8, "n_steps": 128},
 }
 #: The env kwargs of the hand-set landing trigger (:mod:`nao_walk_env.stride_reflex`).
 LANDING_TRIGGER = ("reflex_landing_window", "reflex_landing_after")

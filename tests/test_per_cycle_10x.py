@@ -91,6 +91,8 @@ def test_commands_train_ars_and_ppo_on_mujoco_without_the_landing_trigger():
         if args.optimizers == "ars":  # the reflex study's ARS settings
             assert r["config"]["options"] == last["options"]
             assert r["config"]["paired_seeds"] is True
+        else:  # the driver's PPO, 8 envs x 128 steps: its 1,024 samples per update
+            assert r["config"]["n_envs"] * r["config"]["options"]["n_steps"] == 1024
     assert pc.COMMANDS == pc.commands(pc.DEFAULT_SEEDS, 0)
 
 

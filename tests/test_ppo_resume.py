@@ -41,7 +41,7 @@ FILES = ("trials.jsonl", "holdout.jsonl", "policy.json", "status.json")
 KILLER = """
 import json, os, sys
 from pathlib import Path
-from baselines import common, sb3_residual
+from baselines import common, episodes
 from baselines.sb3_residual import run_residual_config
 out, cfg, mode, k = Path(sys.argv[1]), json.loads(sys.argv[2]), sys.argv[3], int(sys.argv[4])
 if mode == "trial":
@@ -52,21 +52,25 @@ if mode == "trial":
             os._exit(9)
     common.SB3Run.log_trial = log_trial
 else:
-    step, n = sb3_residual.EpisodeLogger.step, [0]
+    step, n = episodes.EpisodeLogger.step, [0]
     def env_step(self, action):
         out = step(self, action)
         n[0] += 1
         if n[0] == k:
             os._exit(9)
         return out
-    sb3_residual.EpisodeLogger.step = env_step
+    episodes.EpisodeLogger.step = env_step
 run_residual_config(out, cfg, progress=False)
 """
 
 
-def _cfg(budget: int = BUDGET) -> dict:
+#: Three envs side by side: rollouts of 3 x 6 steps.
+OPTS3 = {"n_steps": 6, "batch_size": 6, "n_epochs": 2, "n_envs": 3}
+
+
+def _cfg(budget: int = BUDGET, opts: dict = OPTS) -> dict:
     return prepare_residual_config(
-        "ppo", budget, SEED, ENV, dict(OPTS), holdout=HOLDOUT, holdout_every=EVERY
+        "ppo", budget, SEED, ENV, dict(opts), holdout=HOLDOUT, holdout_every=EVERY
     )
 
 
@@ -84,6 +88,14 @@ def reference(tmp_path_factory):
     """The uninterrupted run."""
     out = tmp_path_factory.mktemp("ppo") / "ref"
     run_residual_config(out, _cfg(), progress=False)
+    return out
+
+
+@pytest.fixture(scope="module")
+def reference3(tmp_path_factory):
+    """The uninterrupted run on three envs side by side."""
+    out = tmp_path_factory.mktemp("ppo3") / "ref"
+    run_residual_config(out, _cfg(opts=OPTS3), progress=False)
     return out
 
 
@@ -111,8 +123,8 @@ def test_checkpoints_hold_open_episodes(tmp_path):
     _kill(out, _cfg(), "step", 41)
     ckpt = read_checkpoint(out, "ppo")
     assert ckpt["num_timesteps"] == 32
-    assert 0 < len(ckpt["episode_actions"]) < 20
-    assert ckpt["episode_actions"].ndim == 2  # one row per step
+    assert 0 < int(ckpt["episode_steps"][0]) < 20
+    assert ckpt["episode_actions"].shape[:2] == (1, int(ckpt["episode_steps"][0]))
 
 
 @pytest.mark.slow
@@ -146,3 +158,32 @@ def test_foreign_and_corrupt_ppo_checkpoints_are_one_error(tmp_path, capsys):
     with pytest.raises(RunError, match="expected the entries"):
         read_checkpoint(out, "ppo")  # an ARS checkpoint is not PPO's
     assert read_checkpoint(tmp_path / "nowhere", "ppo") is None
+
+
+@pytest.mark.slow
+def test_three_envs_log_the_budget_each_episode_on_its_own_seed(reference3):
+    trials = [json.loads(x) for x in (reference3 / "trials.jsonl").read_text().splitlines()]
+    assert [t["trial"] for t in trials] == list(range(BUDGET))
+    seeds = [t["episodes"][0]["reset_seed"] for t in trials]
+    assert len(set(seeds)) == BUDGET  # numbered as they start: no seed twice
+    assert json.loads((reference3 / "config.json").read_text())["n_envs"] == 3
+    ckpt = read_checkpoint(reference3, "ppo")
+    assert ckpt["episode_actions"].shape[0] == 3 and ckpt["started"] >= BUDGET
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("mode", "k"), [("trial", 5), ("step", 40), ("step", 97)])
+def test_a_killed_run_on_three_envs_resumes_to_the_uninterrupted_run(reference3, tmp_path, mode, k):
+    out = tmp_path / "run"
+    _kill(out, _cfg(opts=OPTS3), mode, k)
+    resume_residual(out, progress=False)
+    same_residual_run(reference3, out, FILES)
+
+
+def test_n_envs_is_a_positive_count_and_ppos_only():
+    for bad in (0, True, 2.5, "2"):
+        with pytest.raises(ValueError, match="n_envs must be a positive integer"):
+            _cfg(opts={**OPTS3, "n_envs": bad})
+    with pytest.raises(ValueError, match="n_envs is an option of ppo only"):
+        prepare_residual_config("ars", 4, SEED, ENV, {"n_envs": 2})
+    assert "n_envs" not in _cfg(opts={**OPTS, "n_envs": 1})  # 1: the configs of before
