@@ -125,6 +125,41 @@ def _model_class(algo: str) -> Any:
     return model_class(algo, ALGOS, "RL baselines")
 
 
+def _driver_options(algo: str, opts: Any) -> tuple[bool, str, dict[str, Any]]:
+    """Take the driver's own options out of ``opts`` (edited in place), checked.
+
+    :return: ``paired_seeds``, the observation set, and more ``config.json`` entries
+        (``n_envs`` when it is not 1: absent means 1, so the configs of before stay).
+    :raises ValueError: a bad value, or an option of another algorithm.
+    """
+    paired, observation, extra = False, "all", {}
+    if not isinstance(opts, dict):
+        return paired, observation, extra  # build_sb3_config refuses it
+    if "paired_seeds" in opts:
+        paired = opts.pop("paired_seeds")
+        if algo != "ars":
+            raise ValueError("paired_seeds is an option of ars only")
+        if not isinstance(paired, bool):
+            raise ValueError(f"paired_seeds must be true or false, got {paired!r}")
+        if int(opts.get("n_eval_episodes", 1)) != 1:
+            raise ValueError("paired_seeds needs n_eval_episodes 1")
+    if "observation" in opts:
+        observation = opts.pop("observation")
+        if not isinstance(observation, str) or observation not in OBSERVATIONS:
+            raise ValueError(
+                f"observation must be one of {', '.join(OBSERVATIONS)}, got {observation!r}"
+            )
+    if "n_envs" in opts:
+        n = opts.pop("n_envs")
+        if not is_count(n):
+            raise ValueError(f"n_envs must be a positive integer, got {n!r}")
+        if n != 1 and algo != "ppo":
+            raise ValueError("n_envs is an option of ppo only")
+        if n != 1:
+            extra["n_envs"] = int(n)
+    return paired, observation, extra
+
+
 def prepare_residual_config(
     algo: str,
     budget: int,
@@ -151,31 +186,7 @@ def prepare_residual_config(
             "seeds per candidate must be 1 for a per-cycle policy (it acts per episode)"
         )
     opts = dict(algo_kwargs or {}) if isinstance(algo_kwargs, Mapping) else algo_kwargs
-    paired = False
-    if isinstance(opts, dict) and "paired_seeds" in opts:
-        paired = opts.pop("paired_seeds")
-        if algo != "ars":
-            raise ValueError("paired_seeds is an option of ars only")
-        if not isinstance(paired, bool):
-            raise ValueError(f"paired_seeds must be true or false, got {paired!r}")
-        if int(opts.get("n_eval_episodes", 1)) != 1:
-            raise ValueError("paired_seeds needs n_eval_episodes 1")
-    observation = "all"
-    if isinstance(opts, dict) and "observation" in opts:
-        observation = opts.pop("observation")
-        if not isinstance(observation, str) or observation not in OBSERVATIONS:
-            raise ValueError(
-                f"observation must be one of {', '.join(OBSERVATIONS)}, got {observation!r}"
-            )
-    extra: dict[str, Any] = {}
-    if isinstance(opts, dict) and "n_envs" in opts:
-        n = opts.pop("n_envs")
-        if not is_count(n):
-            raise ValueError(f"n_envs must be a positive integer, got {n!r}")
-        if n != 1 and algo != "ppo":
-            raise ValueError("n_envs is an option of ppo only")
-        if n != 1:  # absent means 1: the configs of before stay as they were
-            extra["n_envs"] = int(n)
+    paired, observation, extra = _driver_options(algo, opts)
     init = None
     if isinstance(opts, dict) and "init_policy" in opts:
         init = init_policy_record(opts.pop("init_policy"), algo, observation)
