@@ -293,6 +293,8 @@ def paired_rows(entries: dict[str, list[Any]], base: str = "paper-es") -> list[s
             continue
         other = _per_seed(got)
         seeds = sorted(set(ref) & set(other))
+        if not seeds:  # no complete run of this entry yet
+            continue
         first = [(other[k][0] < ref[k][0], other[k][0] > ref[k][0]) for k in seeds]
         fin = [(other[k][1], ref[k][1]) for k in seeds
                if other[k][1] is not None and ref[k][1] is not None]  # fmt: skip
