@@ -58,9 +58,11 @@ class EpisodeLogger(gym.Wrapper):
         self.run_seed, self.budget = int(cfg["seed"]), int(cfg["budget"])
         self.n_pair = int(cfg["options"].get("n_delta", 8)) if cfg.get("paired_seeds") else 0
         self.reset_seed = 0
-        #: The open episode's number and its actions so far (PPO's checkpoint walks them again).
+        #: The open episode's number and its actions so far (PPO's checkpoint walks them
+        #: again); only PPO's are kept, the other algorithms' steps skip the copy.
         self.index = 0
         self.actions: list[np.ndarray] = []
+        self.record = cfg.get("algo") == "ppo"
 
     def seed_index(self, trial: int) -> int:
         """Which training seed episode ``trial`` gets: its own, or with ``paired_seeds``
@@ -82,7 +84,8 @@ class EpisodeLogger(gym.Wrapper):
         return self.env.reset(seed=self.reset_seed, options=options)
 
     def step(self, action: np.ndarray):
-        self.actions.append(np.array(action, copy=True))
+        if self.record:
+            self.actions.append(np.array(action, copy=True))
         obs, reward, term, trunc, info = self.env.step(action)
         if term or trunc:
             r, inf = float(info["trial_reward"]), episode_info(info)
