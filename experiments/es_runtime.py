@@ -50,18 +50,20 @@ ENGINES = ("mujoco", "pybullet")
 #: The markers around the report's tables, which docs/studies/es-runtime.md includes.
 TABLES = ("<!-- tables -->", "<!-- /tables -->")
 OUT = Path(__file__).resolve().parents[1] / "docs" / "results" / "es-runtime"
-_COMMON = (
-    "--seeds 20 --budget 10000 --holdout 20 --holdout-every 250 --env-id NaoWalk-v1 --engine mujoco"
-)
+_HELDOUT = "--holdout 20 --holdout-every 250 --env-id NaoWalk-v1 --engine mujoco"
+_COMMON = f"--seeds 20 --budget 10000 {_HELDOUT}"
+#: The remedies run to 3,000 episodes (where the one run of the issue had fallen from
+#: 18/20 to 5/20) at 10 seeds, the plain ES's seeds 0-9: paired with its runs at 3,000.
+_REMEDY = f"--seeds 10 --budget 3000 {_HELDOUT}"
 #: The comparisons: folder -> command.
 COMMANDS: dict[str, str] = {
     "runtime": "nao-walk compare --optimizers paper-es,cma "
     f'--options \'{{"cma": {{"start": "uniform"}}}}\' {_COMMON}',
     "runtime-rescore": "nao-walk compare --optimizers paper-es "
-    f'--options \'{{"paper-es": {{"rescore_parents": true}}}}\' {_COMMON}',
+    f'--options \'{{"paper-es": {{"rescore_parents": true}}}}\' {_REMEDY}',
     "runtime-comma": "nao-walk compare --optimizers paper-es "
-    f'--options \'{{"paper-es": {{"selection": "comma", "mu": 20}}}}\' {_COMMON}',
-    "runtime-k4": f"nao-walk compare --optimizers paper-es --seeds-per-candidate 4 {_COMMON}",
+    f'--options \'{{"paper-es": {{"selection": "comma", "mu": 20}}}}\' {_REMEDY}',
+    "runtime-k4": f"nao-walk compare --optimizers paper-es --seeds-per-candidate 4 {_REMEDY}",
 }
 #: Study entries: label -> (folder, entry).
 ENTRIES: dict[str, tuple[str, str]] = {
@@ -81,6 +83,11 @@ def reaches(rec: dict[str, Any]) -> bool:
 def first_reach(run: dict[str, Any]) -> dict[str, Any] | None:
     """The run's first held-out evaluation that holds, if any."""
     return next((h for h in holdouts(run) if reaches(h)), None)
+
+
+def at_cap(run: dict[str, Any], cap: int) -> dict[str, Any]:
+    """The run's last held-out evaluation at or before ``cap`` episodes (its gait then)."""
+    return [h for h in holdouts(run) if h["at_episodes"] <= cap][-1]
 
 
 def _write_json(path: Path, obj: Any) -> None:
@@ -136,7 +143,10 @@ def cmd_check(args: argparse.Namespace) -> None:
     """Walk each run's first holding and final recommendations (once per run and file)."""
     from nao_walk_runs.evaluation import holdout_seeds
 
-    for label, rows in _runs(Path(args.runs)).items():
+    entries = _runs(Path(args.runs))
+    # the remedies' budgets: the longer runs' gaits at those episodes are walked too
+    caps = sorted({int(c["budget"]) for rows in entries.values() for _, _, c in rows})
+    for label, rows in entries.items():
         for d, run, cfg in rows:
             rec = first_reach(run)
             if rec is not None and not (d / "reach-pybullet.json").exists():
@@ -152,6 +162,11 @@ def cmd_check(args: argparse.Namespace) -> None:
             if run["complete"] and not (d / "final-fresh.json").exists():
                 _write_json(d / "final-fresh.json", res := _fresh(last, cfg, args.workers))
                 _say(label, run, f"final, {FRESH}", res)
+            for cap in (c for c in caps if c < int(cfg["budget"]) and run["complete"]):
+                if not (d / f"at-{cap}-fresh.json").exists():
+                    res = _fresh(at_cap(run, cap), cfg, args.workers)
+                    _write_json(d / f"at-{cap}-fresh.json", res)
+                    _say(label, run, f"at {cap}, {FRESH}", res)
 
 
 def _checks(rows: Sequence[tuple[Path, Any, Any]], name: str) -> list[dict[str, Any]]:
@@ -262,60 +277,84 @@ def _table(entries: dict[str, list[Any]]) -> list[str]:
     return lines
 
 
-def _per_seed(rows: Sequence[tuple[Path, dict[str, Any], dict[str, Any]]]) -> dict[int, Any]:
-    """Complete runs: seed -> (episodes to reach or inf, final gait holds on fresh PyBullet)."""
+def _budget(rows: Sequence[tuple[Path, dict[str, Any], dict[str, Any]]]) -> int:
+    return min((int(c["budget"]) for _, _, c in rows), default=0)
+
+
+def _per_seed(rows: Sequence[tuple[Path, dict[str, Any], dict[str, Any]]], cap: int) -> dict:
+    """Complete runs, judged at ``cap`` episodes: seed -> (episodes to reach, or inf if not
+    by ``cap``; held-out success rate at ``cap``; its gait holds on MuJoCo's held-out seeds;
+    and on fresh PyBullet seeds, or None if not walked)."""
     out = {}
-    for d, run, _ in rows:
+    for d, run, cfg in rows:
         if not run["complete"]:
             continue
-        h = first_reach(run)
-        final = d / "final-fresh.json"
-        holds = reaches(json.loads(final.read_text())["pybullet"]) if final.exists() else None
-        out[int(run["seed"])] = (math.inf if h is None else float(h["at_episodes"]), holds)
+        h, rec = first_reach(run), at_cap(run, cap)
+        f = d / ("final-fresh.json" if cap >= int(cfg["budget"]) else f"at-{cap}-fresh.json")
+        fresh = reaches(json.loads(f.read_text())["pybullet"]) if f.exists() else None
+        reach = math.inf if h is None or h["at_episodes"] > cap else float(h["at_episodes"])
+        out[int(run["seed"])] = (reach, rec["success_rate"], reaches(rec), fresh)
     return out
 
 
-def paired_rows(entries: dict[str, list[Any]], base: str = "paper-es") -> list[str]:
-    """Each entry against ``base`` on the seeds both completed (the same random starts).
+def _discordant(pairs: Sequence[tuple[Any, Any]]) -> tuple[int, int]:
+    """(only the entry, only the base) among pairs of booleans, None pairs left out."""
+    pairs = [(a, b) for a, b in pairs if a is not None and b is not None]
+    return sum(a and not b for a, b in pairs), sum(b and not a for a, b in pairs)
 
-    Two exact sign tests over the seeds (Holm over the entries, each test its own
-    family): which run reached the target first (a run that never reached counts as
-    later than any that did; equal episodes are ties, dropped), and whose final gait
-    holds on fresh PyBullet seeds (discordant seeds only).
+
+def _pair(ref: dict, other: dict) -> list:
+    """One entry's row: seeds, reached first (entry, base), median held-out success at the
+    cap (entry, base), held-out holds (only entry, only base), fresh PyBullet holds (same)."""
+    seeds = sorted(set(ref) & set(other))
+    first = (
+        sum(other[k][0] < ref[k][0] for k in seeds),
+        sum(other[k][0] > ref[k][0] for k in seeds),
+    )
+    med = tuple(float(np.median([x[k][1] for k in seeds])) for x in (other, ref))
+    held = _discordant([(other[k][2], ref[k][2]) for k in seeds])
+    fresh = _discordant([(other[k][3], ref[k][3]) for k in seeds])
+    return [len(seeds), first, med, held, fresh]
+
+
+def paired_rows(entries: dict[str, list[Any]], base: str = "paper-es") -> list[str]:
+    """Each entry against ``base`` on the seeds both completed (the same random starts),
+    at the shorter of their budgets (the remedies stop at 3,000 episodes; the ES is taken
+    at the same count).
+
+    Exact sign tests over the seeds (Holm over the entries, each test its own family):
+    which run reached the target first (a run that never reached by then counts as later
+    than any that did; equal episodes are ties, dropped), whose gait then holds on MuJoCo's
+    held-out seeds, and on fresh PyBullet seeds (discordant seeds only).
     """
     from nao_walk_runs.stats import holm
     from nao_walk_runs.tally import sign_test
 
-    ref = _per_seed(entries.get(base, []))
-    rows, p_first, p_final = [], [], []
+    rows = []
     for label, got in entries.items():
-        if label == base:
+        if label == base or not got:
             continue
-        other = _per_seed(got)
-        seeds = sorted(set(ref) & set(other))
-        if not seeds:  # no complete run of this entry yet
-            continue
-        first = [(other[k][0] < ref[k][0], other[k][0] > ref[k][0]) for k in seeds]
-        fin = [(other[k][1], ref[k][1]) for k in seeds
-               if other[k][1] is not None and ref[k][1] is not None]  # fmt: skip
-        wins, losses = sum(w for w, _ in first), sum(lo for _, lo in first)
-        fw, fl = sum(a and not b for a, b in fin), sum(b and not a for a, b in fin)
-        rows.append([label, len(seeds), wins, losses, fw, fl])
-        p_first.append(sign_test(wins, losses))
-        p_final.append(sign_test(fw, fl))
+        cap = min(_budget(got), _budget(entries.get(base, [])))
+        row = _pair(_per_seed(entries.get(base, []), cap), _per_seed(got, cap))
+        if row[0]:  # some seed both completed
+            rows.append([label, cap, *row])
     if not rows:
         return []
-    adj1, adj2 = holm(p_first)[0], holm(p_final)[0]
+    adj = [holm([sign_test(*r[k]) for r in rows])[0] for k in (3, 5, 6)]
     lines = [
-        f"Paired with `{base}` seed by seed (the same random starts; complete runs): "
-        "exact sign tests, Holm-adjusted p over the entries.",
+        f"Paired with `{base}` seed by seed (the same random starts; complete runs), at the "
+        "shorter budget of the two: exact sign tests, Holm-adjusted p over the entries.",
         "",
-        "| entry | seeds | reached first: entry / ES | p (Holm) "
-        "| final gait holds on fresh PyBullet, only entry / only ES | p (Holm) |",
-        "|---|---|---|---|---|---|",
+        "| entry | seeds | at episodes | reached first: entry / ES | p (Holm) "
+        "| median held-out success: entry / ES | gait holds on MuJoCo held-out: only entry "
+        "/ only ES | p (Holm) | gait holds on fresh PyBullet: only entry / only ES | p (Holm) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for (label, n, w, lo, fw, fl), a1, a2 in zip(rows, adj1, adj2, strict=True):
-        lines.append(f"| {label} | {n} | {w} / {lo} | {a1:.3g} | {fw} / {fl} | {a2:.3g} |")
+    for k, (label, cap, n, first, med, held, fresh) in enumerate(rows):
+        cells = [label, str(n), f"{cap:,}", "{} / {}".format(*first), f"{adj[0][k]:.3g}",
+                 "{:.2f} / {:.2f}".format(*med), "{} / {}".format(*held), f"{adj[1][k]:.3g}",
+                 "{} / {}".format(*fresh), f"{adj[2][k]:.3g}"]  # fmt: skip
+        lines.append("| " + " | ".join(cells) + " |")
     return ["", *lines]
 
 
@@ -328,8 +367,10 @@ def cmd_report(args: argparse.Namespace) -> None:
     lines = ["# Episodes to a gait that holds: the (40+40)-ES, CMA-ES and the remedies", ""]
     done = sum(bool(r["complete"]) for rows in entries.values() for _, r, _ in rows)
     started = sum(len(rows) for rows in entries.values())
-    planned = 20 * sum(
-        len(c.split("--optimizers ")[1].split()[0].split(",")) for c in COMMANDS.values()
+    planned = sum(
+        int(c.split("--seeds ")[1].split()[0])
+        * len(c.split("--optimizers ")[1].split()[0].split(","))
+        for c in COMMANDS.values()
     )
     if done < planned:
         lines += [
@@ -347,10 +388,19 @@ def cmd_report(args: argparse.Namespace) -> None:
     print(f"wrote {out / 'README.md'}")
 
 
+def cmd_commands(args: argparse.Namespace) -> None:
+    """Print each comparison's command line, into ``--runs``."""
+    for name, cmd in COMMANDS.items():
+        print(f"{cmd} --out {args.runs}/{name}")
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """The command line."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="cmd", required=True)
+    m = sub.add_parser("commands", help="the comparisons' command lines")
+    m.add_argument("--runs", default="runs")
+    m.set_defaults(func=cmd_commands)
     c = sub.add_parser("check", help="the first holding gait of each run, on PyBullet")
     c.add_argument("--runs", default="runs")
     c.add_argument("--workers", type=int, default=2)
