@@ -65,6 +65,8 @@ COMMANDS: dict[str, str] = {
     f'--options \'{{"paper-es": {{"selection": "comma", "mu": 20}}}}\' {_REMEDY}',
     "runtime-k4": f"nao-walk compare --optimizers paper-es --seeds-per-candidate 4 {_REMEDY}",
 }
+#: The entry the others are paired with.
+BASE = "paper-es"
 #: Study entries: label -> (folder, entry).
 ENTRIES: dict[str, tuple[str, str]] = {
     "paper-es": ("runtime", "paper-es@full"),
@@ -144,8 +146,11 @@ def cmd_check(args: argparse.Namespace) -> None:
     from nao_walk_runs.evaluation import holdout_seeds
 
     entries = _runs(Path(args.runs))
-    # the remedies' budgets: the longer runs' gaits at those episodes are walked too
-    caps = sorted({int(c["budget"]) for rows in entries.values() for _, _, c in rows})
+    # the remedies' budgets per seed: the ES's gait of that seed at those episodes is walked too
+    caps: dict[int, set[int]] = {}
+    for label, rows in entries.items():
+        for _, run, c in rows if label != BASE else ():
+            caps.setdefault(int(run["seed"]), set()).add(int(c["budget"]))
     for label, rows in entries.items():
         for d, run, cfg in rows:
             rec = first_reach(run)
@@ -162,7 +167,8 @@ def cmd_check(args: argparse.Namespace) -> None:
             if run["complete"] and not (d / "final-fresh.json").exists():
                 _write_json(d / "final-fresh.json", res := _fresh(last, cfg, args.workers))
                 _say(label, run, f"final, {FRESH}", res)
-            for cap in (c for c in caps if c < int(cfg["budget"]) and run["complete"]):
+            mine = caps.get(int(run["seed"]), set()) if label == BASE and run["complete"] else ()
+            for cap in sorted(c for c in mine if c < int(cfg["budget"])):
                 if not (d / f"at-{cap}-fresh.json").exists():
                     res = _fresh(at_cap(run, cap), cfg, args.workers)
                     _write_json(d / f"at-{cap}-fresh.json", res)
@@ -317,7 +323,7 @@ def _pair(ref: dict, other: dict) -> list:
     return [len(seeds), first, med, held, fresh]
 
 
-def paired_rows(entries: dict[str, list[Any]], base: str = "paper-es") -> list[str]:
+def paired_rows(entries: dict[str, list[Any]], base: str = BASE) -> list[str]:
     """Each entry against ``base`` on the seeds both completed (the same random starts),
     at the shorter of their budgets (the remedies stop at 3,000 episodes; the ES is taken
     at the same count).
