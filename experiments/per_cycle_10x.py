@@ -332,17 +332,23 @@ def write_reference_gait(runs_root: Path) -> Path:
     return path
 
 
-def judge_jobs(runs_root: Path) -> list[Job]:
-    """The sets not walked yet: the references, then every complete run's rough and flat sets."""
+def judge_jobs(runs_root: Path, only: str | None = None) -> list[Job]:
+    """The sets not walked yet: the references, then every complete run's rough and flat sets.
+
+    :param only: a comparison folder's name: its runs' sets only, so that two judges can
+        walk two comparisons side by side (each job is one file: no two judges share one).
+    """
     runs_root = Path(runs_root)
     gait = write_reference_gait(runs_root)
     jobs: list[Job] = []
     for name, (_, kw) in REFERENCES.items():
         path = gait.parent / f"{name}.jsonl"
-        if missing := missing_seeds(path):
+        if only is None and (missing := missing_seeds(path)):
             jobs.append((str(gait), str(path), json.dumps(kw), missing))
     for run in study_runs(runs_root):
         if not run["complete"] or not (run["dir"] / "policy.json").is_file():
+            continue
+        if only is not None and run["dir"].parent.parent.parent.name != only:
             continue
         for terrain, kw in (("rough", ROUGH), ("flat", FLAT)):
             path = judged_path(run["dir"], terrain)
@@ -369,7 +375,7 @@ def judge_one(job: Job) -> str:
 
 def cmd_judge(args: argparse.Namespace) -> None:
     """Walk every set not walked yet, ``--workers`` jobs at a time (one file per job)."""
-    jobs = judge_jobs(Path(args.runs))
+    jobs = judge_jobs(Path(args.runs), args.only)
     print(f"{len(jobs)} set files to complete ({sum(len(j[3]) for j in jobs)} sets of {EPISODES})")
     if args.workers == 1:
         lines = map(judge_one, jobs)
@@ -703,6 +709,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     j = sub.add_parser("judge", help="walk every complete run's policy on PyBullet's floors")
     j.add_argument("--runs", default="runs", help="folder holding the comparisons")
     j.add_argument("--workers", type=int, default=1, help="set files judged at once")
+    j.add_argument("--only", help="judge only this comparison folder's runs (a name under --runs)")
     j.set_defaults(func=cmd_judge)
     r = sub.add_parser("report", help="README.md, table.csv, curves.png and sets/")
     r.add_argument("--runs", default="runs", help="folder holding the comparisons")
