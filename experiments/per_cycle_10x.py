@@ -257,6 +257,26 @@ def check_run_config(cfg: Mapping[str, Any], where: str) -> None:
         raise StudyError(f"{where}: another base gait than the reflex study's (BASE_GAIT)")
 
 
+def _without_out(argv: Sequence[str]) -> list[str]:
+    """A ``nao-walk`` command line without its program path and its ``--out`` folder."""
+    argv = list(argv[1:])
+    if "--out" in argv:
+        k = argv.index("--out")
+        del argv[k : k + 2]
+    return argv
+
+
+def _command(cfg: Mapping[str, Any], name: str) -> str:
+    """The comparison's command for the report: :func:`commands`' line (into ``runs/``) when
+    the recorded one is that line into another folder, else the recorded one."""
+    canonical = commands(int(cfg["seeds"]), int(cfg["seed_base"]), "runs")
+    recorded = _without_out(cfg.get("argv") or ["nao-walk"])
+    for folder, line in canonical.items():
+        if folder == name or _without_out(shlex.split(line)) == recorded:
+            return line
+    return shlex.join(["nao-walk", *recorded, "--out", f"runs/{name}"])
+
+
 def study_runs(runs_root: Path) -> list[dict[str, Any]]:
     """Every run of this study's comparisons under ``runs_root``, checked.
 
@@ -269,8 +289,7 @@ def study_runs(runs_root: Path) -> list[dict[str, Any]]:
     for cmp in sorted(Path(runs_root).glob(f"{PREFIX}*/compare.json")):
         folder = cmp.parent
         cfg = read_comparison(folder)
-        canonical = commands(int(cfg["seeds"]), int(cfg["seed_base"]), str(folder.parent))
-        command = canonical.get(folder.name) or shlex.join(cfg.get("argv") or [])
+        command = _command(cfg, folder.name)
         for r, data in zip(cfg["runs"], collect_runs(folder, cfg), strict=True):
             check_run_config(r["config"], f"{folder.name}/{r['dir']}")
             key = (r["optimizer"], int(r["seed"]))

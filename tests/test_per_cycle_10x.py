@@ -187,7 +187,24 @@ def test_judge_jobs_walk_only_the_sets_not_yet_walked(tmp_path):
         ("ARS seed 0", True),
         ("ARS seed 1", False),
     ]
-    assert runs[0]["command"] == pc.commands(2, 0, str(tmp_path))[folder.name]
+    assert runs[0]["command"] == pc.commands(2, 0, "runs")[folder.name]
+
+
+def test_the_report_gives_the_study_line_for_a_comparison_made_into_another_folder():
+    import shlex
+
+    line = pc.commands(3, 0, "/somewhere")[pc.folder_name("ars", 3, 0)]
+    argv = ["/venv/bin/nao-walk", *shlex.split(line)[1:]]
+    argv[argv.index("--out") + 1] = "/somewhere/per-cycle-10x-ars"
+    cfg = {"seeds": 3, "seed_base": 0, "argv": argv}
+    assert (
+        pc._command(cfg, "per-cycle-10x-ars")
+        == pc.commands(3, 0, "runs")[pc.folder_name("ars", 3, 0)]
+    )
+    other = [*argv[:-2], "--budget", "10", "--out", "/x/per-cycle-10x-mine"]
+    got = pc._command({**cfg, "argv": other}, "per-cycle-10x-mine")
+    assert got.startswith("nao-walk compare")
+    assert got.endswith("--budget 10 --out runs/per-cycle-10x-mine")
 
 
 def test_study_runs_refuse_a_second_run_of_one_seed(tmp_path):
