@@ -154,6 +154,8 @@ REFLEX = {
 REFERENCES: dict[str, tuple[str, dict[str, Any]]] = {
     "reflex-v1-rough": ("rough", {**ROUGH, **REFLEX}),
     "open-loop-v1-flat": ("flat", FLAT),
+    # where the policies start (a zero residual): what learning adds on the rough floors
+    "open-loop-v1-rough": ("rough", ROUGH),
 }
 REFERENCE_GAIT = "base-gait-v1.json"
 #: The landing-trigger study's recorded rows (``NaoWalk-v0``, PyBullet, seeds 0-19).
@@ -173,6 +175,7 @@ REF_REFLEX_V0 = "the reflex, both triggers (v0, recorded)"
 REF_REFLEX_V1 = "the reflex, both triggers (v1)"
 REF_OPEN_V0 = "open loop (v0, recorded)"
 REF_OPEN_V1 = "open loop (v1)"
+REF_OPEN_ROUGH_V1 = "open loop, no reflex (v1)"
 
 
 class StudyError(ValueError):
@@ -480,6 +483,8 @@ def rough_rows(runs_root: Path, runs: Sequence[Mapping[str, Any]]) -> dict[str, 
     v1 = Path(runs_root) / "reference" / "reflex-v1-rough.jsonl"
     if is_judged(v1):
         policies[REF_REFLEX_V1] = [v1]
+    if is_judged(open_loop := Path(runs_root) / "reference" / "open-loop-v1-rough.jsonl"):
+        policies[REF_OPEN_ROUGH_V1] = [open_loop]
     mine = judged_runs(runs, "rough")
     rows = paired_rows({**policies, **mine}, REF_REFLEX_V0)
     if mine:

@@ -178,7 +178,8 @@ def test_judge_jobs_walk_only_the_sets_not_yet_walked(tmp_path):
     rough, flat = jobs[str(pc.judged_path(done, "rough"))], jobs[str(pc.judged_path(done, "flat"))]
     assert rough[0] == str(done) and json.loads(rough[2]) == pc.ROUGH
     assert rough[3] == [s for s in range(20) if s not in (0, 3)] and flat[3] == list(range(20))
-    assert len(jobs) == 4  # seed 1 has not finished training: nothing of it is judged
+    assert json.loads(jobs["open-loop-v1-rough.jsonl"][2]) == pc.ROUGH
+    assert len(jobs) == 5  # seed 1 has not finished training: nothing of it is judged
     only = pc.judge_jobs(tmp_path, only=folder.name)  # this comparison's, no references
     assert [j[1] for j in only] == [str(pc.judged_path(done, t)) for t in ("rough", "flat")]
     assert pc.judge_jobs(tmp_path, only="per-cycle-10x-other") == []
