@@ -176,6 +176,8 @@ REF_REFLEX_V1 = "the reflex, both triggers (v1)"
 REF_OPEN_V0 = "open loop (v0, recorded)"
 REF_OPEN_V1 = "open loop (v1)"
 REF_OPEN_ROUGH_V1 = "open loop, no reflex (v1)"
+#: The markers around the report's tables, which docs/studies/per-cycle-10x.md includes.
+TABLES = ("<!-- tables -->", "<!-- /tables -->")
 
 
 class StudyError(ValueError):
@@ -688,7 +690,8 @@ def report_lines(runs_root: Path, out: Path, runs: Sequence[Mapping[str, Any]]) 
         + "}.jsonl runs/reference/`.",
         "",
     ]
-    lines += [*ROUGH_HEAD, *(rough_line(n, r) for n, r in rough.items()), ""]
+    # the study page includes what is between the markers: one source for its tables
+    lines += [TABLES[0], "", *ROUGH_HEAD, *(rough_line(n, r) for n, r in rough.items()), ""]
     lines += [
         f"Paired: floors the policy crosses and the reflex does not, and the reverse, on the "
         f"same floors (exact two-sided sign test; Holm over the {len(judged_runs(runs, 'rough'))}"
@@ -698,6 +701,7 @@ def report_lines(runs_root: Path, out: Path, runs: Sequence[Mapping[str, Any]]) 
     ]
     against = REF_OPEN_V1 if REF_OPEN_V1 in flat else REF_OPEN_V0
     lines += [*flat_head(against), *(flat_line(n, r, against) for n, r in flat.items()), ""]
+    lines += [TABLES[1], ""]
     if fig := _curves(runs, out):
         lines += [f"![training curves]({fig})", ""]
     lines += ["Per set (`nao-walk tally` on the copies in `sets/`):", ""]
