@@ -639,6 +639,8 @@ def _curves(runs: Sequence[Mapping[str, Any]], out: Path) -> str | None:
     colours = {"ars": "tab:blue", "ppo": "tab:orange"}
     for r in runs:
         hs = [h for h in r["holdout"] if h.get("at_episodes") is not None]
+        if not hs:  # a run not yet at its first evaluation has no line (nor legend entry)
+            continue
         x = [h["at_episodes"] for h in hs]
         for ax, key in zip(axes, ("success_rate", "speed_mean_mps"), strict=True):
             ax.plot(x, [h[key] for h in hs], color=colours[r["algo"]], alpha=0.7, label=r["label"])
