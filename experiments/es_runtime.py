@@ -32,14 +32,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from nao_walk_runs.atomic import atomic_write_json
 from nao_walk_runs.compare import collect_runs, read_comparison
 from nao_walk_runs.stats import curve_quantiles, ecdf, ecdf_at, holdouts
 
@@ -90,13 +89,6 @@ def first_reach(run: dict[str, Any]) -> dict[str, Any] | None:
 def at_cap(run: dict[str, Any], cap: int) -> dict[str, Any]:
     """The run's last held-out evaluation at or before ``cap`` episodes (its gait then)."""
     return [h for h in holdouts(run) if h["at_episodes"] <= cap][-1]
-
-
-def _write_json(path: Path, obj: Any) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w", encoding="utf-8") as f:
-        json.dump(obj, f, indent=1)
-    os.replace(tmp, path)
 
 
 def _runs(runs_root: Path) -> dict[str, list[tuple[Path, dict[str, Any], dict[str, Any]]]]:
@@ -158,20 +150,20 @@ def cmd_check(args: argparse.Namespace) -> None:
                 seeds = holdout_seeds(int(cfg["holdout_seed"]), int(cfg["holdout"]))
                 res = {"at_episodes": rec["at_episodes"],
                        "pybullet": _walk(rec, cfg, "pybullet", seeds, args.workers)}  # fmt: skip
-                _write_json(d / "reach-pybullet.json", res)
+                atomic_write_json(d / "reach-pybullet.json", res)
                 _say(label, run, "reached, held-out seeds", res)
             if rec is not None and not (d / "reach-fresh.json").exists():
-                _write_json(d / "reach-fresh.json", res := _fresh(rec, cfg, args.workers))
+                atomic_write_json(d / "reach-fresh.json", res := _fresh(rec, cfg, args.workers))
                 _say(label, run, f"reached, {FRESH}", res)
             last = holdouts(run)[-1]
             if run["complete"] and not (d / "final-fresh.json").exists():
-                _write_json(d / "final-fresh.json", res := _fresh(last, cfg, args.workers))
+                atomic_write_json(d / "final-fresh.json", res := _fresh(last, cfg, args.workers))
                 _say(label, run, f"final, {FRESH}", res)
             mine = caps.get(int(run["seed"]), set()) if label == BASE and run["complete"] else ()
             for cap in sorted(c for c in mine if c < int(cfg["budget"])):
                 if not (d / f"at-{cap}-fresh.json").exists():
                     res = _fresh(at_cap(run, cap), cfg, args.workers)
-                    _write_json(d / f"at-{cap}-fresh.json", res)
+                    atomic_write_json(d / f"at-{cap}-fresh.json", res)
                     _say(label, run, f"at {cap}, {FRESH}", res)
 
 
