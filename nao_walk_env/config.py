@@ -53,7 +53,7 @@ import numpy as np
 
 from nao_walk_env.gaits import resolve_gait
 from nao_walk_env.presets import preset_keywords
-from nao_walk_env.sim import DEFAULT_ENGINE, check_engine
+from nao_walk_env.sim import DEFAULT_ENGINE, ENGINE_DEFAULTS, check_engine
 from nao_walk_env.sim.base import DEFAULT_TORQUE_LIMIT
 from nao_walk_env.stance_profile import STANCE_PROFILES
 
@@ -115,6 +115,22 @@ def count(minimum: int) -> Check:
 
     check.__doc__ = f"An int >= {minimum}."
     return check
+
+
+def count_or_none(minimum: int) -> Check:
+    """The check of None or an int >= ``minimum``."""
+    inner = count(minimum)
+
+    def check(name: str, value: Any) -> int | None:
+        return None if value is None else inner(name, value)
+
+    check.__doc__ = f"None or an int >= {minimum}."
+    return check
+
+
+def positive_or_none(name: str, value: Any) -> float | None:
+    """None or a finite number > 0, as a float."""
+    return None if value is None else positive(name, value)
 
 
 def int_or_none(name: str, value: Any) -> int | None:
@@ -422,7 +438,7 @@ _PHYSICS = (
         "str",
         DEFAULT_ENGINE,
         "",
-        '``"pybullet"`` or ``"mujoco"`` (the extra ``nao-walk[mujoco]``)',
+        '``"pybullet"``, ``"mujoco"`` or ``"ode"`` (SimSpark\'s physics)',
         engine,
     ),
     Spec(
@@ -443,11 +459,11 @@ _PHYSICS = (
     ),
     Spec(
         "physics_substeps",
-        "int",
-        4,
+        "int or None",
+        None,
         "1",
-        "physics steps per cycle (time step ``control_dt / substeps``)",
-        count(1),
+        "physics steps per cycle; None: the engine's (4; ``ode``: 1)",
+        count_or_none(1),
     ),
     Spec(
         "solver_iterations",
@@ -465,7 +481,14 @@ _PHYSICS = (
         "maximal motor torque of every joint",
         positive,
     ),
-    Spec("friction", "float", 1.0, "1", "effective foot-ground lateral friction", positive),
+    Spec(
+        "friction",
+        "float or None",
+        None,
+        "1",
+        "foot-ground friction; None: the engine's (1.0; ``ode``: infinite)",
+        positive_or_none,
+    ),
 )
 
 _RANGE = "(float, float) or None"
@@ -729,6 +752,10 @@ def resolve_keywords(
         if name not in names:
             raise TypeError(_unknown_message(owner, name, names))
     out = {s.name: s.check(s.name, merged.get(s.name, s.default)) for s in specs}
+    if "engine" in out:  # None means the engine's own (nao_walk_env.sim.ENGINE_DEFAULTS)
+        for name, value in ENGINE_DEFAULTS[out["engine"]].items():
+            if name in out and out[name] is None:
+                out[name] = value
     check_combinations(out)
     return out
 

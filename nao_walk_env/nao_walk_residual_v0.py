@@ -106,13 +106,13 @@ This env's own keywords first, then ``NaoWalk-v0``'s:
 | ``residual_scale`` | 1.0 | 1 | multiplies every channel's scale (0 makes the policy powerless) |
 | ``base_gait`` | "default" | | a :data:`~nao_walk_env.GAITS` name (per version) or a 17-vector |
 | ``residual_after_reflex`` | False | | the action acts only after the stride reflex fired (***) |
-| ``engine`` | "pybullet" | | ``"pybullet"`` or ``"mujoco"`` (the extra ``nao-walk[mujoco]``) |
+| ``engine`` | "pybullet" | | ``"pybullet"``, ``"mujoco"`` or ``"ode"`` (SimSpark's physics) |
 | ``trial_seconds`` | 10.0 | s | simulated length of a trial (of an episode) |
 | ``control_dt`` | 0.02 | s | control cycle (the residual env's step; SimSpark: 20 ms) |
-| ``physics_substeps`` | 4 | 1 | physics steps per cycle (time step ``control_dt / substeps``) |
+| ``physics_substeps`` | None | 1 | physics steps per cycle; None: the engine's (4; ``ode``: 1) |
 | ``solver_iterations`` | 50 | 1 | constraint solver iterations (MuJoCo: Newton's cap) |
 | ``torque_limit`` | 10.0 | N m | maximal motor torque of every joint |
-| ``friction`` | 1.0 | 1 | effective foot-ground lateral friction |
+| ``friction`` | None | 1 | foot-ground friction; None: the engine's (1.0; ``ode``: infinite) |
 | ``stride_update`` | True | | eq. (7) on (the paper's first ablation) |
 | ``touch_feedback`` | True | | eq. (2) touch reset on (the second ablation) |
 | ``stance_profile`` | "cosine" | | ``"cosine"``: eq. (3); ``"linear"``: even support speed (*) |
@@ -144,6 +144,7 @@ This env's own keywords first, then ``NaoWalk-v0``'s:
 | ``render_height`` | 240 | px | frame height |
 
 Types where the default is None: ``preset``: str or None;
+``physics_substeps``: int or None; ``friction``: float or None;
 ``reflex_landing_window``: (float, float) or None; ``terrain_seed``: int or
 None; ``randomize_friction``: (float, float) or None; ``randomize_torque``:
 (float, float) or None; ``randomize_mass``: (float, float) or None;

@@ -2,8 +2,10 @@
 
 ``make_sim(engine, **settings)`` builds the binding of ``engine``:
 ``"pybullet"`` (the default; :class:`~nao_walk_env.sim.pybullet_sim.PyBulletSim`)
-or ``"mujoco"`` (:class:`~nao_walk_env.sim.mujoco_sim.MuJoCoSim`, the extra
-``pip install 'nao-walk[mujoco]'``). Each binding imports its engine only
+``"mujoco"`` (:class:`~nao_walk_env.sim.mujoco_sim.MuJoCoSim`, the extra
+``pip install 'nao-walk[mujoco]'``) or ``"ode"``
+(:class:`~nao_walk_env.sim.ode_sim.OdeSim`: ODE as SimSpark configures it, the
+paper's physics; Debian's ``libode-dev`` at install). Each binding imports its engine only
 when it is built, so the envs import neither until ``gym.make``.
 """
 
@@ -14,18 +16,28 @@ from typing import Any
 
 from nao_walk_env.sim.base import Simulation
 
-__all__ = ["DEFAULT_ENGINE", "ENGINES", "Simulation", "check_engine", "make_sim"]
+__all__ = ["DEFAULT_ENGINE", "ENGINE_DEFAULTS", "ENGINES", "Simulation", "check_engine", "make_sim"]
 
 #: The engines and their bindings (module, class).
 ENGINES: dict[str, tuple[str, str]] = {
     "pybullet": ("nao_walk_env.sim.pybullet_sim", "PyBulletSim"),
     "mujoco": ("nao_walk_env.sim.mujoco_sim", "MuJoCoSim"),
+    "ode": ("nao_walk_env.sim.ode_sim", "OdeSim"),
 }
 DEFAULT_ENGINE = "pybullet"
+#: What the env keywords left at None mean on each engine: SimSpark's one 20 ms step
+#: and no Coulomb limit on ``ode`` (friction None), the 5 ms substeps and friction 1.0
+#: the fast engines were tuned with elsewhere.
+ENGINE_DEFAULTS: dict[str, dict[str, Any]] = {
+    "pybullet": {"physics_substeps": 4, "friction": 1.0},
+    "mujoco": {"physics_substeps": 4, "friction": 1.0},
+    "ode": {"physics_substeps": 1, "friction": None},
+}
 #: The pip line that installs each engine.
 INSTALL_HINT = {
     "pybullet": "pip install pybullet",
     "mujoco": "pip install 'nao-walk[mujoco]'",
+    "ode": "apt-get install libode-dev, then reinstall nao-walk",
 }
 
 
