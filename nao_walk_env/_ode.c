@@ -41,7 +41,7 @@ typedef struct {
     dJointID joints[MAX_JOINTS];
     dJointFeedback joint_fb[MAX_JOINTS];
     int n_joints;
-    double vmax;
+    double vmax[MAX_JOINTS];  /* the effector's clamp of each hinge (rad/s) */
     double cmd_pending[MAX_JOINTS];  /* the last command() */
     double cmd_queued[MAX_JOINTS];   /* with delay 1: the command of the last cycle */
     int command_delay;
@@ -93,13 +93,12 @@ static void World_dealloc(World *self)
 static int World_init(World *self, PyObject *args, PyObject *kw)
 {
     static char *kwlist[] = {"step", "gravity", "erp", "cfm", "surface_layer", "drag_linear",
-                             "drag_angular", "max_contacts", "command_delay", "vmax",
-                             "auto_disable", NULL};
+                             "drag_angular", "max_contacts", "command_delay", "auto_disable",
+                             NULL};
     double step = 0.02, g = -9.81, erp = 0.2, cfm = 1e-5, layer = 0.001, dl = 0.0, da = 0.0;
-    double vmax = 6.1395;
     int maxc = 4, delay = 1, adis = 0;
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "|dddddddiidp", kwlist, &step, &g, &erp, &cfm,
-                                     &layer, &dl, &da, &maxc, &delay, &vmax, &adis))
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "|dddddddiip", kwlist, &step, &g, &erp, &cfm,
+                                     &layer, &dl, &da, &maxc, &delay, &adis))
         return -1;
     if (maxc < 1 || maxc > 16 || delay < 0 || delay > 1 || !(step > 0)) {
         PyErr_SetString(PyExc_ValueError,
@@ -123,7 +122,6 @@ static int World_init(World *self, PyObject *args, PyObject *kw)
     self->drag_ang = da;
     self->max_contacts = maxc;
     self->command_delay = delay;
-    self->vmax = vmax;
     memset(&self->surface, 0, sizeof(self->surface));
     self->surface.mode = dContactSoftERP | dContactSoftCFM | dContactSlip1 | dContactSlip2;
     self->surface.mu = dInfinity;
@@ -246,6 +244,25 @@ static PyObject *World_add_sphere(World *self, PyObject *args)
     return k < 0 ? NULL : PyLong_FromLong(k);
 }
 
+/* add_capsule(body, radius, length, offset) -> geom index: its axis along the body's z */
+static PyObject *World_add_capsule(World *self, PyObject *args)
+{
+    int body;
+    double r, len, off[3];
+    PyObject *off_o;
+    if (!PyArg_ParseTuple(args, "iddO", &body, &r, &len, &off_o))
+        return NULL;
+    if (parse_vec(off_o, off, 3, "offset") < 0)
+        return NULL;
+    if (body < 0 || body >= self->n_bodies)
+        return PyErr_Format(PyExc_IndexError, "no body %d", body);
+    dGeomID g = dCreateCapsule(0, r, len);
+    dGeomSetBody(g, self->bodies[body]);
+    dGeomSetOffsetPosition(g, off[0], off[1], off[2]);
+    int k = add_geom(self, g, body, 0);
+    return k < 0 ? NULL : PyLong_FromLong(k);
+}
+
 /* add_plane(z) -> geom index: the plane z = const, normal up */
 static PyObject *World_add_plane(World *self, PyObject *args)
 {
@@ -323,16 +340,17 @@ static PyObject *World_place_ground(World *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
-/* add_hinge(child, parent, anchor, axis, lo, hi, fmax, cfm, stop_erp, stop_cfm, bounce, fudge)
+/* add_hinge(child, parent, anchor, axis, lo, hi, fmax, cfm, stop_erp, stop_cfm, bounce, fudge,
+ *           vmax)
  * child is ODE's body 1: the angle and rate are the child's turn about the axis
  * relative to the parent, zero at the pose the bodies have now. */
 static PyObject *World_add_hinge(World *self, PyObject *args)
 {
     int child, parent;
     PyObject *anchor_o, *axis_o;
-    double a[3], x[3], lo, hi, fmax, cfm, serp, scfm, bounce, fudge;
-    if (!PyArg_ParseTuple(args, "iiOOdddddddd", &child, &parent, &anchor_o, &axis_o, &lo, &hi,
-                          &fmax, &cfm, &serp, &scfm, &bounce, &fudge))
+    double a[3], x[3], lo, hi, fmax, cfm, serp, scfm, bounce, fudge, vmax;
+    if (!PyArg_ParseTuple(args, "iiOOddddddddd", &child, &parent, &anchor_o, &axis_o, &lo, &hi,
+                          &fmax, &cfm, &serp, &scfm, &bounce, &fudge, &vmax))
         return NULL;
     if (parse_vec(anchor_o, a, 3, "anchor") < 0 || parse_vec(axis_o, x, 3, "axis") < 0)
         return NULL;
@@ -359,6 +377,7 @@ static PyObject *World_add_hinge(World *self, PyObject *args)
     dJointSetFeedback(j, &self->joint_fb[k]);
     self->joints[k] = j;
     self->cmd_pending[k] = self->cmd_queued[k] = 0.0;
+    self->vmax[k] = vmax;
     return PyLong_FromLong(k);
 }
 
@@ -413,15 +432,13 @@ static void apply_commands(World *self, const double *cmd)
 {
     for (int i = 0; i < self->n_joints; i++) {
         double v = cmd[i];
-        if (v > self->vmax)
-            v = self->vmax;
-        else if (v < -self->vmax)
-            v = -self->vmax;
+        if (v > self->vmax[i])
+            v = self->vmax[i];
+        else if (v < -self->vmax[i])
+            v = -self->vmax[i];
         dJointSetHingeParam(self->joints[i], dParamVel, v);
-        if (v != 0.0) {  /* SimSpark's HingeEffector wakes the bodies it drives */
+        if (v != 0.0)  /* SimSpark's HingeEffector wakes the joint's first body, the child */
             dBodyEnable(dJointGetBody(self->joints[i], 0));
-            dBodyEnable(dJointGetBody(self->joints[i], 1));
-        }
     }
 }
 
@@ -585,10 +602,11 @@ static PyObject *World_set_body(World *self, PyObject *args)
 }
 
 /* The saved state: per body 13 doubles (pos, ODE quaternion w x y z, lin, ang)
- * and its enabled flag, then the two command buffers; what a reset restores. */
+ * and its enabled flag, then the two command buffers and the last step's foot
+ * readings (left, right, other); what a reset restores. */
 static Py_ssize_t state_size(World *self)
 {
-    return (Py_ssize_t)sizeof(double) * (14 * self->n_bodies + 2 * self->n_joints);
+    return (Py_ssize_t)sizeof(double) * (14 * self->n_bodies + 2 * self->n_joints + 3);
 }
 
 static PyObject *World_get_state(World *self, PyObject *unused)
@@ -608,6 +626,10 @@ static PyObject *World_get_state(World *self, PyObject *unused)
     }
     memcpy(s, self->cmd_pending, sizeof(double) * self->n_joints);
     memcpy(s + self->n_joints, self->cmd_queued, sizeof(double) * self->n_joints);
+    s += 2 * self->n_joints;
+    s[0] = self->left_force;
+    s[1] = self->right_force;
+    s[2] = self->other_contact;
     return out;
 }
 
@@ -637,27 +659,36 @@ static PyObject *World_set_state(World *self, PyObject *arg)
     }
     memcpy(self->cmd_pending, s, sizeof(double) * self->n_joints);
     memcpy(self->cmd_queued, s + self->n_joints, sizeof(double) * self->n_joints);
+    s += 2 * self->n_joints;
+    self->left_force = s[0];
+    self->right_force = s[1];
+    self->other_contact = s[2] != 0.0;
     PyBuffer_Release(&buf);
     self->has_push = 0;
     self->n_contacts = 0;
-    self->left_force = self->right_force = 0.0;
-    self->other_contact = 0;
     dRandSetSeed(0);
     Py_RETURN_NONE;
 }
 
-/* motor_torques(): the torque about each hinge's axis on its child in the last step
- * (ODE does not separate the servo from the joint stops: both are in it) */
+/* motor_torques(): the torque about each hinge's axis on its child in the last step.
+ * The feedback is the force and torque on the child at its centre of mass: moved
+ * to the anchor (t - r x f, r from the anchor to the centre) and projected on the
+ * axis, only the servo and the stops are left (ODE does not separate those two). */
 static PyObject *World_motor_torques(World *self, PyObject *unused)
 {
     PyObject *out = PyList_New(self->n_joints);
     if (!out)
         return NULL;
     for (int i = 0; i < self->n_joints; i++) {
-        dVector3 ax;
+        dVector3 ax, an;
         dJointGetHingeAxis(self->joints[i], ax);
-        const dReal *t = self->joint_fb[i].t1;
-        PyList_SET_ITEM(out, i, PyFloat_FromDouble(t[0] * ax[0] + t[1] * ax[1] + t[2] * ax[2]));
+        dJointGetHingeAnchor(self->joints[i], an);
+        const dReal *t = self->joint_fb[i].t1, *f = self->joint_fb[i].f1;
+        const dReal *c = dBodyGetPosition(dJointGetBody(self->joints[i], 0));
+        double r[3] = {c[0] - an[0], c[1] - an[1], c[2] - an[2]};
+        double ta[3] = {t[0] + r[1] * f[2] - r[2] * f[1], t[1] + r[2] * f[0] - r[0] * f[2],
+                        t[2] + r[0] * f[1] - r[1] * f[0]};
+        PyList_SET_ITEM(out, i, PyFloat_FromDouble(ta[0] * ax[0] + ta[1] * ax[1] + ta[2] * ax[2]));
     }
     return out;
 }
@@ -673,12 +704,12 @@ static PyObject *World_settings(World *self, PyObject *unused)
     for (int i = 0; i < self->n_joints; i++) {
         dJointID j = self->joints[i];
         PyObject *d = Py_BuildValue(
-            "{sdsdsdsdsdsdsdsdsd}", "lo_stop", dJointGetHingeParam(j, dParamLoStop), "hi_stop",
+            "{sdsdsdsdsdsdsdsdsdsd}", "lo_stop", dJointGetHingeParam(j, dParamLoStop), "hi_stop",
             dJointGetHingeParam(j, dParamHiStop), "fmax", dJointGetHingeParam(j, dParamFMax),
             "vel", dJointGetHingeParam(j, dParamVel), "cfm", dJointGetHingeParam(j, dParamCFM),
             "stop_erp", dJointGetHingeParam(j, dParamStopERP), "stop_cfm",
             dJointGetHingeParam(j, dParamStopCFM), "bounce", dJointGetHingeParam(j, dParamBounce),
-            "fudge_factor", dJointGetHingeParam(j, dParamFudgeFactor));
+            "fudge_factor", dJointGetHingeParam(j, dParamFudgeFactor), "vmax", self->vmax[i]);
         if (!d) {
             Py_DECREF(hinges);
             return NULL;
@@ -686,15 +717,47 @@ static PyObject *World_settings(World *self, PyObject *unused)
         PyList_SET_ITEM(hinges, i, d);
     }
     dSurfaceParameters *s = &self->surface;
+    PyObject *adis = Py_BuildValue(
+        "{sdsdsisd}", "linear_threshold", dWorldGetAutoDisableLinearThreshold(self->world),
+        "angular_threshold", dWorldGetAutoDisableAngularThreshold(self->world), "steps",
+        dWorldGetAutoDisableSteps(self->world), "time", dWorldGetAutoDisableTime(self->world));
+    if (!adis) {
+        Py_DECREF(hinges);
+        return NULL;
+    }
     return Py_BuildValue(
-        "{sdsdsdsdsds(ddd)sisisdsdsdsdsdsdsdsisOsiN}", "step", self->h, "erp",
+        "{sdsdsdsdsds(ddd)sisNsisdsdsdsdsdsdsdsisOsisN}", "step", self->h, "erp",
         dWorldGetERP(self->world), "cfm", dWorldGetCFM(self->world), "surface_layer",
         dWorldGetContactSurfaceLayer(self->world), "contact_max_correcting_vel",
         dWorldGetContactMaxCorrectingVel(self->world), "gravity", g[0], g[1], g[2],
-        "auto_disable", dWorldGetAutoDisableFlag(self->world), "max_contacts", self->max_contacts,
+        "auto_disable", dWorldGetAutoDisableFlag(self->world) != 0, "auto_disable_defaults",
+        adis, "max_contacts", self->max_contacts,
         "mu", s->mu, "soft_erp", s->soft_erp, "soft_cfm", s->soft_cfm, "slip1", s->slip1, "slip2",
         s->slip2, "drag_linear", self->drag_lin, "drag_angular", self->drag_ang, "contact_mode",
         s->mode, "quick_step", Py_False, "command_delay", self->command_delay, "hinges", hinges);
+}
+
+/* ground_height(x, y): the highest active ground under (x, y), by a ray from
+ * z = 10 m down (NaN where there is none); for comparing floors across engines */
+static PyObject *World_ground_height(World *self, PyObject *args)
+{
+    double x, y, best = NAN;
+    if (!PyArg_ParseTuple(args, "dd", &x, &y))
+        return NULL;
+    ensure_thread();
+    dGeomID ray = dCreateRay(0, 20.0);
+    dGeomRaySet(ray, x, y, 10.0, 0.0, 0.0, -1.0);
+    dContactGeom c[16];
+    for (int gi = 0; gi < self->n_geoms; gi++) {
+        if (self->geom_robot[gi] || !self->geom_active[gi])
+            continue;
+        int n = dCollide(ray, self->geoms[gi], 16, c, sizeof(dContactGeom));
+        for (int k = 0; k < n; k++)
+            if (isnan(best) || c[k].pos[2] > best)
+                best = c[k].pos[2];
+    }
+    dGeomDestroy(ray);
+    return PyFloat_FromDouble(best);
 }
 
 /* last_contacts(): (contact joints in the last step, most of one geom pair) */
@@ -708,6 +771,8 @@ static PyMethodDef World_methods[] = {
     {"set_mass", (PyCFunction)World_set_mass, METH_VARARGS, "set_mass(body, mass, inertia6)"},
     {"add_box", (PyCFunction)World_add_box, METH_VARARGS, "add_box(body, size, offset, foot=0)"},
     {"add_sphere", (PyCFunction)World_add_sphere, METH_VARARGS, "add_sphere(body, r, offset)"},
+    {"add_capsule", (PyCFunction)World_add_capsule, METH_VARARGS,
+     "add_capsule(body, r, length, offset)"},
     {"add_plane", (PyCFunction)World_add_plane, METH_VARARGS, "add_plane(z)"},
     {"add_heightfield", (PyCFunction)World_add_heightfield, METH_VARARGS,
      "add_heightfield(heights, nx, ny, cell, thickness)"},
@@ -729,6 +794,7 @@ static PyMethodDef World_methods[] = {
     {"set_state", (PyCFunction)World_set_state, METH_O, "restore get_state()'s bytes"},
     {"motor_torques", (PyCFunction)World_motor_torques, METH_NOARGS, "hinge torques"},
     {"settings", (PyCFunction)World_settings, METH_NOARGS, "settings read back from ODE"},
+    {"ground_height", (PyCFunction)World_ground_height, METH_VARARGS, "ground_height(x, y)"},
     {"last_contacts", (PyCFunction)World_last_contacts, METH_NOARGS, "(contacts, pair max)"},
     {NULL}};
 

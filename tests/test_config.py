@@ -172,6 +172,9 @@ def test_the_env_stores_each_keyword_once_and_records_them_resolved():
         "trial_seconds": 1.0,
         "reflex_threshold": 2.0,
         "terrain_seed": 3,
+        # None is the engine's own, recorded resolved (nao_walk_env.sim.ENGINE_DEFAULTS)
+        "physics_substeps": 4,
+        "friction": 1.0,
     }
     assert u.controller_config == ControllerConfig.from_keywords({"reflex_threshold": 2.0})
     assert u.trial_seconds == 1.0 and type(u.terrain_seed) is int

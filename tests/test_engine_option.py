@@ -106,7 +106,7 @@ def test_unknown_engine_in_env_kwargs(capsys, tmp_path, env_kwargs):
     line = _error(
         capsys, ["optimize", *TINY_RUN[:-3], "--env-kwargs", env_kwargs, "--out", str(out)]
     )
-    assert "unknown engine 'nosuch': expected one of ('pybullet', 'mujoco')" in line
+    assert f"unknown engine 'nosuch': expected one of {tuple(ENGINES)}" in line
     assert list(tmp_path.iterdir()) == []
 
 

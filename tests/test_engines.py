@@ -1,7 +1,9 @@
-"""Both engines behind the same envs: contract, determinism, walking, every env feature.
+"""The three engines behind the same envs: contract, determinism, walking, every env feature.
 
 Parametrized over ``engine``; the MuJoCo cases skip (with the reason) only when
-the ``mujoco`` extra is absent. CI installs it, so there they run.
+the ``mujoco`` extra is absent, the ODE cases only when ``nao_walk_env._ode`` was
+not built (no ``libode-dev``). CI installs both, and checks the build, so there
+they run.
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ ARM_ROLLS = [JOINT_NAMES.index(n) for n in ("laj2", "raj2")]
 def _needs(engine: str) -> None:
     if engine == "mujoco":
         pytest.importorskip("mujoco", reason="the mujoco extra is not installed")
+    if engine == "ode":
+        pytest.importorskip("nao_walk_env._ode", reason="ODE not built (apt-get install libode-dev)")
 
 
 @pytest.fixture(params=ENGINE_NAMES)
@@ -87,8 +91,8 @@ def test_sb3_check_env_at_default_kwargs(engine, env_id):
 
 
 def test_unknown_engine_names_the_known_ones():
-    with pytest.raises(ValueError, match="pybullet.*mujoco"):
-        gym.make("NaoWalk-v1", engine="ode")
+    with pytest.raises(ValueError, match="pybullet.*mujoco.*ode"):
+        gym.make("NaoWalk-v1", engine="bullet")
     with pytest.raises(ValueError, match="unknown engine"):
         check_engine(None)
 
@@ -134,8 +138,9 @@ def test_same_seed_same_trial_bit_for_bit_with_every_draw(engine):
 
 
 def test_reset_draws_do_not_depend_on_the_engine():
-    """The per-reset draws come from the reset seed alone: both engines walk the same ones."""
-    _needs("mujoco")
+    """The per-reset draws come from the reset seed alone: every engine walks the same ones."""
+    for e in ENGINE_NAMES:
+        _needs(e)
     kw = dict(randomize_friction=(0.6, 1.2), randomize_torque=(7.0, 13.0), trial_seconds=2.0)
     kw |= dict(terrain="rough", randomize_mass=(0.9, 1.1), push_impulse=0.5, push_count=1)
     draws = []
@@ -143,7 +148,7 @@ def test_reset_draws_do_not_depend_on_the_engine():
         env = gym.make("NaoWalk-v1", engine=engine, **kw)
         draws.append([env.reset(seed=s)[1]["physics"] for s in range(5)])
         env.close()
-    assert draws[0] == draws[1]
+    assert draws[0] == draws[1] == draws[2]
 
 
 # -- walking ----------------------------------------------------------------------------
@@ -183,7 +188,12 @@ def test_a_blowup_is_reported(engine):
 @pytest.mark.parametrize("env_id", ["NaoWalk-v0", "NaoWalk-v1"])
 def test_arms_clamp_the_thighs_only_in_v0(engine, env_id):
     """v0 keeps 0.1's self-collision (arms pressed on thighs, shoulder roll saturated);
-    v1 has SimSpark's none: no self-contact, the arm motors idle after reset."""
+    v1 has SimSpark's none: no self-contact, the arm motors idle after reset.
+    ODE is SimSpark's physics: v0's self-collision on it is one clear error."""
+    if engine == "ode" and env_id == "NaoWalk-v0":
+        with pytest.warns(DeprecationWarning), pytest.raises(ValueError, match="collides none"):
+            gym.make(env_id, engine=engine)
+        return
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)  # v0 is out of date
         env = gym.make(env_id, engine=engine)
@@ -236,6 +246,8 @@ def _heights(sim, xy: np.ndarray) -> np.ndarray:
         ends = [[x, y, -1.0] for x, y in xy]
         hits = p.rayTestBatch(starts, ends, physicsClientId=sim.cid)
         return np.array([h[3][2] for h in hits])
+    if sim.engine == "ode":
+        return np.array([sim.w.ground_height(float(x), float(y)) for x, y in xy])
     import mujoco
 
     sim.d.qpos[:3] = (500, 500, 5)
@@ -250,9 +262,10 @@ def _heights(sim, xy: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.parametrize("terrain_seed", [None, 5])
-def test_both_engines_walk_the_same_rough_floor(terrain_seed):
+def test_every_engine_walks_the_same_rough_floor(terrain_seed):
     """Same reset seed, same floor: the grid heights agree (float32), the surfaces closely."""
-    _needs("mujoco")
+    for e in ENGINE_NAMES:
+        _needs(e)
     rng = np.random.default_rng(0)
     # grid vertices of the walked area (both fields have an even number of grid points per
     # side, centred, and shift by whole cells: vertices at odd multiples of 2.5 cm) and cell centres
@@ -264,18 +277,21 @@ def test_both_engines_walk_the_same_rough_floor(terrain_seed):
     for engine in ENGINE_NAMES:
         env = gym.make("NaoWalk-v1", engine=engine, **kw)
         _, info = env.reset(seed=11)
-        floors[engine] = info["physics"]
+        # the floor drawn; friction is the engine's own (ODE's None: no Coulomb limit)
+        floors[engine] = {k: v for k, v in info["physics"].items() if k != "friction"}
         heights[engine] = (
             _heights(env.unwrapped.sim, vertices),
             _heights(env.unwrapped.sim, centres),
         )
         env.close()
-    assert floors["pybullet"] == floors["mujoco"]
-    (pb_v, pb_c), (mj_v, mj_c) = heights["pybullet"], heights["mujoco"]
-    assert np.abs(pb_v - mj_v).max() < 1e-5  # the same data at the vertices
-    # inside a cell the engines may split it along different diagonals
-    assert np.abs(pb_c - mj_c).max() < 0.02
-    assert np.abs(pb_c - mj_c).mean() < 0.005
+    pb_v, pb_c = heights["pybullet"]
+    for other in ("mujoco", "ode"):
+        assert floors["pybullet"] == floors[other]
+        o_v, o_c = heights[other]
+        assert np.abs(pb_v - o_v).max() < 1e-5, other  # the same data at the vertices
+        # inside a cell the engines may split it along different diagonals
+        assert np.abs(pb_c - o_c).max() < 0.02, other
+        assert np.abs(pb_c - o_c).mean() < 0.005, other
 
 
 # -- the other envs and wrappers --------------------------------------------------------

@@ -16,8 +16,10 @@ read from in ``docs/reference/simspark_physics.md``):
   (mu = infinity) but force-dependent slip 5e-3 (m/s)/N in both directions;
   no self-collision (inner collision disabled);
 - every hinge a velocity servo (``dParamVel``) with ``dParamFMax`` 10 N m,
-  the command clamped to 6.1395 rad/s and held for the whole cycle, joint CFM
-  1e-8, stops with ERP 0.8, CFM 1e-8, bounce 1, fudge factor 1e-5;
+  the command clamped to 6.1395447 rad/s (the ankles' to 6.1395) and held for
+  the whole cycle, joint CFM 1e-8, stops with ERP 0.8, CFM 1e-8, bounce 1,
+  fudge factor 1e-5; a non-zero command wakes the joint's child body;
+- the colliders of the URDF plus the neck's capsule (SimSpark's neck collides);
 - **a command acts one cycle late** (``command_delay=1``): SimSpark applies the
   actions received before it sends the percepts and steps, so a command sent in
   reply to the state after step k drives step k + 2;
@@ -77,7 +79,8 @@ SIMSPARK: dict[str, float | int] = {
     "slip": 5e-3,  # (m/s)/N, force-dependent slip in both directions
     "bounce": 0.0,
     "fmax": 10.0,  # N m, every hinge
-    "vmax": 6.1395,  # rad/s, the effector clamp
+    "vmax": 6.1395447,  # rad/s, the effector clamp (pi 351.77 / 180)
+    "vmax_ankle": 6.1395,  # rad/s, the 4 ankle joints' (naorobottypes.rb, type 0)
     "joint_cfm": 1e-8,
     "stop_erp": 0.8,
     "stop_cfm": 1e-8,
@@ -87,6 +90,11 @@ SIMSPARK: dict[str, float | int] = {
     "command_delay": 1,  # cycles
     "auto_disable": 1,
 }
+#: The ankle joints, whose clamp SimSpark writes as 6.1395 (the others' 6.1395447).
+ANKLE_JOINTS = ("llj5", "llj6", "rlj5", "rlj6")
+#: SimSpark's colliders the URDF leaves out: the neck's capsule (radius, length, m),
+#: along its link's z axis at the link's centre (``naoneckhead.rsg``).
+NECK_CAPSULE = (0.015, 0.08)
 #: Depth (m) of a heightfield's solid base below its lowest point.
 _HFIELD_BASE = 0.05
 _AWAY = (1000.0, 1000.0, -10.0)
@@ -261,7 +269,6 @@ class OdeSim(Simulation):
             drag_angular=float(s["drag"]),
             max_contacts=int(s["max_contacts"]),
             command_delay=int(s["command_delay"]),
-            vmax=float(s["vmax"]),
             auto_disable=bool(s["auto_disable"]),
         )
         self._terrain = (terrain, float(terrain_amplitude), terrain_seed, bool(flat_resets))
@@ -300,6 +307,8 @@ class OdeSim(Simulation):
                     self.w.add_box(k, list(size), offset, foot)
                 else:
                     self.w.add_sphere(k, size[0], offset)
+            if link.name == "neck":
+                self.w.add_capsule(k, *NECK_CAPSULE, (-link.com).tolist())
         s = self.settings
         for j in joints:
             self.w.add_hinge(
@@ -315,6 +324,7 @@ class OdeSim(Simulation):
                 float(s["stop_cfm"]),
                 float(s["stop_bounce"]),
                 float(s["fudge_factor"]),
+                float(s["vmax_ankle"] if j.name in ANKLE_JOINTS else s["vmax"]),
             )
         self._joints = [
             (self._index[j.parent], self._index[j.child], j.origin, j.axis) for j in joints

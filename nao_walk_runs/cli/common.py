@@ -346,7 +346,7 @@ def load_trained_policy(folder: Path) -> tuple[dict[str, Any], Any]:
 
 
 def engine_arg(p: argparse.ArgumentParser, what: str) -> None:
-    """Add ``--engine {pybullet,mujoco}``: an env keyword (default: the env's, pybullet).
+    """Add ``--engine {pybullet,mujoco,ode}``: an env keyword (default: the env's, pybullet).
 
     :param p: the subcommand's parser.
     :param what: what the engine runs, for the help.
@@ -358,7 +358,8 @@ def engine_arg(p: argparse.ArgumentParser, what: str) -> None:
         choices=tuple(ENGINES),
         default=None,
         help=f"physics engine {what} (default: the recorded one, else {DEFAULT_ENGINE}; "
-        "mujoco: pip install 'nao-walk[mujoco]')",
+        "mujoco: pip install 'nao-walk[mujoco]'; ode, SimSpark's physics: "
+        "apt-get install libode-dev before installing nao-walk)",
     )
 
 
