@@ -16,7 +16,10 @@ repeats, in this thread's CPU time, so another busy process does not skew the
 ratios, and in wall time), and between the engines the ratio of whole trials
 per second and of raw physics.
 
-    python benchmarks/bench_env.py --engine both --repeats 5
+    python benchmarks/bench_env.py --engine all --repeats 5
+
+``--engine all``: the three engines (``both``: PyBullet and MuJoCo); the
+ratios between engines are each engine's against PyBullet's, per core (CPU time).
 """
 
 from __future__ import annotations
@@ -123,14 +126,16 @@ def _print_engine(b: EngineBench, r: dict[str, float]) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description="walking trial cost vs raw physics, per engine")
-    ap.add_argument("--engine", choices=[*ENGINES, "both"], default="both")
+    ap.add_argument("--engine", choices=[*ENGINES, "both", "all"], default="all")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--trial-seconds", type=float, default=10.0)
     ap.add_argument("--gait", default="default", help="a gait name of nao_walk_env.GAITS")
     ap.add_argument("--version", choices=["v0", "v1"], default="v1", help="v0: self-collision")
     args = ap.parse_args()
-    engines = list(ENGINES) if args.engine == "both" else [args.engine]
+    engines = {"both": ["pybullet", "mujoco"], "all": list(ENGINES)}.get(args.engine, [args.engine])
+    if args.version == "v0":  # ODE is SimSpark's physics: no self-collision, no v0
+        engines = [e for e in engines if e != "ode"]
     action = np.asarray(nao_walk_env.GAITS[args.gait], dtype=np.float32)
     kw = {"trial_seconds": args.trial_seconds}
     benches = [EngineBench(e, kw, action, args.version) for e in engines]
@@ -143,12 +148,15 @@ def main() -> None:
     )
     for b, r in zip(benches, results, strict=True):
         _print_engine(b, r)
-    if len(benches) == 2:
-        (pb, mj) = results
-        print("\npybullet / mujoco, cpu:")
-        print(f"  whole trials per second x{pb['env_cpu'] / mj['env_cpu']:.1f}")
-        print(f"  raw physics x{pb['step_cpu'] / mj['step_cpu']:.1f}")
-        print(f"  residual env steps per second x{pb['res_cpu'] / mj['res_cpu']:.1f}")
+    by = dict(zip(engines, results, strict=True))
+    pb = by.get("pybullet")
+    for engine, r in by.items():
+        if pb is None or engine == "pybullet":
+            continue
+        print(f"\npybullet / {engine}, cpu (how many times faster {engine} is):")
+        print(f"  whole trials per second x{pb['env_cpu'] / r['env_cpu']:.2f}")
+        print(f"  raw physics x{pb['step_cpu'] / r['step_cpu']:.2f}")
+        print(f"  residual env steps per second x{pb['res_cpu'] / r['res_cpu']:.2f}")
     for b in benches:
         b.close()
 
