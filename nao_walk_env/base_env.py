@@ -32,6 +32,7 @@ from nao_walk_env.config import (
 )
 from nao_walk_env.controller import CPGController
 from nao_walk_env.sim import make_sim
+from nao_walk_env.sim.base import MODEL_STEMS
 from nao_walk_env.trial import Trial
 
 
@@ -148,6 +149,7 @@ class NaoWalkBase(gym.Env):
             flat_resets=self.rough_fraction < 1.0,
             self_collision=self.self_collision,
             gui=self.render_mode == "human",
+            model=MODEL_STEMS[self.foot],
         )
         self.trial = Trial(
             self.sim,

@@ -489,6 +489,14 @@ _PHYSICS = (
         "foot-ground friction; None: the engine's (1.0; ``ode``: infinite)",
         positive_or_none,
     ),
+    Spec(
+        "foot",
+        "str",
+        "2012",
+        "",
+        '``"2012"``: today\'s 2 cm foot; ``"2008"``: the paper\'s era\'s 3 cm',
+        one_of("2012", "2008"),
+    ),
 )
 
 _RANGE = "(float, float) or None"

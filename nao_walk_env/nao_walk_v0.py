@@ -65,6 +65,7 @@ Every keyword, with the controller's (:class:`~nao_walk_env.config.ControllerCon
 | ``solver_iterations`` | 50 | 1 | constraint solver iterations (MuJoCo: Newton's cap) |
 | ``torque_limit`` | 10.0 | N m | maximal motor torque of every joint |
 | ``friction`` | None | 1 | foot-ground friction; None: the engine's (1.0; ``ode``: infinite) |
+| ``foot`` | "2012" | | ``"2012"``: today's 2 cm foot; ``"2008"``: the paper's era's 3 cm |
 | ``stride_update`` | True | | eq. (7) on (the paper's first ablation) |
 | ``touch_feedback`` | True | | eq. (2) touch reset on (the second ablation) |
 | ``stance_profile`` | "cosine" | | ``"cosine"``: eq. (3); ``"linear"``: even support speed (*) |

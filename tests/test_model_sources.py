@@ -372,7 +372,8 @@ def test_velocity_actuators(mj: mujoco.MjModel) -> None:
 
 def test_generator_reproduces_both_files(tmp_path: Path) -> None:
     load_generator().main(tmp_path)
-    for committed in (URDF, MJCF):
+    eras = (URDF, MJCF, URDF.with_name("nao_2008.urdf"), MJCF.with_name("nao_2008.xml"))
+    for committed in eras:
         written = (tmp_path / committed.name).read_bytes()
         assert written == committed.read_bytes(), (
             f"rerun python urdf/generate_nao_urdf.py ({committed.name})"

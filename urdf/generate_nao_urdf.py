@@ -42,6 +42,17 @@ import numpy as np
 
 URDF_PATH = Path(__file__).with_name("nao.urdf")
 MJCF_PATH = Path(__file__).with_name("nao.xml")
+#: The foot box (size, centre from the ankle; server frame, m) by era: rcssserver3d
+#: 0.6.6 (May 2012, commit f3e8d289 of naoleg.rsg) made it 2 cm high at -0.04; before,
+#: the paper's era, 3 cm at -0.035. The sole is 0.05 m below the ankle in both; the
+#: ankle-roll anchor (0, -0.03, 0.035 from the foot centre) was not changed, so today
+#: the roll axis sits 5 mm below the pitch axis and in 2008 on it.
+FEET_BY_ERA = {
+    "2012": ((0.08, 0.16, 0.02), (0, 0.03, -0.04)),
+    "2008": ((0.08, 0.16, 0.03), (0, 0.03, -0.035)),
+}
+#: The model files of each era: stem of the .urdf and .xml.
+MODEL_STEMS = {"2012": "nao", "2008": "nao_2008"}
 
 # The server's effector speed limit, 351.77 deg/s, for every joint.
 VELOCITY_LIMIT = 6.1395
@@ -144,8 +155,9 @@ def arm_tables(side: str) -> tuple[list[Body], list[Joint]]:
     return bodies, joints
 
 
-def leg_tables(side: str) -> tuple[list[Body], list[Joint]]:
-    """One leg (naoleg.rsg); ``side`` is "l" or "r"."""
+def leg_tables(side: str, foot: str = "2012") -> tuple[list[Body], list[Joint]]:
+    """One leg (naoleg.rsg); ``side`` is "l" or "r", ``foot`` a key of :data:`FEET_BY_ERA`."""
+    foot_size, foot_at = FEET_BY_ERA[foot]
     lr = 1 if side == "r" else -1
     right = side == "r"
     s = side
@@ -157,7 +169,7 @@ def leg_tables(side: str) -> tuple[list[Body], list[Joint]]:
             f"{s}_shank", f"{s}_thigh", "box", (0.08, 0.07, 0.11), 0.225, (0, 0.005, -0.125), True
         ),
         Body(f"{s}_ankle", f"{s}_shank", "sphere", (0.01,), 0.125, (0, -0.01, -0.055), False),
-        Body(f"{s}_foot", f"{s}_ankle", "box", (0.08, 0.16, 0.02), 0.200, (0, 0.03, -0.04), True),
+        Body(f"{s}_foot", f"{s}_ankle", "box", foot_size, 0.200, foot_at, True),
     ]
     joints = [
         Joint(f"{s}lj1", "torso", f"{s}_hip1", (-0.7071, 0, lr * 0.7071), (0, 0, 0), (-90, 1)),
@@ -184,11 +196,12 @@ def leg_tables(side: str) -> tuple[list[Body], list[Joint]]:
     return bodies, joints
 
 
-def robot_tables() -> tuple[list[Body], list[Joint]]:
-    """All bodies and joints, joints in the server's perceptor order."""
+def robot_tables(foot: str = "2012") -> tuple[list[Body], list[Joint]]:
+    """All bodies and joints, joints in the server's perceptor order (``foot``: the era)."""
     bodies: list[Body] = []
     joints: list[Joint] = []
-    for b, j in (head_tables(), arm_tables("l"), arm_tables("r"), leg_tables("l"), leg_tables("r")):
+    legs = (leg_tables("l", foot), leg_tables("r", foot))
+    for b, j in (head_tables(), arm_tables("l"), arm_tables("r"), *legs):
         bodies += b
         joints += j
     return bodies, joints
@@ -370,9 +383,9 @@ class Layout(NamedTuple):
         return to_urdf(self.frame[joint.child] - self.frame[joint.parent])
 
 
-def layout() -> Layout:
+def layout(foot: str = "2012") -> Layout:
     """Body centres and link frames from the tables (the one place they are computed)."""
-    bodies, joints = robot_tables()
+    bodies, joints = robot_tables(foot)
 
     # Body centres in the server frame: child centre = parent centre + offset.
     centre: dict[str, np.ndarray] = {}
@@ -399,9 +412,9 @@ def joint_limits(joint: Joint) -> tuple[float, float]:
     return lo, hi
 
 
-def build_urdf() -> str:
-    """The URDF text, deterministic."""
-    lay = layout()
+def build_urdf(foot: str = "2012") -> str:
+    """The URDF text, deterministic (``foot``: the era of :data:`FEET_BY_ERA`)."""
+    lay = layout(foot)
     bodies, joints = lay.bodies, lay.joints
     by_name = {b.name: b for b in bodies}
 
@@ -530,9 +543,9 @@ MJCF_HEADER = """\
 """
 
 
-def build_mjcf() -> str:
-    """The MJCF text, deterministic."""
-    lay = layout()
+def build_mjcf(foot: str = "2012") -> str:
+    """The MJCF text, deterministic (``foot``: the era of :data:`FEET_BY_ERA`)."""
+    lay = layout(foot)
     bodies, joints = lay.bodies, lay.joints
     joint_to = {j.child: j for j in joints}
     children: dict[str, list[Body]] = {b.name: [] for b in bodies}
@@ -610,13 +623,18 @@ def build_mjcf() -> str:
 
 
 def main(out_dir: Path | str | None = None) -> None:
-    """Write ``nao.urdf`` and ``nao.xml`` into ``out_dir`` (default: next to this script)."""
-    urdf_path = URDF_PATH if out_dir is None else Path(out_dir) / URDF_PATH.name
-    mjcf_path = MJCF_PATH if out_dir is None else Path(out_dir) / MJCF_PATH.name
-    urdf_path.write_text(build_urdf(), encoding="utf-8")
-    mjcf_path.write_text(build_mjcf(), encoding="utf-8")
-    bodies, _ = robot_tables()
-    print(f"wrote {urdf_path} and {mjcf_path} (total mass {sum(b.mass for b in bodies):.4f} kg)")
+    """Write each era's ``.urdf`` and ``.xml`` (``nao``, ``nao_2008``) into ``out_dir``.
+
+    Default: next to this script.
+    """
+    folder = URDF_PATH.parent if out_dir is None else Path(out_dir)
+    for foot, stem in MODEL_STEMS.items():
+        urdf_path, mjcf_path = folder / f"{stem}.urdf", folder / f"{stem}.xml"
+        urdf_path.write_text(build_urdf(foot), encoding="utf-8")
+        mjcf_path.write_text(build_mjcf(foot), encoding="utf-8")
+        bodies, _ = robot_tables(foot)
+        mass = sum(b.mass for b in bodies)
+        print(f"wrote {urdf_path} and {mjcf_path} (total mass {mass:.4f} kg)")
 
 
 if __name__ == "__main__":

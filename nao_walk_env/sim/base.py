@@ -25,6 +25,10 @@ GRAVITY = 9.81
 #: project do not state one; 10 N m is the order of the real Nao's leg
 #: actuators at the joint and held the crude reference gait at 5-20 N m.
 DEFAULT_TORQUE_LIMIT = 10.0
+#: The robot's model files (stem of ``.urdf`` and ``.xml``) by foot era: ``"2012"``,
+#: today's 2 cm foot (rcssserver3d 0.6.6 on); ``"2008"``, the paper's era's 3 cm foot
+#: (``urdf/generate_nao_urdf.py``, ``FEET_BY_ERA``).
+MODEL_STEMS = {"2012": "nao", "2008": "nao_2008"}
 #: Hip height (m) of the standing pose a trial starts from.
 START_HIP_HEIGHT = 0.25
 #: Torso centre above the hip-pitch axis (m) at the stance pose.

@@ -88,6 +88,7 @@ class MuJoCoSim(Simulation):
     :param motor_kv: the velocity actuators' gain (N m s/rad); None: ``nao.xml``'s.
     :param armature: the hinge joints' armature (kg m^2); None: ``nao.xml``'s.
         (Both for measuring the motor model, ``experiments/motor_model.py``.)
+    :param model: the model file's stem (:data:`~nao_walk_env.sim.base.MODEL_STEMS`).
     """
 
     engine = "mujoco"
@@ -107,6 +108,7 @@ class MuJoCoSim(Simulation):
         gui: bool = False,
         motor_kv: float | None = None,
         armature: float | None = None,
+        model: str = "nao",
     ) -> None:
         self.time_step = float(time_step)
         self.substeps = int(substeps)
@@ -119,7 +121,8 @@ class MuJoCoSim(Simulation):
         self._viewer = None
         self._push: tuple[float, float, float] | None = None
         self._diverged = False
-        spec = mujoco.MjSpec.from_file(str(model_path("nao.xml")))
+        self.model = model
+        spec = mujoco.MjSpec.from_file(str(model_path(f"{model}.xml")))
         spec.option.timestep = self.time_step
         spec.option.iterations = int(solver_iterations)
         spec.option.gravity = [0.0, 0.0, -GRAVITY]

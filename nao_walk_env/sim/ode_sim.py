@@ -217,8 +217,8 @@ class OdeSim(Simulation):
     :param gui: not available on this engine (ValueError if True).
     :param command_delay: cycles between a command and the step it drives (SimSpark: 1).
     :param settings: overrides of :data:`SIMSPARK` (for calibration studies).
-    :param model: the URDF file of the robot (``nao.urdf``, or ``nao_2008.urdf``,
-        the paper's era's 3 cm foot).
+    :param model: the model file's stem (:data:`~nao_walk_env.sim.base.MODEL_STEMS`:
+        ``nao``, or ``nao_2008``, the paper's era's 3 cm foot).
     """
 
     engine = "ode"
@@ -238,7 +238,7 @@ class OdeSim(Simulation):
         gui: bool = False,
         command_delay: int | None = None,
         settings: dict | None = None,
-        model: str = "nao.urdf",
+        model: str = "nao",
     ) -> None:
         if gui:
             raise ValueError("engine='ode' has no viewer: use render_mode='rgb_array'")
@@ -274,7 +274,7 @@ class OdeSim(Simulation):
         self._terrain = (terrain, float(terrain_amplitude), terrain_seed, bool(flat_resets))
         self._mirror = None
         self._flat = False
-        self._build_robot(str(model_path(model)))
+        self._build_robot(str(model_path(f"{model}.urdf")))
         self._build_grounds(*self._terrain)
         self.set_torque_limit(torque_limit)
         self.set_friction(friction)
@@ -518,6 +518,7 @@ class OdeSim(Simulation):
                 terrain_seed=seed,
                 flat_resets=flat,
                 self_collision=False,
+                model=self.model,
             )
         return self._mirror
 

@@ -73,6 +73,7 @@ class PyBulletSim(Simulation):
     :param self_collision: collide the robot's own bodies (but ancestor pairs);
         SimSpark does not (``docs/reference/self_collision.md``).
     :param gui: open the PyBullet GUI instead of ``DIRECT``.
+    :param model: the model file's stem (:data:`~nao_walk_env.sim.base.MODEL_STEMS`).
     """
 
     engine = "pybullet"
@@ -90,6 +91,7 @@ class PyBulletSim(Simulation):
         flat_resets: bool = False,
         self_collision: bool = True,
         gui: bool = False,
+        model: str = "nao",
     ) -> None:
         self.time_step = float(time_step)
         self.substeps = int(substeps)
@@ -123,7 +125,8 @@ class PyBulletSim(Simulation):
         if self_collision:
             flags |= p.URDF_USE_SELF_COLLISION | p.URDF_USE_SELF_COLLISION_EXCLUDE_ALL_PARENTS
         self.self_collision = bool(self_collision)
-        path = str(model_path("nao.urdf"))
+        self.model = model
+        path = str(model_path(f"{model}.urdf"))
         self.robot = p.loadURDF(path, [0, 0, 0.5], flags=flags, physicsClientId=c)
         self._index_joints()
         self.set_torque_limit(torque_limit)
