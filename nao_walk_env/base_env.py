@@ -150,6 +150,7 @@ class NaoWalkBase(gym.Env):
             self_collision=self.self_collision,
             gui=self.render_mode == "human",
             model=MODEL_STEMS[self.foot],
+            settings=self.engine_settings,
         )
         self.trial = Trial(
             self.sim,

@@ -133,6 +133,15 @@ def positive_or_none(name: str, value: Any) -> float | None:
     return None if value is None else positive(name, value)
 
 
+def settings_or_none(name: str, value: Any) -> dict[str, Any] | None:
+    """None or a dict of str keys (an engine binding checks the keys and values)."""
+    if value is None:
+        return None
+    if not isinstance(value, Mapping) or not all(isinstance(k, str) for k in value):
+        raise _bad(name, "None or a dict of settings by name", value)
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in value.items()}
+
+
 def int_or_none(name: str, value: Any) -> int | None:
     """None or an int."""
     if value is not None and not _is_int(value):
@@ -488,6 +497,14 @@ _PHYSICS = (
         "1",
         "foot-ground friction; None: the engine's (1.0; ``ode``: infinite)",
         positive_or_none,
+    ),
+    Spec(
+        "engine_settings",
+        "dict or None",
+        None,
+        "",
+        "the engine's calibration settings (its binding's ``SETTINGS``)",
+        settings_or_none,
     ),
     Spec(
         "foot",

@@ -113,6 +113,7 @@ This env's own keywords first, then ``NaoWalk-v0``'s:
 | ``solver_iterations`` | 50 | 1 | constraint solver iterations (MuJoCo: Newton's cap) |
 | ``torque_limit`` | 10.0 | N m | maximal motor torque of every joint |
 | ``friction`` | None | 1 | foot-ground friction; None: the engine's (1.0; ``ode``: infinite) |
+| ``engine_settings`` | None | | the engine's calibration settings (its binding's ``SETTINGS``) |
 | ``foot`` | "2012" | | ``"2012"``: today's 2 cm foot; ``"2008"``: the paper's era's 3 cm |
 | ``stride_update`` | True | | eq. (7) on (the paper's first ablation) |
 | ``touch_feedback`` | True | | eq. (2) touch reset on (the second ablation) |
@@ -146,10 +147,10 @@ This env's own keywords first, then ``NaoWalk-v0``'s:
 
 Types where the default is None: ``preset``: str or None;
 ``physics_substeps``: int or None; ``friction``: float or None;
-``reflex_landing_window``: (float, float) or None; ``terrain_seed``: int or
-None; ``randomize_friction``: (float, float) or None; ``randomize_torque``:
-(float, float) or None; ``randomize_mass``: (float, float) or None;
-``render_mode``: str or None.
+``engine_settings``: dict or None; ``reflex_landing_window``: (float, float)
+or None; ``terrain_seed``: int or None; ``randomize_friction``: (float, float)
+or None; ``randomize_torque``: (float, float) or None; ``randomize_mass``:
+(float, float) or None; ``render_mode``: str or None.
 
 (*) Controller extensions beyond the paper, off by default (then the paper's
 controller, bit for bit): :mod:`nao_walk_env.stance_profile`,

@@ -119,6 +119,19 @@ def n_field_floors() -> int:
     return nx * ny
 
 
+def merge_settings(defaults: dict, given: dict | None, engine: str) -> dict:
+    """A binding's calibration settings: its defaults with ``given`` laid over them.
+
+    :raises ValueError: a key the binding does not know (the message names its keys).
+    """
+    unknown = sorted(set(given or ()) - set(defaults))
+    if unknown:
+        raise ValueError(
+            f"unknown {engine} settings {unknown}: expected some of {sorted(defaults)}"
+        )
+    return {**defaults, **(given or {})}
+
+
 def torso_axes(orn: tuple[float, float, float, float]) -> tuple[tuple, tuple]:
     """Torso x axis (forward) and z axis (up) in the world from a quaternion (x, y, z, w)."""
     x, y, z, w = orn

@@ -56,6 +56,7 @@ from nao_walk_env.sim.base import (  # noqa: E402
     field_heights,
     fixed_heights,
     floor_offset,
+    merge_settings,
     model_path,
     n_field_floors,
 )
@@ -67,6 +68,11 @@ _AWAY = (1000.0, 1000.0, -10.0)
 _BELOW = (0.0, 0.0, -10.0)
 #: Depth (m) of a height field's solid base below its lowest point.
 _HFIELD_BASE = 0.05
+#: Calibration settings (``settings=``; off by default, the engine as tuned before):
+#: every geom's contact ``solref`` (time constant s, damping ratio) and ``solimp``
+#: (dmin, dmax, width m), the velocity actuators' ``motor_kv`` (N m s/rad) and the
+#: command delay in cycles (SimSpark: 1).
+SETTINGS: dict = {"solref": None, "solimp": None, "motor_kv": None, "command_delay": 0}
 #: Offscreen frame buffer (px): the largest frame :meth:`MuJoCoSim.frame` renders.
 _OFFSCREEN = (1280, 1024)
 
@@ -89,6 +95,7 @@ class MuJoCoSim(Simulation):
     :param armature: the hinge joints' armature (kg m^2); None: ``nao.xml``'s.
         (Both for measuring the motor model, ``experiments/motor_model.py``.)
     :param model: the model file's stem (:data:`~nao_walk_env.sim.base.MODEL_STEMS`).
+    :param settings: calibration settings, keys of :data:`SETTINGS` (None: none).
     """
 
     engine = "mujoco"
@@ -109,7 +116,13 @@ class MuJoCoSim(Simulation):
         motor_kv: float | None = None,
         armature: float | None = None,
         model: str = "nao",
+        settings: dict | None = None,
     ) -> None:
+        self.settings = merge_settings(SETTINGS, settings, "mujoco")
+        self._delay = int(self.settings["command_delay"])
+        self._queued: np.ndarray | None = None
+        if self.settings["motor_kv"] is not None:
+            motor_kv = float(self.settings["motor_kv"])
         self.time_step = float(time_step)
         self.substeps = int(substeps)
         self.self_collision = bool(self_collision)
@@ -135,6 +148,10 @@ class MuJoCoSim(Simulation):
             m.actuator_biasprm[:, 2] = -motor_kv
         if armature is not None:
             m.dof_armature[6:] = armature
+        if self.settings["solref"] is not None:
+            m.geom_solref[:] = self.settings["solref"]
+        if self.settings["solimp"] is not None:
+            m.geom_solimp[:, :3] = self.settings["solimp"]
         self.d = mujoco.MjData(m)
         self._index(m)
         self.set_torque_limit(torque_limit)
@@ -358,6 +375,7 @@ class MuJoCoSim(Simulation):
         m, d = self.m, self.d
         # the saved state holds the grounds' places too (mocap bodies)
         mujoco.mj_setState(m, d, self.start_state, mujoco.mjtState.mjSTATE_INTEGRATION)
+        self._queued = None
         if self.n_floors:
             self.floor = 0
         self._push = None
@@ -428,7 +446,15 @@ class MuJoCoSim(Simulation):
         return tuple(qp[0:3].tolist()), (x, y, z, w), tuple(qv[0:3].tolist()), ang
 
     def command(self, velocity: np.ndarray | list[float]) -> None:
-        """Send all joint angular velocity commands (rad/s): the actuators' controls."""
+        """Send all joint angular velocity commands (rad/s): the actuators' controls.
+
+        With ``command_delay=1`` the controls set now are the last cycle's command
+        (zero after a restore), as SimSpark applies a command one cycle after it was sent.
+        """
+        if self._delay:
+            now = np.zeros(len(velocity)) if self._queued is None else self._queued
+            self._queued = np.array(velocity, dtype=float)
+            velocity = now
         self.d.ctrl[:] = velocity
 
     def push(self, force: tuple[float, float, float]) -> None:

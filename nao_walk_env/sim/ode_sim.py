@@ -54,6 +54,7 @@ from nao_walk_env.sim.base import (
     field_heights,
     fixed_heights,
     floor_offset,
+    merge_settings,
     model_path,
     n_field_floors,
 )
@@ -247,11 +248,7 @@ class OdeSim(Simulation):
                 "engine='ode' is SimSpark's physics, which collides none of a robot's own "
                 "bodies: use NaoWalk-v1 (self_collision=False)"
             )
-        s = dict(SIMSPARK)
-        unknown = set(settings or ()) - set(s)
-        if unknown:
-            raise ValueError(f"unknown ODE settings {sorted(unknown)}: expected {sorted(s)}")
-        s.update(settings or {})
+        s = merge_settings(SIMSPARK, settings, "ode")
         if command_delay is not None:
             s["command_delay"] = int(command_delay)
         self.settings = s

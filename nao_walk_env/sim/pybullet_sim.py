@@ -44,6 +44,7 @@ from nao_walk_env.sim.base import (
     field_heights,
     fixed_heights,
     floor_offset,
+    merge_settings,
     model_path,
     n_field_floors,
 )
@@ -52,6 +53,17 @@ from nao_walk_env.sim.base import (
 _AWAY = [1000.0, 1000.0, -10.0]
 #: Where the flat resets' plane is parked (m): an infinite plane, below everything.
 _BELOW = [0.0, 0.0, -10.0]
+#: Calibration settings (``settings=``; off by default, the engine as tuned before):
+#: contact stiffness (N/m) and damping (N s/m) on every robot link and ground, which
+#: Bullet turns into ERP/CFM with ODE's formulas (2e5 and 6e3 give SimSpark's soft ERP
+#: 0.4 and CFM 1e-4 at 20 ms); the constraint solver (``"si"``, Bullet's sequential
+#: impulses, or ``"dantzig"``, ODE's LCP); the command delay in cycles (SimSpark: 1).
+SETTINGS: dict = {
+    "contact_stiffness": None,
+    "contact_damping": None,
+    "solver": "si",
+    "command_delay": 0,
+}
 
 
 class PyBulletSim(Simulation):
@@ -74,6 +86,7 @@ class PyBulletSim(Simulation):
         SimSpark does not (``docs/reference/self_collision.md``).
     :param gui: open the PyBullet GUI instead of ``DIRECT``.
     :param model: the model file's stem (:data:`~nao_walk_env.sim.base.MODEL_STEMS`).
+    :param settings: calibration settings, keys of :data:`SETTINGS` (None: none).
     """
 
     engine = "pybullet"
@@ -92,7 +105,11 @@ class PyBulletSim(Simulation):
         self_collision: bool = True,
         gui: bool = False,
         model: str = "nao",
+        settings: dict | None = None,
     ) -> None:
+        self.settings = merge_settings(SETTINGS, settings, "pybullet")
+        self._delay = int(self.settings["command_delay"])
+        self._queued: list[float] | None = None
         self.time_step = float(time_step)
         self.substeps = int(substeps)
         kernel = cycle_kernel.KERNEL  # the per-cycle loops compiled, if built
@@ -108,6 +125,10 @@ class PyBulletSim(Simulation):
             deterministicOverlappingPairs=1,
             physicsClientId=c,
         )
+        if self.settings["solver"] == "dantzig":
+            p.setPhysicsEngineParameter(
+                constraintSolverType=p.CONSTRAINT_SOLVER_LCP_DANTZIG, physicsClientId=c
+            )
         p.setGravity(0, 0, -GRAVITY, physicsClientId=c)
         self.ground_z = 0.0
         self.n_floors = 0  # per-reset floors (terrain_seed=None): how many offsets
@@ -137,6 +158,7 @@ class PyBulletSim(Simulation):
             self.nominal_mass.append(dyn[0])
             self.nominal_inertia.append(dyn[2])
         self.set_friction(friction)
+        self._set_contact()
         # replace the braking default motors; the env commands every cycle
         self.command(np.zeros(len(JOINT_NAMES)))
         self.start_state = self._settle()
@@ -275,6 +297,23 @@ class PyBulletSim(Simulation):
         for link in range(-1, p.getNumJoints(self.robot, physicsClientId=c)):
             p.changeDynamics(self.robot, link, lateralFriction=float(friction), physicsClientId=c)
 
+    def _set_contact(self) -> None:
+        """The calibration's contact stiffness and damping on every link and ground."""
+        k, d = self.settings["contact_stiffness"], self.settings["contact_damping"]
+        if k is None and d is None:
+            return
+        if k is None or d is None:
+            raise ValueError("contact_stiffness and contact_damping go together")
+        c = self.cid
+        bodies = [(g, -1) for g in self.grounds]
+        bodies += [
+            (self.robot, link) for link in range(-1, p.getNumJoints(self.robot, physicsClientId=c))
+        ]
+        for body, link in bodies:
+            p.changeDynamics(
+                body, link, contactStiffness=float(k), contactDamping=float(d), physicsClientId=c
+            )
+
     def set_mass_scale(self, scale: np.ndarray | None) -> None:
         """Scale every body's mass and inertia by ``scale[link + 1]`` (None: nominal)."""
         c = self.cid
@@ -312,6 +351,7 @@ class PyBulletSim(Simulation):
         It also puts a per-reset field back to floor 0: call :meth:`set_floor` after.
         """
         p.restoreState(self.start_state, physicsClientId=self.cid)
+        self._queued = None
         if self.n_floors:
             self.floor = 0
 
@@ -369,12 +409,19 @@ class PyBulletSim(Simulation):
         return pos, orn, lin, ang
 
     def command(self, velocity: np.ndarray | list[float]) -> None:
-        """Send all joint angular velocity commands (rad/s), one batched call."""
+        """Send all joint angular velocity commands (rad/s), one batched call.
+
+        With ``command_delay=1`` the command sent now is the last cycle's (zero after
+        a restore), as SimSpark applies a command one cycle after it was sent.
+        """
+        velocity = velocity if type(velocity) is list else velocity.tolist()
+        if self._delay:
+            velocity, self._queued = self._queued or [0.0] * len(velocity), velocity
         p.setJointMotorControlArray(
             self.robot,
             self.joint_ids,
             p.VELOCITY_CONTROL,
-            targetVelocities=velocity if type(velocity) is list else velocity.tolist(),
+            targetVelocities=velocity,
             forces=self._torque_list,
             physicsClientId=self.cid,
         )
