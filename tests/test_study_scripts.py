@@ -227,3 +227,117 @@ def test_runtime_pairs_take_the_longer_runs_at_the_shorter_budget(tmp_path):
     assert row[1:4] == ["2", "3,000", "1 / 1"]
     # held-out at 3,000: seed 0 holds for the remedy only; fresh: both seeds remedy only
     assert row[6] == "1 / 0" and row[8] == "2 / 0"
+
+
+three = _load("three_engines")
+
+
+def _trial(distance: float, fell: bool) -> dict:
+    return {"distance": distance, "fell": fell}
+
+
+def _gait(i: int, pb: float, mj: float, ode: float, fell: tuple = (False,) * 3) -> dict:
+    return {"id": i, "source": "uniform", "seeds": [1000 + 2 * i, 1001 + 2 * i]} | {
+        e: [_trial(d, f), _trial(d, f)]
+        for e, d, f in zip(three.ENGINES, (pb, mj, ode), fell, strict=True)
+    }
+
+
+def test_fell_confusion_of_a_pair_counts_trials_and_gives_the_wilson_interval():
+    recs = [_gait(0, 1, 1, 1, (True, False, True)), _gait(1, 1, 1, 1), _gait(2, 1, 1, 1,
+            (False, True, True))]  # fmt: skip
+    c = three.confusion(recs, "pybullet", "ode")
+    assert (c["neither"], c["pybullet_only"], c["ode_only"], c["both"]) == (2, 0, 2, 2)
+    assert c["trials"] == 6 and c["agreement"] == pytest.approx(4 / 6, abs=1e-4)
+    lo, hi = c["wilson95"]
+    assert lo < 4 / 6 < hi and (lo, hi) == pytest.approx(
+        [round(v, 4) for v in study.wilson_interval(4, 6)]
+    )
+    assert three.confusion(recs, "pybullet", "mujoco")["mujoco_only"] == 2
+
+
+def test_operating_range_takes_a_gait_over_3_m_on_any_engine():
+    recs = [_gait(0, 3.5, 1, 1), _gait(1, 1, 1, 3.01), _gait(2, 3.0, 3.0, 3.0)]
+    assert [r["id"] for r in three.operating(recs)] == [0, 1]
+
+
+def test_gait_stats_rank_each_pair_with_a_seeded_interval():
+    # ODE ranks like PyBullet; MuJoCo reverses the ranking above 3 m
+    recs = [_gait(i, 0.5 * i, 0.5 * i if i < 7 else 10 - 0.5 * i, 0.5 * i - 0.1)
+            for i in range(12)]  # fmt: skip
+    s = three.gait_stats(recs, resamples=100)
+    assert s["gaits"] == 12 and s["operating_gaits"] == 5  # 3.5 .. 5.5 m
+    assert s["all"]["pybullet-ode"]["spearman_rho"] == pytest.approx(1.0)
+    assert s["operating_range"]["pybullet-mujoco"]["spearman_rho"] == pytest.approx(-1.0)
+    assert s["operating_range"]["pybullet-ode"]["n"] == 5
+    again = three.gait_stats(recs, resamples=100)
+    assert again["all"]["pybullet-mujoco"] == s["all"]["pybullet-mujoco"]  # seeded bootstrap
+    assert s["distance_diff"]["ode-pybullet"]["median_m"] == pytest.approx(-0.1)
+    md = "\n".join(three.gaits_md({"stats": s}))
+    assert "| PyBullet - ODE | 1.000" in md and "| **MuJoCo fell** | 0 | 0 |" in md
+
+
+def test_the_study_entries_keep_their_variant_and_the_searches_the_study_command():
+    assert three.variant_kwargs("paper-es neither") == {
+        "stride_update": False,
+        "touch_feedback": False,
+    }
+    assert three.variant_kwargs("cma (random start) K=4") == {}
+    argv = three.search_argv("ode", 10, Path("x"), 1)
+    assert argv[argv.index("--engine") + 1] == "ode" and argv[argv.index("--seeds") + 1] == "10"
+    study_argv = study.COMMANDS["study20-uniform"].split()
+    for flag in ("--budget", "--holdout", "--holdout-every", "--env-id"):
+        assert argv[argv.index(flag) + 1] == study_argv[study_argv.index(flag) + 1]
+
+
+def _summary(success: float, distance: float) -> dict:
+    return {"success_rate": success, "distance_mean_m": distance}
+
+
+def test_answer_table_and_transfer_matrix_count_runs_that_hold(tmp_path):
+    rows = [{"entry": "x", "seed": s, "judged_mujoco": _summary(1.0, 4.0),
+             "judged_pybullet": _summary(0.5, 4.0)} for s in range(3)]  # fmt: skip
+    ans = {"entries": {"x": {"env_kwargs": {}, "runs": [
+        {"seed": 0, "judged_ode": _summary(1.0, 3.5)},
+        {"seed": 1, "judged_ode": _summary(0.9, 3.5)},
+        {"seed": 2, "judged_ode": _summary(1.0, 2.0)}]}}}  # fmt: skip
+    (row,) = three.answer_table(rows, ans)
+    assert row["ode_holds"][:2] == [1, 3] and row["mujoco_holds"][:2] == [3, 3]
+    assert row["pybullet_holds"][:2] == [0, 3] and row["ode_distance"][0] == pytest.approx(3.5)
+    assert three.answers_md([row])[2].startswith("| x | 3 | 1.00 [0.95, 1.00] | 3.50 [2.75")
+    runs = [{"search_engine": "ode", "run_seed": s, "judged": {
+        "pybullet": _summary(1.0, 3.0 + s), "mujoco": _summary(0.0, 1.0), "ode": _summary(1, 4)}}
+        for s in range(2)]  # fmt: skip
+    m = three.transfer_matrix(runs)
+    assert list(m) == ["ode"] and m["ode"]["pybullet"]["holds"][:2] == [2, 2]
+    assert m["ode"]["pybullet"]["distance_median_m"] == pytest.approx(3.5)
+    assert three.matrix_md(m)[2].startswith("| **ODE** (2 runs) | 2/2 [0.34, 1.00]; 3.50 m")
+
+
+def test_the_ode_block_goes_after_the_study_figure_and_is_replaced_in_place(tmp_path):
+    readme = tmp_path / "README.md"
+    readme.write_text("# t\n\n| table |\n\n![distance](distance.png)\n\nrest\n")
+    three.put_ode_block(readme, three.ode_block([], "1/1"))
+    first = readme.read_text()
+    assert first.index("distance.png") < first.index("judged on ODE") < first.index("rest")
+    three.put_ode_block(readme, three.ode_block([], "2/2"))
+    text = readme.read_text()
+    assert text.count(three.ODE_TABLE[0]) == 1 and "2/2 entries" in text
+    assert text.replace("2/2", "1/1") == first
+
+
+def test_report_renders_every_part_and_names_what_is_missing(tmp_path):
+    recs = [_gait(i, 0.4 * i, 0.45 * i, 0.3 * i, (i % 3 == 0, i % 4 == 0, i % 2 == 0))
+            for i in range(10)]  # fmt: skip
+    gaits = {"design": {"uniform": 200}, "full_precision_gaits": "10/10",
+             "stats": three.gait_stats(recs, 50),
+             "per_gait": [{"id": r["id"], "ode": r["ode"]} for r in recs]}  # fmt: skip
+    three.ea.write_json(tmp_path / "gaits.json", gaits)
+    study_readme = tmp_path / "study.md"
+    study_readme.write_text("![distance](distance.png)\n")
+    three.main(["--out", str(tmp_path), "report", "--study-readme", str(study_readme)])
+    text = (tmp_path / "README.md").read_text()
+    assert "**Missing (not run yet): answers, transfer.**" in text
+    assert "- PyBullet vs ODE: Spearman rho of distance" in text and "three_engines.py" in text
+    assert (tmp_path / "agreement.png").stat().st_size > 1000
+    assert study_readme.read_text() == "![distance](distance.png)\n"  # no answers: untouched
