@@ -13,6 +13,7 @@ used (5000-5019), both feet. Writes ``docs/results/paper-foot/feet.json`` and
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
 from pathlib import Path
 
@@ -89,12 +90,18 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args()
     assert nao_walk_env  # registers the envs
+    path = args.out / "feet.json"
     results = {"seeds": args.seeds, "engines": {}}
-    for engine in args.engines:
-        results["engines"][engine] = {foot: walk(engine, foot, args.seeds) for foot in FEET}
-        print(engine, "done", flush=True)
+    if path.exists():  # resume: the engines already walked at this many seeds are kept
+        old = json.loads(path.read_text(encoding="utf-8"))
+        if old["seeds"] == args.seeds:
+            results = old
     args.out.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(args.out / "feet.json", results)
+    for engine in args.engines:
+        if engine not in results["engines"]:
+            results["engines"][engine] = {foot: walk(engine, foot, args.seeds) for foot in FEET}
+            atomic_write_json(path, results)
+        print(engine, "done", flush=True)
     (args.out / "README.md").write_text(report(results), encoding="utf-8")
 
 

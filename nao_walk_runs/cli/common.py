@@ -211,16 +211,20 @@ def _recorded_engine(best: dict[str, Any]) -> None:
         best["env_kwargs"] = {**kw, "engine": engine}
 
 
-def check_env(env_kwargs: dict[str, Any]) -> None:
-    """Build ``NaoWalk-v0`` once (:func:`nao_walk_runs.checks.check_env_kwargs`).
+def check_env(env_kwargs: dict[str, Any], env_id: str | None = None) -> None:
+    """Build the env once (:func:`nao_walk_runs.checks.check_env_kwargs`).
 
     :param env_kwargs: env keyword arguments.
+    :param env_id: the env they are for; None: ``NaoWalk-v0``, or ``NaoWalk-v1`` for
+        ``engine="ode"`` (SimSpark's physics has no self-collision, so no ``-v0``).
     :raises CliError: the env rejects them.
     """
     from ..checks import check_env_kwargs
 
+    if env_id is None:
+        env_id = "nao_walk_env:NaoWalk-v1" if env_kwargs.get("engine") == "ode" else None
     try:
-        check_env_kwargs(env_kwargs)
+        check_env_kwargs(env_kwargs, *([] if env_id is None else [env_id]))
     except RunError as exc:
         raise CliError(str(exc)) from exc
 

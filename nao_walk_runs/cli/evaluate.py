@@ -215,8 +215,8 @@ def _card_gaits(args: argparse.Namespace) -> list[tuple[str, np.ndarray, dict[st
         kw = controller_kwargs(own)
         if args.engine or own.get("engine"):
             kw["engine"] = args.engine or own["engine"]
-        check_env(kw)
         env_id = _one_step_env(args.env_id or best.get("env_id"))
+        check_env(kw, env_id)
         gaits.append((g, np.asarray(best["normalized"]), kw, env_id))
     return gaits
 

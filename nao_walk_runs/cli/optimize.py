@@ -68,7 +68,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
             )
         except (RegistryError, OptionsError, RunError, ImportError) as exc:
             raise CliError(str(exc)) from exc
-        check_env(env_kwargs)
+        check_env(env_kwargs, f"nao_walk_env:{args.env_id}")
         out = Path(
             args.out or f"runs/{args.optimizer}-seed{args.seed}-{time.strftime('%Y%m%d-%H%M%S')}"
         )
