@@ -30,8 +30,8 @@ import argparse
 import csv
 import math
 import os
-import shutil
 import select
+import shutil
 import signal
 import socket
 import struct
@@ -258,6 +258,7 @@ class MonitorClient:
         self.sock.setblocking(False)
         self._buf = bytearray()
         self.roots: list[_Node] = []
+        self._torso_chains: list[list[_Node]] = []
         self.messages = 0
 
     def poll(self, min_messages: int = 0, timeout: float = 0.1) -> int:
@@ -311,25 +312,35 @@ class MonitorClient:
         nodes = [e for e in scene if isinstance(e, list) and e and e[0] == "nd"]
         if header == "RSG":
             self.roots = [_build(e) for e in nodes]
+            self._find_torsos()
         else:
-            for node, e in zip(self.roots, nodes):
+            for node, e in zip(self.roots, nodes, strict=False):
                 _apply_diff(node, e)
+
+    def _find_torsos(self) -> None:
+        """Cache the root-to-torso node chains (the scene's shape changes only with RSG)."""
+        self._torso_chains = []
+
+        def walk(node: _Node, chain: list[_Node]) -> None:
+            chain = chain + [node]
+            if any(g.mesh.startswith("models/naobody") for c in node.children
+                   for g in c.children):
+                self._torso_chains.append(chain)
+            for child in node.children:
+                walk(child, chain)
+
+        for root in self.roots:
+            walk(root, [])
 
     def torso_positions(self) -> list[tuple[float, float, float]]:
         """World positions of every Nao torso in the scene (order of the scene)."""
-        found: list[tuple[float, float, float]] = []
-
-        def walk(node: _Node, world: list[float]) -> None:
-            w = _matmul4(world, node.slt) if node.slt is not None else world
-            for child in node.children:
-                for grand in child.children:
-                    if grand.mesh.startswith("models/naobody"):
-                        found.append((w[12], w[13], w[14]))
-            for child in node.children:
-                walk(child, w)
-
-        for root in self.roots:
-            walk(root, _IDENTITY)
+        found = []
+        for chain in self._torso_chains:
+            w = _IDENTITY
+            for node in chain:
+                if node.slt is not None:
+                    w = _matmul4(w, node.slt)
+            found.append((w[12], w[13], w[14]))
         return found
 
     def send(self, command: str) -> None:
@@ -425,8 +436,9 @@ def p_control(percept: Percept, targets_deg: dict[str, float], kp: float = 8.0) 
 # --------------------------------------------------------------------------
 # Server launcher
 
-def write_sync_config(prefix: str, rundir: str, *, realtime: bool = False) -> dict[str, str]:
-    """Write a sync-mode config under ``rundir``; returns the server's environment and script.
+def write_sync_config(prefix: str, rundir: str, *,
+                      realtime: bool = False) -> tuple[str, dict[str, str]]:
+    """Write a sync-mode config under ``rundir``; returns (main script path, server env).
 
     - ``$HOME/.simspark/spark.rb``: the installed spark.rb with ``$agentSyncMode = true``
       and the single-threaded server and agent control (the multi-threaded default
@@ -458,10 +470,12 @@ def write_sync_config(prefix: str, rundir: str, *, realtime: bool = False) -> di
     script = os.path.join(rundir, "rcssserver3d_sync.rb")
     with open(script, "w") as f:
         f.write(main)
+    # build.sh sets an RPATH; LD_LIBRARY_PATH also covers a build without it
     libdirs = [os.path.join(prefix, "lib", "simspark"), os.path.join(prefix, "lib", "rcssserver3d")]
-    env = dict(os.environ, HOME=home,
-               LD_LIBRARY_PATH=":".join(libdirs + [os.environ.get("LD_LIBRARY_PATH", "")]).rstrip(":"))
-    return {"script": script, **{f"env:{k}": v for k, v in env.items()}}
+    if os.environ.get("LD_LIBRARY_PATH"):
+        libdirs.append(os.environ["LD_LIBRARY_PATH"])
+    env = dict(os.environ, HOME=home, LD_LIBRARY_PATH=":".join(libdirs))
+    return script, env
 
 
 def start_server(prefix: str, rundir: str, *, realtime: bool = False, agent_port: int = 3100,
@@ -472,17 +486,17 @@ def start_server(prefix: str, rundir: str, *, realtime: bool = False, agent_port
     time races ahead in BeforeKickOff); that is harmless, the game clock stays at 0.
     """
     os.makedirs(rundir, exist_ok=True)
-    cfg = write_sync_config(prefix, rundir, realtime=realtime)
-    env = {k[4:]: v for k, v in cfg.items() if k.startswith("env:")}
+    script, env = write_sync_config(prefix, rundir, realtime=realtime)
     log = open(os.path.join(rundir, "server.log"), "w")
     proc = subprocess.Popen(
-        [os.path.join(prefix, "bin", "rcssserver3d"), "--script-path", cfg["script"],
+        [os.path.join(prefix, "bin", "rcssserver3d"), "--script-path", script,
          "--agent-port", str(agent_port), "--server-port", str(monitor_port)],
         cwd=rundir, env=env, stdout=log, stderr=subprocess.STDOUT)
     deadline = time.time() + wait
     while time.time() < deadline:
         if proc.poll() is not None:
-            raise RuntimeError(f"rcssserver3d exited with {proc.returncode}, see {rundir}/server.log")
+            raise RuntimeError(
+                f"rcssserver3d exited with {proc.returncode}, see {rundir}/server.log")
         try:
             socket.create_connection(("127.0.0.1", agent_port), timeout=1).close()
             # that probe connection counts as a (scene-less) client; give it a moment
@@ -559,7 +573,26 @@ def main(argv=None) -> int:
     ap.add_argument("--play-on", action="store_true",
                     help="switch the play mode to PlayOn through the monitor port")
     ap.add_argument("--csv", default=None, help="per-cycle log (default RUNDIR/stand.csv)")
+    ap.add_argument("--serve-only", action="store_true",
+                    help="only start the sync-mode server and wait (Ctrl-C stops it)")
     args = ap.parse_args(argv)
+    if args.serve_only:
+        proc = start_server(args.prefix, args.rundir, agent_port=args.agent_port,
+                            monitor_port=args.monitor_port)
+        print(f"rcssserver3d pid {proc.pid}, sync mode, agents :{args.agent_port}, "
+              f"monitor :{args.monitor_port}, log {args.rundir}/server.log")
+        def _quit(signum, frame):
+            raise KeyboardInterrupt
+
+        signal.signal(signal.SIGTERM, _quit)
+        signal.signal(signal.SIGINT, _quit)
+        try:
+            proc.wait()
+        except KeyboardInterrupt:
+            pass
+        finally:
+            stop_server(proc)
+        return 0
     csv_path = args.csv or os.path.join(args.rundir, "stand.csv")
     os.makedirs(args.rundir, exist_ok=True)
     proc = None if args.no_server else start_server(
