@@ -381,7 +381,10 @@ static PyObject *World_add_hinge(World *self, PyObject *args)
     return PyLong_FromLong(k);
 }
 
-/* set_surface(mu, soft_erp, soft_cfm, slip, bounce): mu = inf: no Coulomb limit */
+/* set_surface(mu, soft_erp, soft_cfm, slip, bounce): mu = inf: no Coulomb limit.
+ * A finite mu is made a coefficient (dContactApprox1: the limit mu times the normal
+ * force); without that flag ODE would bound the friction by mu newtons. SimSpark never
+ * sets a finite mu: this is for the env's randomized friction only. */
 static PyObject *World_set_surface(World *self, PyObject *args)
 {
     double mu, erp, cfm, slip, bounce;
@@ -393,6 +396,8 @@ static PyObject *World_set_surface(World *self, PyObject *args)
         s->mode |= dContactSlip1 | dContactSlip2;
     if (bounce > 0)
         s->mode |= dContactBounce;
+    if (!isinf(mu))
+        s->mode |= dContactApprox1;
     s->mu = isinf(mu) ? dInfinity : mu;
     s->soft_erp = erp;
     s->soft_cfm = cfm;

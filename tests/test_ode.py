@@ -240,5 +240,16 @@ def test_the_env_records_simsparks_step_and_contact():
     assert info["physics"]["friction"] is None
     env.close()
     finite = gym.make("NaoWalk-v1", engine="ode", friction=0.8)
-    assert finite.unwrapped.sim.physics_settings()["mu"] == 0.8
+    s = finite.unwrapped.sim.physics_settings()
+    assert s["mu"] == 0.8 and s["contact_mode"] & 0x3000 == 0x3000  # dContactApprox1
     finite.close()
+
+
+def test_a_finite_friction_is_a_coefficient():
+    """mu = 0.5 holds a box pushed with 0.4 m g (no slide but the creep) and lets 0.6 m g slide."""
+    for share, slides in ((0.4, False), (0.6, True)):
+        w = _box_world(0.5)
+        for _ in range(100):
+            w.set_push(share * 9.81, 0.0, 0.0)
+            w.step(1)
+        assert (w.base()[2][0] > 0.1) is slides, share
