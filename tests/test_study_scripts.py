@@ -341,3 +341,43 @@ def test_report_renders_every_part_and_names_what_is_missing(tmp_path):
     assert "- PyBullet vs ODE: Spearman rho of distance" in text and "three_engines.py" in text
     assert (tmp_path / "agreement.png").stat().st_size > 1000
     assert study_readme.read_text() == "![distance](distance.png)\n"  # no answers: untouched
+
+
+# -- calibration.py (issue 27 item 7) ------------------------------------------------------
+
+calibration = _load("calibration")
+
+
+def _trials(dists: list[float], falls: list[bool]) -> list[dict]:
+    return [{"distance": d, "fell": f} for d, f in zip(dists, falls, strict=True)]
+
+
+def test_calibration_splits_the_gaits_into_disjoint_choice_and_judging_sets():
+    split = calibration.gait_split()
+    choose = {g["id"] for g in split["choose"]}
+    judge = {g["id"] for g in split["judge"]}
+    assert choose and judge and not choose & judge
+    assert len(choose) + len(judge) == 312
+
+
+def test_calibration_agreement_scores_the_worse_goal_on_the_operating_range():
+    # gait 0 walks on both, 1 only on the candidate, 2 on neither (out of the range)
+    ref = {
+        0: _trials([4.0, 4.0], [False, False]),
+        1: _trials([1.0, 1.0], [True, True]),
+        2: _trials([0.5, 0.5], [True, True]),
+        3: _trials([3.5, 3.5], [False, False]),
+    }
+    cand = {
+        0: _trials([5.0, 5.0], [False, False]),
+        1: _trials([4.0, 4.0], [False, True]),
+        2: _trials([0.2, 0.2], [True, True]),
+        3: _trials([3.2, 3.2], [False, False]),
+    }
+    a = calibration.agreement(ref, cand, resamples=0)
+    assert a["operating_range_gaits"] == 3  # > 3 m on either engine
+    r = a["range"]
+    assert r["trials"] == 6 and r["fell_agreement"] == round(5 / 6, 4)
+    assert a["all"]["trials"] == 8 and a["all"]["fell_agreement"] == round(7 / 8, 4)
+    rho = r["spearman_rho"]
+    assert a["score"] == round(min((5 / 6) / 0.95, rho / 0.9), 4)
