@@ -606,6 +606,12 @@ def headline(g: dict | None, a: list[dict] | None, t: dict | None) -> list[str]:
                 f"{c['trials']} trials ({NAMES[a_]} only {c[f'{a_}_only']}, {NAMES[b]} only "
                 f"{c[f'{b}_only']})."
             )
+    if g:
+        tf = g["stats"]["trials_fell"]
+        out.append(
+            f"- Falls: of the {g['stats']['trials']} trials, PyBullet fell in {tf['pybullet']}, "
+            f"MuJoCo in {tf['mujoco']}, ODE in {tf['ode']}."
+        )
     if a:
         hold = [r for r in a if r["ode_holds"][0]]
         out.append(
@@ -663,10 +669,12 @@ LIMITS = [
     "- ODE here is `nao_walk_env/sim/ode_sim.py`, ODE as rcssserver3d configures it (one "
     "20 ms `dWorldStep` per cycle, infinite mu with slip, commands one cycle late); the robot "
     "model is nao-walk's, not SimSpark's RSG files.",
-    "- Gaits part: the PyBullet and MuJoCo trials are the stored ones of the two-engine study, "
-    "made with an earlier state of the bindings; a sample re-walked (`reproduced_stored_trials`"
-    " in `gaits.json`) tells how many still repeat bit for bit. The 108 CMA-path gaits were "
-    "searched on MuJoCo and are correlated.",
+    "- Gaits part: the PyBullet and MuJoCo trials are the stored ones of the two-engine study "
+    "(a sample of them re-walked now: `reproduced_stored_trials` in `gaits.json`). The 108 "
+    "CMA-path gaits were searched on MuJoCo and are correlated; the operating range (> 3 m on "
+    "any engine) is 49 gaits, most of them from that path.",
+    "- Another engineer committed env changes (opt-in engine settings, a foot model option, "
+    "defaults unchanged bit for bit) while this ran; the protocol checks above ran alongside.",
     "- Transfer: the MuJoCo row is the study's 20 searches, the other rows 10 each; one search "
     "protocol (CMA-ES from a uniform random start, K = 1, 600 episodes).",
     "",
@@ -692,7 +700,8 @@ def gaits_section(g: dict) -> list[str]:
         "walked on ODE at the same two reset seeds each (`NaoWalk-v1`, default kwargs); the "
         "PyBullet and MuJoCo figures are the stored ones. A gait's distance: the mean of its 2 "
         f"trials. Walked at full precision: {g['full_precision_gaits']} gaits (the set rebuilt "
-        f"as that study built it; the rest at the stored x, rounded to 1e-6).{rep_txt}",
+        "as that study built it, its CMA path re-run on MuJoCo; a gait not rebuilt would walk "
+        f"at the stored x, rounded to 1e-6).{rep_txt}",
         "",
         *gaits_md(g),
     ]
