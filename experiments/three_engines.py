@@ -472,6 +472,27 @@ def matrix_md(m: dict[str, dict[str, Any]]) -> list[str]:
     return lines
 
 
+def runs_md(runs: list[dict]) -> list[str]:
+    """Per search: its answer's no-fall count and mean distance on each judging engine."""
+    lines = [
+        "Per run (no fall of 20, mean distance; * holds):",
+        "",
+        "| searched on | run seed | " + " | ".join(NAMES[j] for j in ENGINES) + " |",
+        "|---|---|" + "---|" * len(ENGINES),
+    ]
+    for r in runs:
+        cells = []
+        for j in ENGINES:
+            x = r["judged"].get(j)
+            ok = "" if x is None else round(x["success_rate"] * x["episodes"])
+            cells.append("-" if x is None else f"{ok}, {x['distance_mean_m']:.2f} m"
+                         + (" *" if study.holds(x) else ""))  # fmt: skip
+        lines.append(
+            f"| {NAMES[r['search_engine']]} | {r['run_seed']} | " + " | ".join(cells) + " |"
+        )
+    return lines + [""]
+
+
 # -- part 4: report ----------------------------------------------------------------------
 
 
@@ -780,6 +801,7 @@ def transfer_section(t: dict) -> list[str]:
         *matrix_md(m),
         "",
     ]
+    lines += runs_md(t["runs"])
     own = [r["own_equals_run_final"] for r in t["runs"] if "own_equals_run_final" in r]
     if own:
         lines += [

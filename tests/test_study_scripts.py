@@ -341,6 +341,23 @@ def test_report_renders_every_part_and_names_what_is_missing(tmp_path):
     assert "- PyBullet vs ODE: Spearman rho of distance" in text and "three_engines.py" in text
     assert (tmp_path / "agreement.png").stat().st_size > 1000
     assert study_readme.read_text() == "![distance](distance.png)\n"  # no answers: untouched
+    runs = [{"seed": s, "judged_ode": {**_summary(1.0, 3.2), "episodes": 20}} for s in range(20)]
+    ans = {"protocol_check": {"identical_on_mujoco": [True]},
+           "entries": {"paper-es": {"env_kwargs": {}, "runs": runs}}}  # fmt: skip
+    three.ea.write_json(tmp_path / "answers.json", ans)
+    judged = {e: {**_summary(0.95, 3.0), "episodes": 20} for e in ("pybullet", "ode")}
+    t_runs = [{"search_engine": "ode", "run_seed": 0, "judged": judged}]
+    three.ea.write_json(tmp_path / "transfer.json", {"command": "c", "held_out_seeds": "h",
+                        "matrix": three.transfer_matrix(t_runs), "runs": t_runs})  # fmt: skip
+    three.main(["--out", str(tmp_path), "report", "--study-readme", str(study_readme)])
+    text = (tmp_path / "README.md").read_text()
+    assert "Missing" not in text and "20 hold on ODE, against 11 on MuJoCo" in text
+    assert "| ODE | 0 | 19, 3.00 m * | - | 19, 3.00 m * |" in text
+    assert "**Not finished: searched on PyBullet, MuJoCo.**" in text
+    assert (
+        "| paper-es | 20 | 1.00 [1.00, 1.00] | 3.20 [3.20, 3.20] | 20/20"
+        in study_readme.read_text()
+    )
 
 
 # -- calibration.py (issue 27 item 7) ------------------------------------------------------
