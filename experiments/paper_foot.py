@@ -20,7 +20,7 @@ from pathlib import Path
 import gymnasium as gym
 
 import nao_walk_env
-from nao_walk_env.gaits import GAIT_NAMES, GAITS
+from nao_walk_env.gaits import GAIT_ENV_KWARGS, GAIT_NAMES, GAITS
 from nao_walk_env.sim import ENGINES
 from nao_walk_runs.atomic import atomic_write_json
 from nao_walk_runs.conditions import wilson_interval as wilson
@@ -31,10 +31,14 @@ FEET = ("2012", "2008")
 
 
 def walk(engine: str, foot: str, seeds: int) -> dict[str, dict]:
-    """Each shipped gait's trials on one engine with one foot: falls, distances, speeds."""
-    env = gym.make("NaoWalk-v1", engine=engine, foot=foot)
+    """Each shipped gait's trials on one engine with one foot: falls, distances, speeds.
+
+    Each gait with its own controller keywords (``rough-ext``'s extensions).
+    """
     out = {}
     for gait in GAIT_NAMES:
+        kw = GAIT_ENV_KWARGS.get(gait, {})
+        env = gym.make("NaoWalk-v1", engine=engine, foot=foot, **kw)
         rows = []
         for seed in range(SEED0, SEED0 + seeds):
             env.reset(seed=seed)
@@ -47,7 +51,7 @@ def walk(engine: str, foot: str, seeds: int) -> dict[str, dict]:
             "distance_median_m": statistics.median(dist),
             "distance_mean_m": statistics.fmean(dist),
         }
-    env.close()
+        env.close()
     return out
 
 
@@ -56,7 +60,8 @@ def report(results: dict) -> str:
     lines = [
         "# The paper's era's foot against today's (issue 27 item 4)",
         "",
-        "`NaoWalk-v1`, default env keywords but `foot`; each shipped gait walked at the",
+        "`NaoWalk-v1`, default env keywords but `foot` and each gait's own controller keywords;",
+        "each shipped gait walked at the",
         f"{results['seeds']} reset seeds {SEED0}-{SEED0 + results['seeds'] - 1} (no gait was "
         "chosen on them), on each engine. `2012`: today's foot box, 0.08 x 0.16 x 0.02 m at",
         "-0.04 m below the ankle; `2008`: the paper's era's, 0.03 m high at -0.035 m (rcssserver3d",

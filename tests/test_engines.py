@@ -154,14 +154,14 @@ def test_reset_draws_do_not_depend_on_the_engine():
 # -- walking ----------------------------------------------------------------------------
 
 
-#: Shipped gaits that walk each engine's flat ground without a fall, and how far at least
-#: (m). The gaits were searched on PyBullet: on ODE (SimSpark's physics) ``default``
-#: falls in 2 and ``fast`` in 4 of 20 resets, the two rough gaits in none
-#: (docs/engines.md, "ODE").
+#: Shipped gaits that walk each engine's flat ground at these resets without a fall, and
+#: how far at least (m). The gaits were searched on PyBullet: on ODE (SimSpark's physics)
+#: on the claim sets' flat floors ``default`` falls in 3 of 60 resets, ``fast`` in 4,
+#: ``rough`` in none (docs/results/cards-ode/cards.md).
 WALKING = {
     "pybullet": (("default", 2.5), ("fast", 2.5)),
     "mujoco": (("default", 2.5), ("fast", 2.5)),
-    "ode": (("rough", 1.5), ("rough-ext", 1.5)),
+    "ode": (("default", 2.5), ("rough", 1.5)),
 }
 
 
