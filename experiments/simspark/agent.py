@@ -251,7 +251,14 @@ def _apply_diff(node: _Node, expr: list) -> None:
 
 
 class MonitorClient:
-    """Follows the monitor stream (port 3200) and reports the Nao torso positions."""
+    """Follows the monitor stream (port 3200) and reports the Nao torso positions.
+
+    Precision: an ``RDS`` diff carries a node's ``SLT`` only once one of its 16 entries
+    has moved more than 0.005 from the value last sent (``SparkMonitor::DescribeTransform``,
+    ``const float precision = 0.005f``). So from diffs a pose lags by up to 5 mm, and the
+    rotation entries by up to 0.005. :meth:`request_full_state` asks for a full ``RSG``
+    scene at the end of the next cycle, with every transform exact (6 significant digits).
+    """
 
     def __init__(self, host: str = "127.0.0.1", port: int = 3200, timeout: float = 10.0):
         self.sock = socket.create_connection((host, port), timeout=timeout)
@@ -342,6 +349,10 @@ class MonitorClient:
                     w = _matmul4(w, node.slt)
             found.append((w[12], w[13], w[14]))
         return found
+
+    def request_full_state(self) -> None:
+        """``(reqfullstate)``: the next monitor message is a full scene, all transforms exact."""
+        self.send("(reqfullstate)")
 
     def send(self, command: str) -> None:
         """A monitor (trainer) command, e.g. ``(playMode PlayOn)``."""
@@ -436,15 +447,18 @@ def p_control(percept: Percept, targets_deg: dict[str, float], kp: float = 8.0) 
 # --------------------------------------------------------------------------
 # Server launcher
 
-def write_sync_config(prefix: str, rundir: str, *,
-                      realtime: bool = False) -> tuple[str, dict[str, str]]:
+def write_sync_config(prefix: str, rundir: str, *, realtime: bool = False,
+                      beam_noise: bool = True) -> tuple[str, dict[str, str]]:
     """Write a sync-mode config under ``rundir``; returns (main script path, server env).
 
     - ``$HOME/.simspark/spark.rb``: the installed spark.rb with ``$agentSyncMode = true``
       and the single-threaded server and agent control (the multi-threaded default
       crashes with Ruby 3 when a monitor connects: Ruby is called from a non-Ruby thread);
     - ``rcssserver3d.rb``: the installed main script without ``sparkSetupInput()`` (no
-      SDL input headless) and, unless ``realtime``, with ``$enableRealTimeMode = false``.
+      SDL input headless) and, unless ``realtime``, with ``$enableRealTimeMode = false``;
+      without ``beam_noise``, the soccer variables ``BeamNoiseXY`` and ``BeamNoiseAngle``
+      (0.05 m and 10 degrees in ``naosoccersim.rb``, uniform noise on every beam) set to 0
+      after ``naosoccersim.rb`` has run, so a beam puts the robot exactly where it asks.
     """
     share = os.path.join(prefix, "share")
     home = os.path.join(rundir, "home")
@@ -467,6 +481,14 @@ def write_sync_config(prefix: str, rundir: str, *,
     main = main.replace("\nsparkSetupInput()", "\n# sparkSetupInput()  # headless")
     if not realtime:
         main = main.replace("$enableRealTimeMode = true", "$enableRealTimeMode = false")
+    if not beam_noise:
+        anchor = '\nrun "naosoccersim.rb"\n'
+        if anchor not in main:
+            raise RuntimeError(f"rcssserver3d.rb: {anchor.strip()!r} not found")
+        main = main.replace(anchor, anchor + (
+            "# no beam noise: a beam puts the robot exactly where it asks (nao-walk)\n"
+            "addSoccerVar('BeamNoiseXY', 0.0)\n"
+            "addSoccerVar('BeamNoiseAngle', 0.0)\n"))
     script = os.path.join(rundir, "rcssserver3d_sync.rb")
     with open(script, "w") as f:
         f.write(main)
@@ -479,14 +501,15 @@ def write_sync_config(prefix: str, rundir: str, *,
 
 
 def start_server(prefix: str, rundir: str, *, realtime: bool = False, agent_port: int = 3100,
-                 monitor_port: int = 3200, wait: float = 30.0) -> subprocess.Popen:
+                 monitor_port: int = 3200, wait: float = 30.0,
+                 beam_noise: bool = True) -> subprocess.Popen:
     """Start ``rcssserver3d`` in sync mode and wait until the agent port accepts connections.
 
     Note: with no agent connected and no real-time timer the server free-runs (simulation
     time races ahead in BeforeKickOff); that is harmless, the game clock stays at 0.
     """
     os.makedirs(rundir, exist_ok=True)
-    script, env = write_sync_config(prefix, rundir, realtime=realtime)
+    script, env = write_sync_config(prefix, rundir, realtime=realtime, beam_noise=beam_noise)
     log = open(os.path.join(rundir, "server.log"), "w")
     proc = subprocess.Popen(
         [os.path.join(prefix, "bin", "rcssserver3d"), "--script-path", script,
