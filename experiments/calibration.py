@@ -6,13 +6,15 @@ Issue 27 item 7. The 312 agreement gaits of ``docs/results/engines/gaits.json``
 engine (env keywords: ``engine_settings``, ``friction``, ``physics_substeps``)
 walks the choice set; against ``engine="ode"`` on the same trials it is scored
 on the operating range (gaits whose mean distance is over 3 m on ODE or on the
-candidate): "fell" agreement per trial and the Spearman correlation of the mean
-distance. Goals: agreement >= 0.95 and Spearman >= 0.9; a candidate's score is
+default fast engines: one set of gaits for every candidate, issue 27's "walking
+> 3 m on any engine"): "fell" agreement per trial and the Spearman correlation of
+the mean distance. Goals: agreement >= 0.95 and Spearman >= 0.9; a candidate's score is
 the worse of the two as a fraction of its goal. The best candidate per engine
 (and the default, for reference) is then walked on the judging set, which no
 choice touched, and only those figures are the claim.
 
     python experiments/calibration.py sweep --workers 1      # resumable, about 30 min
+    python experiments/calibration.py search --workers 1   # CMA-ES on the chosen MuJoCo
     python experiments/calibration.py report
 
 Results: ``docs/results/calibration/`` (``sweep.json``, ``README.md``); per
@@ -115,14 +117,29 @@ def trials(pool: Any, name: str, engine: str, kw: dict, gaits: list[dict], part:
     return out
 
 
-def agreement(ref: dict[int, list], cand: dict[int, list], resamples: int = 1000) -> dict:
-    """Candidate against the reference on the operating range and on all gaits."""
+def mean_distance(trials_: list[dict]) -> float:
+    return float(np.mean([t["distance"] for t in trials_]))
+
+
+def operating_range(*engines: dict[int, list]) -> list[int]:
+    """The gaits whose mean distance is over :data:`RANGE_M` on any of these engines."""
+    return [i for i in sorted(engines[0]) if max(mean_distance(e[i]) for e in engines) > RANGE_M]
+
+
+def agreement(
+    ref: dict[int, list],
+    cand: dict[int, list],
+    walking: list[int] | None = None,
+    resamples: int = 1000,
+) -> dict:
+    """Candidate against the reference on the operating range and on all gaits.
+
+    :param walking: the operating range's gait ids (None: over 3 m on either of the two).
+    """
     ids = sorted(ref)
-    dist = {
-        i: (np.mean([t["distance"] for t in ref[i]]), np.mean([t["distance"] for t in cand[i]]))
-        for i in ids
-    }
-    walking = [i for i in ids if max(dist[i]) > RANGE_M]
+    dist = {i: (mean_distance(ref[i]), mean_distance(cand[i])) for i in ids}
+    if walking is None:
+        walking = operating_range(ref, cand)
     out: dict[str, Any] = {"gaits": len(ids), "operating_range_gaits": len(walking)}
     for label, sel in (("range", walking), ("all", ids)):
         a = np.array([dist[i][0] for i in sel])
@@ -148,19 +165,28 @@ def agreement(ref: dict[int, list], cand: dict[int, list], resamples: int = 1000
     return out
 
 
+def _reference(pool: Any, gaits: list[dict], part: str) -> tuple[dict, list[int]]:
+    """ODE's trials of a gait set and its operating range (over 3 m on any of the three
+    engines as shipped: ODE, PyBullet and MuJoCo at their defaults)."""
+    ref = trials(pool, "ode", *REFERENCE, gaits, part)
+    defaults = [trials(pool, f"{e}-default", e, {}, gaits, part) for e in ("pybullet", "mujoco")]
+    return ref, operating_range(ref, *defaults)
+
+
 def cmd_sweep(args: argparse.Namespace) -> None:
     """Walk the choice set on every candidate, choose per engine, judge on the other set."""
     split = gait_split()
     result: dict[str, Any] = {"candidates": {}, "chosen": {}, "judged": {}, "goals": GOALS}
     with Pool(args.workers) as pool:
-        ref = trials(pool, "ode", *REFERENCE, split["choose"], "choose")
+        ref, walking = _reference(pool, split["choose"], "choose")
         for name, (engine, kw) in CANDIDATES.items():
             if args.only and engine not in args.only:
                 continue
             got = trials(pool, name, engine, kw, split["choose"], "choose")
-            result["candidates"][name] = {"engine": engine, "env_kwargs": kw} | agreement(ref, got)
+            scored = agreement(ref, got, walking)
+            result["candidates"][name] = {"engine": engine, "env_kwargs": kw} | scored
             print(name, result["candidates"][name].get("score"), flush=True)
-        ref_j = trials(pool, "ode", *REFERENCE, split["judge"], "judge")
+        ref_j, walking_j = _reference(pool, split["judge"], "judge")
         for engine in sorted({e for e, _ in CANDIDATES.values()}):
             scored = {n: c for n, c in result["candidates"].items() if c["engine"] == engine}
             if not scored:
@@ -170,10 +196,65 @@ def cmd_sweep(args: argparse.Namespace) -> None:
             for name in dict.fromkeys([f"{engine}-default", best]):
                 kw = CANDIDATES[name][1]
                 got = trials(pool, name, engine, kw, split["judge"], "judge")
-                result["judged"][name] = {"engine": engine, "env_kwargs": kw} | agreement(
-                    ref_j, got
-                )
+                scored_j = agreement(ref_j, got, walking_j)
+                result["judged"][name] = {"engine": engine, "env_kwargs": kw} | scored_j
     ea.write_json(args.out / "sweep.json", result)
+
+
+def cmd_search(args: argparse.Namespace) -> None:
+    """CMA-ES from random starts on the chosen MuJoCo setting, each answer judged on ODE.
+
+    The three-engine study's transfer protocol (``experiments/three_engines.py``: the
+    optimizer study's ``study20-uniform`` command, 600 episodes, judged on
+    ``holdout_seeds(0, 20)``) with the chosen env keywords laid in.
+    """
+    import three_engines as three
+
+    from nao_walk_runs.cli import main as cli
+    from nao_walk_runs.compare import collect_runs, read_comparison
+
+    chosen = ea.read_json(args.out / "sweep.json")["chosen"]["mujoco"]
+    kw = CANDIDATES[chosen][1]
+    folder = WORK / f"search-{chosen}"
+    if not (folder / "compare.json").exists():
+        argv = three.search_argv("mujoco", args.seeds, folder, args.workers)
+        rc = cli(argv + ["--env-kwargs", json.dumps(kw, sort_keys=True)])
+    else:
+        rc = cli(["compare", "--resume", str(folder), "--workers", str(args.workers),
+                  "--no-progress"])  # fmt: skip
+    if rc != 0:
+        raise SystemExit(f"search: exit {rc}")
+    runs = []
+    for r in collect_runs(folder, read_comparison(folder)):
+        best = ea.read_json(folder / "runs" / r["entry"] / f"seed{r['seed']}" / "best.json")
+        judged = three.judge_one((best["normalized"], "{}", "ode"))
+        runs.append({"run_seed": r["seed"], "answer": best["normalized"], "judged_ode": judged})
+        print(f"seed {r['seed']}: ode {judged['success_rate']:.2f}", flush=True)
+    ea.write_json(args.out / "search.json", {"setting": chosen, "env_kwargs": kw, "runs": runs})
+
+
+def search_rows(out: Path) -> list[str]:
+    """The calibrated search's answers on ODE beside searching on ODE and on MuJoCo."""
+    from nao_walk_runs.conditions import wilson_interval as wil
+
+    s = ea.read_json(out / "search.json")
+    rows = {f"MuJoCo `{s['setting']}`": [r["judged_ode"] for r in s["runs"]]}
+    tpath = ROOT / "docs" / "results" / "engines-ode" / "transfer.json"
+    if tpath.exists():
+        for r in ea.read_json(tpath)["runs"]:
+            rows.setdefault(f"{r['search_engine']} (default)", []).append(r["judged"]["ode"])
+    lines = [
+        "| searched on | runs | runs that hold on ODE [95 %] | median distance on ODE (m) |",
+        "|---|---|---|---|",
+    ]
+    for name, judged in rows.items():
+        k = sum(j["success_rate"] >= 0.95 and j["distance_mean_m"] >= 3.0 for j in judged)
+        lo, hi = wil(k, len(judged))
+        med = float(np.median([j["distance_mean_m"] for j in judged]))
+        lines.append(
+            f"| {name} | {len(judged)} | {k}/{len(judged)} [{lo:.2f}, {hi:.2f}] | {med:.2f} |"
+        )
+    return lines
 
 
 def _row(name: str, c: dict) -> str:
@@ -226,6 +307,17 @@ def cmd_report(args: argparse.Namespace) -> None:
             for n, c in s["candidates"].items()
         ],
     ]
+    if (args.out / "search.json").exists():
+        lines += [
+            "",
+            "## Search on the calibrated MuJoCo, judge on ODE",
+            "",
+            "CMA-ES from random starts, 600 episodes, each answer judged on 20 held-out seeds of",
+            "ODE (a run holds: >= 19/20 without a fall and >= 3 m). Goal: within 10 points of",
+            "the runs that hold when searching on ODE itself, median distance within 0.3 m.",
+            "",
+            *search_rows(args.out),
+        ]
     (args.out / "README.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 
@@ -235,11 +327,14 @@ def main(argv: list[str] | None = None) -> None:
     sw = sub.add_parser("sweep", help="walk, choose, judge")
     sw.add_argument("--workers", type=int, default=1)
     sw.add_argument("--only", nargs="*", default=None, help="engines to sweep (default: both)")
+    se = sub.add_parser("search", help="CMA-ES on the chosen MuJoCo setting, judged on ODE")
+    se.add_argument("--workers", type=int, default=1)
+    se.add_argument("--seeds", type=int, default=10)
     rp = sub.add_parser("report", help="README.md from sweep.json")
-    for p in (sw, rp):
+    for p in (sw, se, rp):
         p.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args(argv)
-    {"sweep": cmd_sweep, "report": cmd_report}[args.cmd](args)
+    {"sweep": cmd_sweep, "search": cmd_search, "report": cmd_report}[args.cmd](args)
 
 
 if __name__ == "__main__":

@@ -393,6 +393,8 @@ def test_calibration_agreement_scores_the_worse_goal_on_the_operating_range():
     }
     a = calibration.agreement(ref, cand, resamples=0)
     assert a["operating_range_gaits"] == 3  # > 3 m on either engine
+    assert calibration.operating_range(ref, cand) == [0, 1, 3]
+    assert calibration.agreement(ref, cand, [0, 3], resamples=0)["range"]["trials"] == 4
     r = a["range"]
     assert r["trials"] == 6 and r["fell_agreement"] == round(5 / 6, 4)
     assert a["all"]["trials"] == 8 and a["all"]["fell_agreement"] == round(7 / 8, 4)
