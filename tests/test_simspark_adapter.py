@@ -20,7 +20,7 @@ SIMSPARK = Path(__file__).resolve().parents[1] / "experiments" / "simspark"
 
 
 def _load(name: str, alias: str | None = None):
-    """A script of experiments/simspark as a module."""
+    """A script of experiments/simspark as a module (compare.py imports simspark_sim by name)."""
     alias = alias or name
     if alias in sys.modules:
         return sys.modules[alias]
@@ -192,6 +192,28 @@ def test_what_simspark_cannot_do_says_so():
                {"torque_limit": 5.0}, {"friction": 1.0}):
         with pytest.raises(NotImplementedError):
             ss.SimSparkSim(start=False, prefix="/nonexistent", **kw)
+
+
+def test_the_study_walks_every_15th_gait_by_pybullet_distance():
+    import json
+
+    compare = _load("compare", "simspark_compare")
+    per_gait = json.loads(compare.GAITS_JSON.read_text())["per_gait"]
+    assert compare.pick_gaits(per_gait) == list(compare.GAIT_IDS)
+    assert [g["name"] for g in compare.load_gaits()[:4]] == ["default", "fast", "rough",
+                                                           "rough-ext"]
+
+
+def test_ode_rests_where_simspark_does_after_the_beam():
+    pytest.importorskip("nao_walk_env._ode")
+    compare = _load("compare", "simspark_compare")
+    sim = compare.ode_place()
+    pos, orn, _, _ = sim.base()
+    # SimSpark's monitor after the same beam and 42 idle cycles: (-8.00002, 0, 0.383871)
+    assert pos[2] == pytest.approx(0.383871, abs=2e-6)
+    assert pos[0] == pytest.approx(-8.00002, abs=2e-5)
+    assert sim.contacts()[0] + sim.contacts()[1] == pytest.approx(45.2, abs=0.5)
+    sim.close()
 
 
 def _server() -> bool:
