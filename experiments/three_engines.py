@@ -653,7 +653,7 @@ def ode_block(table: list[dict], n_check: str) -> list[str]:
     return [
         ODE_TABLE[0],
         "",
-        "### The same answers judged on ODE (SimSpark's physics)",
+        "## The same answers judged on ODE (SimSpark's physics)",
         "",
         'Each run\'s answer walked on `engine="ode"` at the same 20 held-out seeds '
         "(`holdout_seeds(0, 20)`) with its entry's env variant kwargs, as the columns above; "

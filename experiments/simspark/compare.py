@@ -79,8 +79,28 @@ GAITS_JSON = REPO / "docs" / "results" / "engines" / "gaits.json"
 #: 20 gaits of docs/results/engines/gaits.json (its 308 that are not shipped gaits),
 #: spread over distance: sorted by PyBullet distance (the mean of their 2 trials there;
 #: ties by id), every 15th from the shortest (:func:`pick_gaits` recomputes them).
-GAIT_IDS = (31, 150, 72, 42, 198, 57, 61, 155, 78, 36, 29, 18, 303, 69, 237, 250, 275, 243,
-            217, 307)
+GAIT_IDS = (
+    31,
+    150,
+    72,
+    42,
+    198,
+    57,
+    61,
+    155,
+    78,
+    36,
+    29,
+    18,
+    303,
+    69,
+    237,
+    250,
+    275,
+    243,
+    217,
+    307,
+)
 #: Gaits walked 3 times on SimSpark (fresh server each time): its determinism.
 REPEAT_GAITS = ("default", "id61")
 REPEATS = 3
@@ -118,15 +138,25 @@ def load_gaits(names: list[str] | None = None) -> list[dict]:
     per_gait = {g["id"]: g for g in json.loads(GAITS_JSON.read_text())["per_gait"]}
     out = []
     for name in GAIT_NAMES:
-        out.append({"name": name, "x": np.asarray(GAITS[name], dtype=float),
-                    "controller": dict(GAIT_ENV_KWARGS.get(name, {})), "source": "shipped"})
+        out.append(
+            {
+                "name": name,
+                "x": np.asarray(GAITS[name], dtype=float),
+                "controller": dict(GAIT_ENV_KWARGS.get(name, {})),
+                "source": "shipped",
+            }
+        )
     for i in GAIT_IDS:
         g = per_gait[i]
-        out.append({
-            "name": f"id{i}", "x": np.asarray(g["x"], dtype=float), "controller": {},
-            "source": g["source"],
-            "pybullet_gaits_json_m": float(np.mean([t["distance"] for t in g["pybullet"]])),
-        })
+        out.append(
+            {
+                "name": f"id{i}",
+                "x": np.asarray(g["x"], dtype=float),
+                "controller": {},
+                "source": g["source"],
+                "pybullet_gaits_json_m": float(np.mean([t["distance"] for t in g["pybullet"]])),
+            }
+        )
     if names:
         known = {g["name"]: g for g in out}
         missing = [n for n in names if n not in known]
@@ -153,13 +183,14 @@ def ode_place(cls=None, beam: tuple[float, float, float] = ss.BEAM):
     sim = cls()
     x, y, heading = beam
     half = 0.5 * math.radians(heading)
-    sim.w.set_body(0, [x, y, ss.BEAM_HEIGHT], [0.0, 0.0, math.sin(half), math.cos(half)],
-                   [0.0] * 3, [0.0] * 3)
+    sim.w.set_body(
+        0, [x, y, ss.BEAM_HEIGHT], [0.0, 0.0, math.sin(half), math.cos(half)], [0.0] * 3, [0.0] * 3
+    )
     sim.set_joint_angles(np.zeros(len(JOINT_NAMES)))
     # clear the two command buffers (pending and queued) and the last step's readings,
     # which still hold the constructor's settling: SimSpark's beam leaves every servo at 0
     state = np.frombuffer(sim.w.get_state(), dtype=np.float64).copy()
-    state[14 * len(sim.nominal_mass):] = 0.0
+    state[14 * len(sim.nominal_mass) :] = 0.0
     sim.w.set_state(state.tobytes())
     zero = np.zeros(len(JOINT_NAMES))
     for _ in range(ss.IDLE_CYCLES + ss.PLAYON_CYCLES):
@@ -227,8 +258,9 @@ def replay(log: dict) -> tuple[dict, list[tuple]]:
     """
     sim = ode_place()
     dq, dp, df = [], [], []
-    for u, q_s, p_s, f_s in zip(log["command"], log["joints_deg"], log["torso"], log["feet"],
-                                strict=True):
+    for u, q_s, p_s, f_s in zip(
+        log["command"], log["joints_deg"], log["torso"], log["feet"], strict=True
+    ):
         sim.command(u)
         sim.advance()
         q, _ = sim.joint_states()
@@ -281,8 +313,16 @@ def walk(sim, gait: dict, record_imu: bool = False) -> tuple[dict, list[tuple], 
     params = decode(np.clip(gait["x"], -1.0, 1.0))
     config = ControllerConfig.from_keywords(gait["controller"])
     ctrl = CPGController(params, dt, sim.joint_low, sim.joint_high, config)
-    trial = Trial(sim, dt, n_cycles, ENV_DEFAULTS["fall_height"], ENV_DEFAULTS["fall_tilt"],
-                  ENV_DEFAULTS["c1"], ENV_DEFAULTS["c2"], ENV_DEFAULTS["fall_penalty"])
+    trial = Trial(
+        sim,
+        dt,
+        n_cycles,
+        ENV_DEFAULTS["fall_height"],
+        ENV_DEFAULTS["fall_tilt"],
+        ENV_DEFAULTS["c1"],
+        ENV_DEFAULTS["c2"],
+        ENV_DEFAULTS["fall_penalty"],
+    )
     trial.reset(ctrl, [])
     rows, imu = [], {"rotation": [], "gyro": []}
     forces = []
@@ -295,8 +335,20 @@ def walk(sim, gait: dict, record_imu: bool = False) -> tuple[dict, list[tuple], 
         roll, pitch = roll_pitch(orn)
         fl, fr, other = sim.contacts()
         forces.append((fl, fr))
-        rows.append((trial.cycles, round(trial.cycles * dt, 2), pos[0], pos[1], pos[2], roll,
-                     pitch, fl, fr, int(trial.fell)))
+        rows.append(
+            (
+                trial.cycles,
+                round(trial.cycles * dt, 2),
+                pos[0],
+                pos[1],
+                pos[2],
+                roll,
+                pitch,
+                fl,
+                fr,
+                int(trial.fell),
+            )
+        )
         if record_imu:
             snap = sim._snapshot
             imu["rotation"].append(snap["torso"][:3, :3].tolist())
@@ -312,7 +364,8 @@ def walk(sim, gait: dict, record_imu: bool = False) -> tuple[dict, list[tuple], 
         "fell": bool(st["fell"]),
         "fall_time_s": st["fall_time_s"],
         "fall_reason": fall_reason(trial.pos[2], trial.base[1], other_at_start, trial.blowup)
-        if st["fell"] else None,
+        if st["fell"]
+        else None,
         "cycles": trial.cycles,
         "mean_height_m": float(z.mean()),
         "min_height_m": float(z.min()),
@@ -352,8 +405,10 @@ def timing_check(imu: dict) -> dict:
             j = k - 1 + lag
             if 0 <= j < len(rates):
                 err.append(np.linalg.norm(gyr[k] - rates[j]))
-        out[f"lag{lag:+d}"] = {"mean_err_rad_s": float(np.mean(err)),
-                               "p95_err_rad_s": float(np.percentile(err, 95))}
+        out[f"lag{lag:+d}"] = {
+            "mean_err_rad_s": float(np.mean(err)),
+            "p95_err_rad_s": float(np.percentile(err, 95)),
+        }
     out["mean_gyro_rad_s"] = float(np.linalg.norm(gyr, axis=1).mean())
     return out
 
@@ -367,8 +422,12 @@ def spearman(a: list[float], b: list[float]) -> dict:
 
     r = stats.spearmanr(a, b)
     p = stats.pearsonr(a, b)
-    return {"n": len(a), "spearman_rho": float(r.statistic), "spearman_p": float(r.pvalue),
-            "pearson_r": float(p.statistic)}
+    return {
+        "n": len(a),
+        "spearman_rho": float(r.statistic),
+        "spearman_p": float(r.pvalue),
+        "pearson_r": float(p.statistic),
+    }
 
 
 def agreement(per_gait: list[dict], other: str = "ode") -> dict:
@@ -389,21 +448,29 @@ def agreement(per_gait: list[dict], other: str = "ode") -> dict:
             "simspark_only": sum(x and not y for x, y in fell),
             "ode_only": sum(y and not x for x, y in fell),
         },
-        "mean_abs_diff": {k: mad(k) for k in ("distance_m", "mean_height_m", "loaded_left",
-                                              "loaded_right", "touchdowns")},
+        "mean_abs_diff": {
+            k: mad(k)
+            for k in ("distance_m", "mean_height_m", "loaded_left", "loaded_right", "touchdowns")
+        },
         "mean_diff_simspark_minus_ode": {
             k: float(np.mean([a[k] - b[k] for a, b in zip(s, o, strict=True)]))
-            for k in ("distance_m", "mean_height_m", "loaded_left", "loaded_right")},
+            for k in ("distance_m", "mean_height_m", "loaded_left", "loaded_right")
+        },
     }
     both = [i for i, (x, y) in enumerate(fell) if not x and not y]
     if len(both) >= 3:
-        out["distance_no_fall"] = spearman([s[i]["distance_m"] for i in both],
-                                           [o[i]["distance_m"] for i in both])
+        out["distance_no_fall"] = spearman(
+            [s[i]["distance_m"] for i in both], [o[i]["distance_m"] for i in both]
+        )
         out["mean_abs_diff_no_fall"] = {
             k: float(np.mean([abs(s[i][k] - o[i][k]) for i in both]))
-            for k in ("distance_m", "mean_height_m", "loaded_left", "loaded_right")}
-    pb = [(g["pybullet_gaits_json_m"], g["simspark"]["distance_m"], g[other]["distance_m"])
-          for g in per_gait if "pybullet_gaits_json_m" in g]
+            for k in ("distance_m", "mean_height_m", "loaded_left", "loaded_right")
+        }
+    pb = [
+        (g["pybullet_gaits_json_m"], g["simspark"]["distance_m"], g[other]["distance_m"])
+        for g in per_gait
+        if "pybullet_gaits_json_m" in g
+    ]
     if len(pb) >= 3 and other == "ode":
         out["vs_pybullet_gaits_json"] = {
             "simspark": spearman([p[0] for p in pb], [p[1] for p in pb]),
@@ -443,8 +510,9 @@ def repeat_spread(runs: list[dict], traces: list[list[tuple]]) -> dict:
         "distance_range_m": float(max(d) - min(d)),
         "mean_height_range_m": float(max(h) - min(h)),
         "trace_cycles_compared": n,
-        "trace_max_abs_dev": {k: float(v) for k, v in zip(("x", "y", "z", "roll", "pitch"), dev,
-                                                          strict=True)},
+        "trace_max_abs_dev": {
+            k: float(v) for k, v in zip(("x", "y", "z", "roll", "pitch"), dev, strict=True)
+        },
         "identical": bool(np.all(dev == 0.0)),
     }
 
@@ -455,8 +523,7 @@ def write_csv_gz(path: Path, columns: tuple[str, ...], rows: list) -> None:
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(columns)
     w.writerows(rows)
-    with open(path, "wb") as f, gzip.GzipFile(fileobj=f, mode="wb", mtime=0,
-                                              filename="") as gz:
+    with open(path, "wb") as f, gzip.GzipFile(fileobj=f, mode="wb", mtime=0, filename="") as gz:
         gz.write(buf.getvalue().encode())
 
 
@@ -465,8 +532,22 @@ def write_traces(path: Path, rows: list[tuple]) -> None:
     out = []
     for r in rows:
         gait, run, cycle, t, x, y, z, roll, pitch, fl, fr, fell = r
-        out.append([gait, run, cycle, f"{t:.2f}", f"{x:.5f}", f"{y:.5f}", f"{z:.5f}",
-                    f"{roll:.4f}", f"{pitch:.4f}", f"{fl:.2f}", f"{fr:.2f}", fell])
+        out.append(
+            [
+                gait,
+                run,
+                cycle,
+                f"{t:.2f}",
+                f"{x:.5f}",
+                f"{y:.5f}",
+                f"{z:.5f}",
+                f"{roll:.4f}",
+                f"{pitch:.4f}",
+                f"{fl:.2f}",
+                f"{fr:.2f}",
+                fell,
+            ]
+        )
     write_csv_gz(path, TRACE_COLUMNS, out)
 
 
@@ -477,10 +558,69 @@ def read_traces(path: Path) -> list[dict]:
 
 def git_head() -> str:
     try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True,
-                              text=True, check=True).stdout.strip()
+        return subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True, text=True, check=True
+        ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
+
+
+def protocol() -> dict:
+    """The protocol both engines walk, as summary.json records it."""
+    return {
+        "start": {
+            "beam": list(ss.BEAM),
+            "beam_height_m": ss.BEAM_HEIGHT,
+            "pose": "zero",
+            "beam_noise": False,
+            "idle_cycles": 1 + ss.IDLE_CYCLES + ss.PLAYON_CYCLES,
+            "settle": f"clip({ss.SETTLE_GAIN} (stance_pose({START_HIP_HEIGHT}) - q), "
+            f"-{ss.SETTLE_CLIP}, {ss.SETTLE_CLIP}) for {SETTLE_SECONDS} s",
+        },
+        "trial": {
+            k: ENV_DEFAULTS[k]
+            for k in (
+                "trial_seconds",
+                "control_dt",
+                "fall_height",
+                "fall_tilt",
+                "c1",
+                "c2",
+                "fall_penalty",
+            )
+        },
+        "reset_noise": 0.0,
+        "pushes": 0,
+        "floor": "flat",
+        "torque_limit": 10.0,
+        "loaded_threshold_n": LOADED_N,
+        "simspark": {
+            "sync_mode": True,
+            "real_time": False,
+            "play_mode": "PlayOn",
+            "foot_force": "FRP force rotated to the world by the foot's monitor "
+            "rotation, vertical component",
+            "other_contact": "a non-foot collider below z = 0 in the monitor pose "
+            "before the last step",
+        },
+        "ode": {
+            "engine": "nao_walk_env.sim.ode_sim.OdeSim, defaults (SIMSPARK settings, "
+            "command_delay 1, friction None)"
+        },
+    }
+
+
+def walk_ode(gait: dict, sensors_cls: type) -> tuple[dict, list, dict]:
+    """One gait on ``OdeSim`` and on ``OdeSim`` behind SimSpark's sensor resolution."""
+    osim = ode_start()
+    o_summary, o_rows, _ = walk(osim, gait)
+    o_summary["start"] = osim.start_info
+    osim.close()
+    qsim = ode_start(sensors_cls)
+    q_summary, _, _ = walk(qsim, gait)
+    q_summary["start"] = qsim.start_info
+    qsim.close()
+    return o_summary, o_rows, q_summary
 
 
 def run(gaits: list[dict], out: Path, repeats: int = REPEATS) -> dict:
@@ -511,63 +651,56 @@ def run(gaits: list[dict], out: Path, repeats: int = REPEATS) -> dict:
                 rows_s += [(name, r, *row) for row in rows]
             if n_runs > 1:
                 spreads[name] = repeat_spread(runs, traces)
-            osim = ode_start()
-            o_summary, o_rows, _ = walk(osim, gait)
-            o_summary["start"] = osim.start_info
-            osim.close()
+            o_summary, o_rows, q_summary = walk_ode(gait, sensors_cls)
             rows_o += [(name, 0, *row) for row in o_rows]
-            qsim = ode_start(sensors_cls)
-            q_summary, _, _ = walk(qsim, gait)
-            q_summary["start"] = qsim.start_info
-            qsim.close()
-            entry = {"gait": name, "source": gait["source"], "x": [float(v) for v in gait["x"]],
-                     "controller": gait["controller"], "simspark": runs[0], "ode": o_summary,
-                     "ode_simspark_sensors": q_summary, "replay": replayed}
+            entry = {
+                "gait": name,
+                "source": gait["source"],
+                "x": [float(v) for v in gait["x"]],
+                "controller": gait["controller"],
+                "simspark": runs[0],
+                "ode": o_summary,
+                "ode_simspark_sensors": q_summary,
+                "replay": replayed,
+            }
             if "pybullet_gaits_json_m" in gait:
                 entry["pybullet_gaits_json_m"] = gait["pybullet_gaits_json_m"]
             per_gait.append(entry)
-            print(f"{name:10s} simspark {runs[0]['distance_m']:+.3f} m fell={runs[0]['fell']!s:5s}"
-                  f" | ode {o_summary['distance_m']:+.3f} m fell={o_summary['fell']!s:5s}"
-                  f" | ode, SimSpark's sensors {q_summary['distance_m']:+.3f} m "
-                  f"fell={q_summary['fell']!s:5s} | replay 1 mm after "
-                  f"{replayed['trial_cycles_to_1mm']} cycles ({time.time() - wall0:.0f} s)",
-                  flush=True)
+            print(
+                f"{name:10s} simspark {runs[0]['distance_m']:+.3f} m fell={runs[0]['fell']!s:5s}"
+                f" | ode {o_summary['distance_m']:+.3f} m fell={o_summary['fell']!s:5s}"
+                f" | ode, SimSpark's sensors {q_summary['distance_m']:+.3f} m "
+                f"fell={q_summary['fell']!s:5s} | replay 1 mm after "
+                f"{replayed['trial_cycles_to_1mm']} cycles ({time.time() - wall0:.0f} s)",
+                flush=True,
+            )
     finally:
         sim.close()
     summary = {
         "what": "issue 27 item 5: the same gaits and protocol on SimSpark (rcssserver3d 0.7.0, "
-                "93a49852) and on nao-walk's engine='ode'",
-        "protocol": {
-            "start": {"beam": list(ss.BEAM), "beam_height_m": ss.BEAM_HEIGHT, "pose": "zero",
-                      "beam_noise": False, "idle_cycles": 1 + ss.IDLE_CYCLES + ss.PLAYON_CYCLES,
-                      "settle": f"clip({ss.SETTLE_GAIN} (stance_pose({START_HIP_HEIGHT}) - q), "
-                                f"-{ss.SETTLE_CLIP}, {ss.SETTLE_CLIP}) for {SETTLE_SECONDS} s"},
-            "trial": {k: ENV_DEFAULTS[k] for k in ("trial_seconds", "control_dt", "fall_height",
-                                                    "fall_tilt", "c1", "c2", "fall_penalty")},
-            "reset_noise": 0.0, "pushes": 0, "floor": "flat", "torque_limit": 10.0,
-            "loaded_threshold_n": LOADED_N,
-            "simspark": {"sync_mode": True, "real_time": False, "play_mode": "PlayOn",
-                         "foot_force": "FRP force rotated to the world by the foot's monitor "
-                                       "rotation, vertical component",
-                         "other_contact": "a non-foot collider below z = 0 in the monitor pose "
-                                          "before the last step"},
-            "ode": {"engine": "nao_walk_env.sim.ode_sim.OdeSim, defaults (SIMSPARK settings, "
-                              "command_delay 1, friction None)"},
-        },
+        "93a49852) and on nao-walk's engine='ode'",
+        "protocol": protocol(),
         "agreement": agreement(per_gait),
         "agreement_ode_simspark_sensors": agreement(per_gait, "ode_simspark_sensors"),
         "replay": replay_summary(per_gait),
         "simspark_repeats": spreads,
         "timing_check": timing,
         "per_gait": per_gait,
-        "env": {"nao_walk": nao_walk_env.__version__, "git_head": git_head(),
-                "python": platform.python_version(), "wall_s": time.time() - wall0},
+        "env": {
+            "nao_walk": nao_walk_env.__version__,
+            "git_head": git_head(),
+            "python": platform.python_version(),
+            "wall_s": time.time() - wall0,
+        },
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     write_traces(out / "traces-simspark.csv.gz", rows_s)
     write_traces(out / "traces-ode.csv.gz", rows_o)
-    write_csv_gz(out / "traces-replay.csv.gz", REPLAY_COLUMNS,
-                 [(g, c, f"{p:.3g}", f"{q:.3g}", f"{f:.3g}") for g, c, p, q, f in rows_r])
+    write_csv_gz(
+        out / "traces-replay.csv.gz",
+        REPLAY_COLUMNS,
+        [(g, c, f"{p:.3g}", f"{q:.3g}", f"{f:.3g}") for g, c, p, q, f in rows_r],
+    )
     return summary
 
 
@@ -585,8 +718,9 @@ def plot_heights(out: Path, gaits: tuple[str, ...] = PLOT_GAITS) -> Path | None:
     have = [g for g in gaits if any(r["gait"] == g for r in traces["simspark"])]
     if not have:
         return None
-    fig, axes = plt.subplots(len(have), 1, figsize=(7.0, 1.8 * len(have) + 0.4), sharex=True,
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        len(have), 1, figsize=(7.0, 1.8 * len(have) + 0.4), sharex=True, squeeze=False
+    )
     for ax, g in zip(axes[:, 0], have, strict=True):
         for engine, style in (("simspark", "-"), ("ode", "--")):
             rows = [r for r in traces[engine] if r["gait"] == g and r["run"] == "0"]
@@ -643,17 +777,20 @@ def _f(v: float, digits: int = 2, signed: bool = False) -> str:
     return f"{v:+.{digits}f}" if signed else f"{v:.{digits}f}"
 
 
-def report(summary: dict) -> str:
-    """The generated part of README.md: tables and agreement numbers."""
-    ag = summary["agreement"]
-    lines = [BEGIN, "", "### Per gait", "",
-             "S: SimSpark, O: `engine=\"ode\"`. Distance (m), fell (fall time s, rule), mean "
-             "torso height (m), fraction of cycles each foot carries > 1 N (left/right), "
-             "touchdowns (the controller's count).",
-             "",
-             "| gait | source | distance S | distance O | fell S | fell O | height S | height O "
-             "| loaded L/R S | loaded L/R O | touchdowns S/O |",
-             "|---|---|---:|---:|---|---|---:|---:|---|---|---|"]
+def _per_gait_lines(summary: dict) -> list[str]:
+    """The per-gait table."""
+    lines = [
+        "",
+        "### Per gait",
+        "",
+        'S: SimSpark, O: `engine="ode"`. Distance (m), fell (fall time s, rule), mean '
+        "torso height (m), fraction of cycles each foot carries > 1 N (left/right), "
+        "touchdowns (the controller's count).",
+        "",
+        "| gait | source | distance S | distance O | fell S | fell O | height S | height O "
+        "| loaded L/R S | loaded L/R O | touchdowns S/O |",
+        "|---|---|---:|---:|---|---|---:|---:|---|---|---|",
+    ]
 
     def fell(r: dict) -> str:
         if not r["fell"]:
@@ -668,47 +805,73 @@ def report(summary: dict) -> str:
             f"{_f(s['mean_height_m'], 3)} | {_f(o['mean_height_m'], 3)} | "
             f"{_f(s['loaded_left'])}/{_f(s['loaded_right'])} | "
             f"{_f(o['loaded_left'])}/{_f(o['loaded_right'])} | "
-            f"{s['touchdowns']}/{o['touchdowns']} |")
+            f"{s['touchdowns']}/{o['touchdowns']} |"
+        )
+    return lines
+
+
+def _agreement_lines(summary: dict) -> list[str]:
+    """Distance, fall, height and contact agreement."""
+    ag = summary["agreement"]
+    lines: list[str] = []
     d, fa = ag["distance"], ag["fell"]
     mad, md = ag["mean_abs_diff"], ag["mean_diff_simspark_minus_ode"]
-    lines += ["", "### Agreement", "",
-              f"- Distance over the {d['n']} gaits: Spearman {d['spearman_rho']:.3f} "
-              f"(p = {d['spearman_p']:.1g}), Pearson {d['pearson_r']:.3f}.",
-              f"- Fell: the engines agree on {fa['agreement'] * 100:.0f} % of the gaits "
-              f"(both fell {fa['both']}, neither {fa['neither']}, SimSpark only "
-              f"{fa['simspark_only']}, ODE only {fa['ode_only']}).",
-              f"- Mean absolute difference (SimSpark - ODE, mean signed difference in "
-              f"brackets): distance {mad['distance_m']:.3f} m ({md['distance_m']:+.3f}), "
-              f"mean torso height {mad['mean_height_m'] * 1000:.1f} mm "
-              f"({md['mean_height_m'] * 1000:+.1f}), left foot loaded "
-              f"{mad['loaded_left']:.3f} ({md['loaded_left']:+.3f}), right "
-              f"{mad['loaded_right']:.3f} ({md['loaded_right']:+.3f}), touchdowns "
-              f"{mad['touchdowns']:.1f}."]
+    lines += [
+        "",
+        "### Agreement",
+        "",
+        f"- Distance over the {d['n']} gaits: Spearman {d['spearman_rho']:.3f} "
+        f"(p = {d['spearman_p']:.1g}), Pearson {d['pearson_r']:.3f}.",
+        f"- Fell: the engines agree on {fa['agreement'] * 100:.0f} % of the gaits "
+        f"(both fell {fa['both']}, neither {fa['neither']}, SimSpark only "
+        f"{fa['simspark_only']}, ODE only {fa['ode_only']}).",
+        f"- Mean absolute difference (SimSpark - ODE, mean signed difference in "
+        f"brackets): distance {mad['distance_m']:.3f} m ({md['distance_m']:+.3f}), "
+        f"mean torso height {mad['mean_height_m'] * 1000:.1f} mm "
+        f"({md['mean_height_m'] * 1000:+.1f}), left foot loaded "
+        f"{mad['loaded_left']:.3f} ({md['loaded_left']:+.3f}), right "
+        f"{mad['loaded_right']:.3f} ({md['loaded_right']:+.3f}), touchdowns "
+        f"{mad['touchdowns']:.1f}.",
+    ]
     if "distance_no_fall" in ag:
         dn, mn = ag["distance_no_fall"], ag["mean_abs_diff_no_fall"]
-        lines.append(f"- On the {dn['n']} gaits that fell on neither engine: Spearman "
-                     f"{dn['spearman_rho']:.3f}; mean absolute difference of distance "
-                     f"{mn['distance_m']:.3f} m, of mean height {mn['mean_height_m'] * 1000:.1f}"
-                     f" mm, of loaded fractions {mn['loaded_left']:.3f}/{mn['loaded_right']:.3f}.")
+        lines.append(
+            f"- On the {dn['n']} gaits that fell on neither engine: Spearman "
+            f"{dn['spearman_rho']:.3f}; mean absolute difference of distance "
+            f"{mn['distance_m']:.3f} m, of mean height {mn['mean_height_m'] * 1000:.1f}"
+            f" mm, of loaded fractions {mn['loaded_left']:.3f}/{mn['loaded_right']:.3f}."
+        )
     if "vs_pybullet_gaits_json" in ag:
         vp = ag["vs_pybullet_gaits_json"]
-        lines.append(f"- For context, not this protocol: against PyBullet's distances of "
-                     f"`docs/results/engines/gaits.json` (2 trials with reset noise each, "
-                     f"the {vp['simspark']['n']} ids), Spearman SimSpark "
-                     f"{vp['simspark']['spearman_rho']:.3f}, ODE {vp['ode']['spearman_rho']:.3f}.")
+        lines.append(
+            f"- For context, not this protocol: against PyBullet's distances of "
+            f"`docs/results/engines/gaits.json` (2 trials with reset noise each, "
+            f"the {vp['simspark']['n']} ids), Spearman SimSpark "
+            f"{vp['simspark']['spearman_rho']:.3f}, ODE {vp['ode']['spearman_rho']:.3f}."
+        )
+    return lines
+
+
+def _diagnostic_lines(summary: dict) -> list[str]:
+    """ODE behind SimSpark's sensors, and the open-loop replay."""
+    lines: list[str] = []
     q = summary.get("agreement_ode_simspark_sensors")
     rp = summary.get("replay")
     if q and rp:
-        lines += ["", "### Diagnostics: where the difference comes from", "",
-                  "O*: `OdeSim` behind SimSpark's sensor resolution (joint angles in float32 "
-                  "degrees with 2 decimals, rates by their backward difference, foot forces "
-                  "with 2 decimals, commands with 5 decimals then float32), closed loop as "
-                  "above. Replay: SimSpark's own commands of the same start and trial, "
-                  "replayed open loop on `OdeSim`; the trial cycles until the two torsos are "
-                  "1 mm and 1 cm apart (-: not before the trial ended).", "",
-                  "| gait | distance S | distance O | distance O* | fell S/O/O* "
-                  "| replay: 1 mm | 1 cm |",
-                  "|---|---:|---:|---:|---|---:|---:|"]
+        lines += [
+            "",
+            "### Diagnostics: where the difference comes from",
+            "",
+            "O*: `OdeSim` behind SimSpark's sensor resolution (joint angles in float32 "
+            "degrees with 2 decimals, rates by their backward difference, foot forces "
+            "with 2 decimals, commands with 5 decimals then float32), closed loop as "
+            "above. Replay: SimSpark's own commands of the same start and trial, "
+            "replayed open loop on `OdeSim`; the trial cycles until the two torsos are "
+            "1 mm and 1 cm apart (-: not before the trial ended).",
+            "",
+            "| gait | distance S | distance O | distance O* | fell S/O/O* | replay: 1 mm | 1 cm |",
+            "|---|---:|---:|---:|---|---:|---:|",
+        ]
 
         def yn(r: dict) -> str:
             return "y" if r["fell"] else "n"
@@ -718,26 +881,41 @@ def report(summary: dict) -> str:
 
         for g in summary["per_gait"]:
             s_, o_, q_, r_ = g["simspark"], g["ode"], g["ode_simspark_sensors"], g["replay"]
-            lines.append(f"| {g['gait']} | {_f(s_['distance_m'], 2, True)} | "
-                         f"{_f(o_['distance_m'], 2, True)} | {_f(q_['distance_m'], 2, True)} | "
-                         f"{yn(s_)}/{yn(o_)}/{yn(q_)} | {cyc(r_['trial_cycles_to_1mm'])} | "
-                         f"{cyc(r_['trial_cycles_to_1cm'])} |")
+            lines.append(
+                f"| {g['gait']} | {_f(s_['distance_m'], 2, True)} | "
+                f"{_f(o_['distance_m'], 2, True)} | {_f(q_['distance_m'], 2, True)} | "
+                f"{yn(s_)}/{yn(o_)}/{yn(q_)} | {cyc(r_['trial_cycles_to_1mm'])} | "
+                f"{cyc(r_['trial_cycles_to_1cm'])} |"
+            )
         dq, fq = q["distance"], q["fell"]
-        lines += ["",
-                  f"- SimSpark against O*: distance Spearman {dq['spearman_rho']:.3f}, "
-                  f"Pearson {dq['pearson_r']:.3f}; fell agrees on "
-                  f"{fq['agreement'] * 100:.0f} % (SimSpark only {fq['simspark_only']}, O* only "
-                  f"{fq['ode_only']}); mean absolute difference of distance "
-                  f"{q['mean_abs_diff']['distance_m']:.3f} m.",
-                  f"- Replay, over the 1 s P control of all {rp['gaits']} starts: joint angles "
-                  f"within {rp['settle_max_joint_diff_deg']:.3f} deg of SimSpark's percepts, "
-                  f"torso within {rp['settle_max_torso_diff_m'] * 1e6:.0f} um, foot forces "
-                  f"within {rp['settle_max_foot_force_diff_n']:.2f} N. In the trial the torsos "
-                  f"part by 1 mm after a median {rp['trial_cycles_to_1mm_median']:.0f} cycles "
-                  f"(range {rp['trial_cycles_to_1mm_range'][0]}-"
-                  f"{rp['trial_cycles_to_1mm_range'][1]}; never in {rp['never_1mm']})."]
-    lines += ["", "### SimSpark's repeat spread", "",
-              "Each gait walked 3 times, a fresh server each time:", ""]
+        lines += [
+            "",
+            f"- SimSpark against O*: distance Spearman {dq['spearman_rho']:.3f}, "
+            f"Pearson {dq['pearson_r']:.3f}; fell agrees on "
+            f"{fq['agreement'] * 100:.0f} % (SimSpark only {fq['simspark_only']}, O* only "
+            f"{fq['ode_only']}); mean absolute difference of distance "
+            f"{q['mean_abs_diff']['distance_m']:.3f} m.",
+            f"- Replay, over the 1 s P control of all {rp['gaits']} starts: joint angles "
+            f"within {rp['settle_max_joint_diff_deg']:.3f} deg of SimSpark's percepts, "
+            f"torso within {rp['settle_max_torso_diff_m'] * 1e6:.0f} um, foot forces "
+            f"within {rp['settle_max_foot_force_diff_n']:.2f} N. In the trial the torsos "
+            f"part by 1 mm after a median {rp['trial_cycles_to_1mm_median']:.0f} cycles "
+            f"(range {rp['trial_cycles_to_1mm_range'][0]}-"
+            f"{rp['trial_cycles_to_1mm_range'][1]}; never in {rp['never_1mm']}).",
+        ]
+    return lines
+
+
+def _repeat_lines(summary: dict) -> list[str]:
+    """SimSpark's repeat spread."""
+    lines: list[str] = []
+    lines += [
+        "",
+        "### SimSpark's repeat spread",
+        "",
+        "Each gait walked 3 times, a fresh server each time:",
+        "",
+    ]
     for name, sp in summary["simspark_repeats"].items():
         dev = sp["trace_max_abs_dev"]
         dist = ", ".join(f"{v:+.5f}" for v in sp["distance_m"])
@@ -745,28 +923,54 @@ def report(summary: dict) -> str:
             f"- {name}: distances {dist} m (range {sp['distance_range_m']:.2g} m), fell "
             f"{sp['fell']}; largest deviation from run 0 over {sp['trace_cycles_compared']} "
             f"cycles: x {dev['x']:.2g} m, z {dev['z']:.2g} m, pitch {dev['pitch']:.2g} rad"
-            + (" (identical traces)" if sp["identical"] else "") + ".")
+            + (" (identical traces)" if sp["identical"] else "")
+            + "."
+        )
+    return lines
+
+
+def _start_lines(summary: dict) -> list[str]:
+    """The timing check and the start on both engines."""
+    lines: list[str] = []
     tc = summary.get("timing_check")
     if tc:
-        lines += ["", "### Timing check (default gait on SimSpark)", "",
-                  "|gyro - rotation rate between paired monitor poses| (rad/s; mean |gyro| "
-                  f"{tc['mean_gyro_rad_s']:.3f}):", ""]
+        lines += [
+            "",
+            "### Timing check (default gait on SimSpark)",
+            "",
+            "|gyro - rotation rate between paired monitor poses| (rad/s; mean |gyro| "
+            f"{tc['mean_gyro_rad_s']:.3f}):",
+            "",
+        ]
         for lag in ("lag-1", "lag+0", "lag+1"):
-            lines.append(f"- {lag}: mean {tc[lag]['mean_err_rad_s']:.4f}, 95th percentile "
-                         f"{tc[lag]['p95_err_rad_s']:.4f}")
+            lines.append(
+                f"- {lag}: mean {tc[lag]['mean_err_rad_s']:.4f}, 95th percentile "
+                f"{tc[lag]['p95_err_rad_s']:.4f}"
+            )
     st = [g["simspark"]["start"] for g in summary["per_gait"]]
     so = summary["per_gait"][0]["ode"]["start"]
     sq = summary["per_gait"][0].get("ode_simspark_sensors", {}).get("start")
-    lines += ["", "### The start on both engines", "",
-              f"- Torso at rest after the drop (zero pose): SimSpark z = "
-              f"{st[0]['torso_at_rest'][2]:.4f} m, ODE z = {so['torso_at_rest'][2]:.4f} m.",
-              f"- After the 1 s P control to the stance pose: SimSpark "
-              f"({st[0]['torso_settled'][0]:.5f}, {st[0]['torso_settled'][2]:.5f}) m (x, z), "
-              f"ODE ({so['torso_settled'][0]:.5f}, {so['torso_settled'][2]:.5f}) m"
-              + (f", O* ({sq['torso_settled'][0]:.5f}, {sq['torso_settled'][2]:.5f}) m."
-                 if sq else "."),
-              "", END]
-    return "\n".join(lines)
+    lines += [
+        "",
+        "### The start on both engines",
+        "",
+        f"- Torso at rest after the drop (zero pose): SimSpark z = "
+        f"{st[0]['torso_at_rest'][2]:.4f} m, ODE z = {so['torso_at_rest'][2]:.4f} m.",
+        f"- After the 1 s P control to the stance pose: SimSpark "
+        f"({st[0]['torso_settled'][0]:.5f}, {st[0]['torso_settled'][2]:.5f}) m (x, z), "
+        f"ODE ({so['torso_settled'][0]:.5f}, {so['torso_settled'][2]:.5f}) m"
+        + (f", O* ({sq['torso_settled'][0]:.5f}, {sq['torso_settled'][2]:.5f}) m." if sq else "."),
+        "",
+    ]
+    return lines
+
+
+def report(summary: dict) -> str:
+    """The generated part of README.md: tables and agreement numbers."""
+    lines = [BEGIN]
+    for part in (_per_gait_lines, _agreement_lines, _diagnostic_lines, _repeat_lines, _start_lines):
+        lines += part(summary)
+    return "\n".join(lines + [END])
 
 
 def write_readme(out: Path, summary: dict) -> None:
@@ -787,8 +991,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--gaits", nargs="*", help="gait names (default: all 24)")
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--repeats", type=int, default=REPEATS)
-    ap.add_argument("--report-only", action="store_true",
-                    help="rewrite README.md's generated part and height.png from summary.json")
+    ap.add_argument(
+        "--report-only",
+        action="store_true",
+        help="rewrite README.md's generated part and height.png from summary.json",
+    )
     args = ap.parse_args(argv)
     if args.report_only:
         summary = json.loads((args.out / "summary.json").read_text())
@@ -798,8 +1005,12 @@ def main(argv: list[str] | None = None) -> int:
     plot_replay(args.out)
     write_readme(args.out, summary)
     ag = summary["agreement"]
-    print(json.dumps({"distance": ag["distance"], "fell": ag["fell"],
-                      "mean_abs_diff": ag["mean_abs_diff"]}, indent=1))
+    print(
+        json.dumps(
+            {"distance": ag["distance"], "fell": ag["fell"], "mean_abs_diff": ag["mean_abs_diff"]},
+            indent=1,
+        )
+    )
     return 0
 
 
