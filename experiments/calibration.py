@@ -247,6 +247,7 @@ def search_rows(out: Path) -> list[str]:
         "| searched on | runs | runs that hold on ODE [95 %] | median distance on ODE (m) |",
         "|---|---|---|---|",
     ]
+    figures: dict[str, tuple[float, float]] = {}
     for name, judged in rows.items():
         k = sum(j["success_rate"] >= 0.95 and j["distance_mean_m"] >= 3.0 for j in judged)
         lo, hi = wil(k, len(judged))
@@ -254,6 +255,15 @@ def search_rows(out: Path) -> list[str]:
         lines.append(
             f"| {name} | {len(judged)} | {k}/{len(judged)} [{lo:.2f}, {hi:.2f}] | {med:.2f} |"
         )
+        figures[name] = (k / len(judged), med)
+    own = figures.get("ode (default)")
+    if own is not None:
+        rate, med = figures[next(iter(figures))]
+        gap, dist = 100 * (own[0] - rate), own[1] - med
+        met = gap <= 10 and abs(dist) <= 0.3
+        lines += ["", f"Against searching on ODE itself: {gap:.0f} points fewer runs that hold, "
+                  f"median distance {dist:.2f} m shorter: the goal is "
+                  f"{'met' if met else 'missed'}."]  # fmt: skip
     return lines
 
 
