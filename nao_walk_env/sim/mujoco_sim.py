@@ -119,6 +119,10 @@ class MuJoCoSim(Simulation):
         settings: dict | None = None,
     ) -> None:
         self.settings = merge_settings(SETTINGS, settings, "mujoco")
+        if self.settings["command_delay"] not in (0, 1):
+            raise ValueError(
+                f"mujoco settings: command_delay 0 or 1, got {self.settings['command_delay']!r}"
+            )
         self._delay = int(self.settings["command_delay"])
         self._queued: np.ndarray | None = None
         if self.settings["motor_kv"] is not None:

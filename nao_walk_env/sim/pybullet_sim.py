@@ -108,6 +108,13 @@ class PyBulletSim(Simulation):
         settings: dict | None = None,
     ) -> None:
         self.settings = merge_settings(SETTINGS, settings, "pybullet")
+        if self.settings["solver"] not in ("si", "dantzig") or self.settings[
+            "command_delay"
+        ] not in (0, 1):
+            raise ValueError(
+                "pybullet settings: solver is 'si' or 'dantzig', command_delay 0 or 1, got "
+                f"{self.settings['solver']!r} and {self.settings['command_delay']!r}"
+            )
         self._delay = int(self.settings["command_delay"])
         self._queued: list[float] | None = None
         self.time_step = float(time_step)
