@@ -85,15 +85,20 @@ def test_sb3_subproc_vec_env_forkserver(env_id):
 
 
 def test_hyperparameter_files_are_installed_in_rl_zoo_format():
-    expect = {"sac": 2, "ppo": 2, "ars": 1}
-    for algo, n in expect.items():
+    # every registered id of the kinds each algorithm trains (ARS: the residual env only)
+    import gymnasium as gym
+
+    ids = sorted(i for i in gym.registry if i.startswith("NaoWalk"))
+    kinds = {"sac": ("NaoWalk-", "NaoWalkResidual-"), "ppo": ("NaoWalk-", "NaoWalkResidual-"),
+             "ars": ("NaoWalkResidual-",)}  # fmt: skip
+    for algo, prefixes in kinds.items():
         path = _hyperparams(algo)
         assert path.is_file(), path
         conf = yaml.safe_load(path.read_text())
-        assert "NaoWalkResidual-v0" in conf and len(conf) == n
+        assert sorted(conf) == [i for i in ids if i.startswith(prefixes)], algo
         for env_id, hp in conf.items():
             assert "policy" in hp and "n_timesteps" in hp
-            if env_id == "NaoWalk-v0":
+            if env_id.startswith("NaoWalk-"):  # one step, one trial
                 assert hp["gamma"] == 0.0
             elif algo != "ars":
                 assert hp["gamma"] == 0.99
@@ -119,6 +124,14 @@ def _zoo(tmp_path, algo: str, env_id: str, n: int, env_kwargs: str):
 @pytest.mark.slow
 def test_rl_zoo_trains_sac_on_the_residual_env(tmp_path):
     _zoo(tmp_path, "sac", "NaoWalkResidual-v0", 150, "trial_seconds:0.5")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algo", ["sac", "ppo", "ars"])
+def test_rl_zoo_trains_each_shipped_file_on_the_newest_residual_env(tmp_path, algo):
+    """The shipped files train today's env, ``NaoWalkResidual-v1``, through rl_zoo3.train."""
+    n = {"sac": 150, "ppo": 64, "ars": 50}[algo]
+    _zoo(tmp_path, algo, "NaoWalkResidual-v1", n, "trial_seconds:0.5")
 
 
 @pytest.mark.slow
