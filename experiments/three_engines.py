@@ -602,12 +602,18 @@ def confusion_md(s: dict) -> list[str]:
 
 COMMANDS = """\
 # one worker each, on 2 cores shared with other jobs (wall times measured here)
-python experiments/three_engines.py --workers 1 gaits       # the 312 gaits on ODE
-python experiments/three_engines.py --workers 1 answers     # the study's 240 answers on ODE
+python experiments/three_engines.py --workers 1 gaits       # the 312 gaits on ODE: 3 min
+python experiments/three_engines.py --workers 1 answers     # the 240 answers on ODE: 13 min
 # the searches: the study's study20-uniform command with --engine ode|pybullet and
-# --seeds 10 (run folders runs/three-engines/search-<engine>), each answer judged on all three
-python experiments/three_engines.py --workers 1 transfer --engines ode pybullet mujoco
+# --seeds 10 (run folders runs/three-engines/search-<engine>), each answer judged on all three;
+# the MuJoCo row: the study's 20 answers and judgements (no walking but ODE's, from answers)
+python experiments/three_engines.py --workers 1 transfer --engines ode mujoco   # 25 min
+python experiments/three_engines.py --workers 1 transfer --engines pybullet     # 60 min
 python experiments/three_engines.py report
+# the PyBullet searches ran as this plain command, then transfer read the finished folder:
+nao-walk compare --optimizers cma --options '{"cma": {"start": "uniform"}}' --seeds 10 \\
+  --budget 600 --holdout 20 --holdout-every 200 --env-id NaoWalk-v1 --engine pybullet \\
+  --workers 1 --no-progress --out runs/three-engines/search-pybullet
 # resumes: rerun the same command (chunks and judgements under runs/three-engines/)
 """
 
