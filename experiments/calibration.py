@@ -17,8 +17,9 @@ choice touched, and only those figures are the claim.
     python experiments/calibration.py search --workers 1   # CMA-ES on the chosen MuJoCo
     python experiments/calibration.py report
 
-Results: ``docs/results/calibration/`` (``sweep.json``, ``README.md``); per
-candidate trial files in ``runs/calibration/`` (resume data, not committed).
+Results: ``docs/results/calibration/`` (``sweep.json``, ``search.json``, ``README.md``,
+and ``trials.json.gz``, every trial behind them); the per-candidate trial files in
+``runs/calibration/`` are the resume data.
 """
 
 from __future__ import annotations
@@ -199,6 +200,16 @@ def cmd_sweep(args: argparse.Namespace) -> None:
                 scored_j = agreement(ref_j, got, walking_j)
                 result["judged"][name] = {"engine": engine, "env_kwargs": kw} | scored_j
     ea.write_json(args.out / "sweep.json", result)
+    archive_trials(args.out / "trials.json.gz")
+
+
+def archive_trials(path: Path) -> None:
+    """Every trial behind ``sweep.json`` (per setting and gait set), gzipped beside it."""
+    import gzip
+
+    data = {p.stem: ea.read_json(p) for p in sorted(WORK.glob("*.json"))}
+    with gzip.open(path, "wt", encoding="utf-8") as f:
+        json.dump(data, f, sort_keys=True)
 
 
 def cmd_search(args: argparse.Namespace) -> None:

@@ -46,6 +46,9 @@ def walk(engine: str, foot: str, seeds: int) -> dict[str, dict]:
             rows.append((bool(info["fell"]), float(info["forward_distance_m"])))
         dist = [d for _, d in rows]
         out[gait] = {
+            "seeds": list(range(SEED0, SEED0 + seeds)),
+            "episode_fell": [f for f, _ in rows],
+            "episode_distance_m": [round(d, 6) for d in dist],
             "episodes": len(rows),
             "falls": sum(f for f, _ in rows),
             "distance_median_m": statistics.median(dist),

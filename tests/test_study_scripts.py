@@ -400,3 +400,22 @@ def test_calibration_agreement_scores_the_worse_goal_on_the_operating_range():
     assert a["all"]["trials"] == 8 and a["all"]["fell_agreement"] == round(7 / 8, 4)
     rho = r["spearman_rho"]
     assert a["score"] == round(min((5 / 6) / 0.95, rho / 0.9), 4)
+
+
+def test_calibration_claims_recompute_from_the_committed_trials():
+    """The judged rows of docs/results/calibration/sweep.json from its trials.json.gz."""
+    import gzip
+
+    folder = calibration.OUT
+    sweep = json.loads((folder / "sweep.json").read_text())
+    with gzip.open(folder / "trials.json.gz", "rt", encoding="utf-8") as f:
+        trials = {k: {int(i): v for i, v in t.items()} for k, t in json.load(f).items()}
+    ref = trials["judge-ode"]
+    walking = calibration.operating_range(
+        ref, trials["judge-pybullet-default"], trials["judge-mujoco-default"]
+    )
+    for name, row in sweep["judged"].items():
+        again = calibration.agreement(ref, trials[f"judge-{name}"], walking, resamples=0)
+        for part in ("range", "all"):
+            assert again[part]["fell_agreement"] == row[part]["fell_agreement"], (name, part)
+            assert again[part]["spearman_rho"] == row[part]["spearman_rho"], (name, part)
