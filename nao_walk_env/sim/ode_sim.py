@@ -69,8 +69,9 @@ except ImportError as e:  # the binding names the install line (nao_walk_env.sim
     ) from e
 
 #: rcssserver3d's ODE settings (docs/reference/simspark_physics.md names each source).
+#: (The step, 0.02 s, one ``dWorldStep`` per 20 ms cycle, is ``time_step`` x ``substeps``:
+#: the env's ``control_dt`` and ``physics_substeps``, 1 on this engine.)
 SIMSPARK: dict[str, float | int] = {
-    "step": 0.02,  # s, one dWorldStep per 20 ms cycle
     "erp": 0.2,  # world ERP: never set, ODE's default
     "cfm": 1e-5,  # world CFM
     "surface_layer": 0.001,  # m
