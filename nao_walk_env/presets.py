@@ -31,11 +31,13 @@ written once, here, for the presets and the card's conditions that use them.
   (``randomize_friction=[0.6, 1.2]``, ``randomize_torque=[7.0, 13.0]``,
   ``randomize_mass=[0.9, 1.1]``)
 - ``pushes``: 3 pushes of 0.5 N s (``push_impulse=0.5``, ``push_count=3``)
-- ``long``: 30 s trial (``trial_seconds=30.0``)
+- ``long``: 30 s trial, flat floor (``trial_seconds=30.0``)
+- ``long-rough1``: 30 s trial on a rough floor, 1 cm, a new floor per seed
+  (``trial_seconds=30.0``, ``terrain='rough'``, ``terrain_amplitude=0.01``)
 <!-- end of generated text -->
 
 ``flat``, ``robust`` and ``rough`` are the training distributions;
-:data:`CONDITIONS` (``flat`` ... ``long``) are the gait card's test conditions
+:data:`CONDITIONS` (``flat`` ... ``long-rough1``) are the gait card's test conditions
 (``nao-walk card``), each laid over a gait's own controller keywords.
 """
 
@@ -67,6 +69,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     "physics": dict(PHYSICS_RANGES),
     "pushes": dict(PUSHES),
     "long": {"trial_seconds": 30.0},
+    "long-rough1": {"trial_seconds": 30.0, "terrain": "rough", "terrain_amplitude": 0.01},
 }
 
 #: name -> what the preset is (the card prints the conditions' lines).
@@ -80,13 +83,14 @@ PRESET_DOCS: dict[str, str] = {
     "rough2": "rough floor, 2 cm, a new floor per seed",
     "physics": "friction 0.6-1.2, torque 7-13 N m, masses x0.9-1.1",
     "pushes": "3 pushes of 0.5 N s",
-    "long": "30 s trial",
+    "long": "30 s trial, flat floor",
+    "long-rough1": "30 s trial on a rough floor, 1 cm, a new floor per seed",
 }
 
 #: The gait card's conditions, in the card's order: name -> (env keywords, what it tests).
 CONDITIONS: dict[str, tuple[dict[str, Any], str]] = {
     name: (PRESETS[name], PRESET_DOCS[name])
-    for name in ("flat", "noise", "rough1", "rough2", "physics", "pushes", "long")
+    for name in ("flat", "noise", "rough1", "rough2", "physics", "pushes", "long", "long-rough1")
 }
 
 
