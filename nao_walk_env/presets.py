@@ -27,10 +27,11 @@ written once, here, for the presets and the card's conditions that use them.
   ``terrain_amplitude=0.01``)
 - ``rough2``: rough floor, 2 cm, a new floor per seed (``terrain='rough'``,
   ``terrain_amplitude=0.02``)
-- ``physics``: friction 0.6-1.2, torque 7-13 N m, masses x0.9-1.1
+- ``physics``: flat floor, friction 0.6-1.2, torque 7-13 N m, masses x0.9-1.1
   (``randomize_friction=[0.6, 1.2]``, ``randomize_torque=[7.0, 13.0]``,
   ``randomize_mass=[0.9, 1.1]``)
-- ``pushes``: 3 pushes of 0.5 N s (``push_impulse=0.5``, ``push_count=3``)
+- ``pushes``: flat floor, 3 pushes of 0.5 N s (``push_impulse=0.5``,
+  ``push_count=3``)
 - ``long``: 30 s trial, flat floor (``trial_seconds=30.0``)
 - ``long-rough1``: 30 s trial on a rough floor, 1 cm, a new floor per seed
   (``trial_seconds=30.0``, ``terrain='rough'``, ``terrain_amplitude=0.01``)
@@ -81,8 +82,8 @@ PRESET_DOCS: dict[str, str] = {
     "noise": "flat, reset noise 0.03 rad",
     "rough1": "rough floor, 1 cm, a new floor per seed",
     "rough2": "rough floor, 2 cm, a new floor per seed",
-    "physics": "friction 0.6-1.2, torque 7-13 N m, masses x0.9-1.1",
-    "pushes": "3 pushes of 0.5 N s",
+    "physics": "flat floor, friction 0.6-1.2, torque 7-13 N m, masses x0.9-1.1",
+    "pushes": "flat floor, 3 pushes of 0.5 N s",
     "long": "30 s trial, flat floor",
     "long-rough1": "30 s trial on a rough floor, 1 cm, a new floor per seed",
 }
