@@ -97,7 +97,7 @@ def test_resolve_env_kwargs_presets_json_and_overrides():
         ('{"preset": "lava"}', "unknown preset 'lava'; known: flat, robust, rough"),
         ({"preset": "lava", "trial_seconds": 1}, "unknown preset 'lava'"),
         ("lava", "neither a preset (flat, robust, rough, noise, rough1, rough2, physics,"),
-        ("lava", "pushes, long) nor valid JSON"),
+        ("lava", "long, long-rough1) nor valid JSON"),
         ("{bad json", "nor valid JSON"),
         ("[1, 2]", "must be a JSON object or a preset name"),
         ([1, 2], "must be a JSON object or a preset name"),
