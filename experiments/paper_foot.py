@@ -2,9 +2,9 @@
 
 Issue 27 item 4: the ``foot="2008"`` model option beside ``"2012"``, and what
 it does to the shipped gaits: each gait walked on ``NaoWalk-v1`` (default env
-keywords but ``foot``) on every engine, at 20 reset seeds no gait selection
-used (5000-5019), both feet. Writes ``docs/results/paper-foot/feet.json`` and
-``README.md``.
+keywords but ``foot``) on every engine, at the first 20 reset seeds of the claim
+set ``claim1`` (no search or selection uses it), both feet. Writes
+``docs/results/paper-foot/feet.json`` and ``README.md``.
 
     python experiments/paper_foot.py                  # all engines, about 4 min
     python experiments/paper_foot.py --engines ode --seeds 5
@@ -24,9 +24,11 @@ from nao_walk_env.gaits import GAIT_ENV_KWARGS, GAIT_NAMES, GAITS
 from nao_walk_env.sim import ENGINES
 from nao_walk_runs.atomic import atomic_write_json
 from nao_walk_runs.conditions import wilson_interval as wilson
+from nao_walk_runs.evaluation import named_seeds
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "results" / "paper-foot"
-SEED0 = 5000
+#: The held-out evaluation set the feet are walked on (nao_walk_runs.task.EVAL_SETS).
+SEED_SET = "claim1"
 FEET = ("2012", "2008")
 
 
@@ -40,13 +42,13 @@ def walk(engine: str, foot: str, seeds: int) -> dict[str, dict]:
         kw = GAIT_ENV_KWARGS.get(gait, {})
         env = gym.make("NaoWalk-v1", engine=engine, foot=foot, **kw)
         rows = []
-        for seed in range(SEED0, SEED0 + seeds):
+        for seed in named_seeds(SEED_SET, seeds):
             env.reset(seed=seed)
             *_, info = env.step(GAITS[gait])
             rows.append((bool(info["fell"]), float(info["forward_distance_m"])))
         dist = [d for _, d in rows]
         out[gait] = {
-            "seeds": list(range(SEED0, SEED0 + seeds)),
+            "seeds": named_seeds(SEED_SET, seeds),
             "episode_fell": [f for f, _ in rows],
             "episode_distance_m": [round(d, 6) for d in dist],
             "episodes": len(rows),
@@ -65,7 +67,7 @@ def report(results: dict) -> str:
         "",
         "`NaoWalk-v1`, default env keywords but `foot` and each gait's own controller keywords;",
         "each shipped gait walked at the",
-        f"{results['seeds']} reset seeds {SEED0}-{SEED0 + results['seeds'] - 1} (no gait was "
+        f"first {results['seeds']} reset seeds of the claim set `{SEED_SET}` (no gait was "
         "chosen on them), on each engine. `2012`: today's foot box, 0.08 x 0.16 x 0.02 m at",
         "-0.04 m below the ankle; `2008`: the paper's era's, 0.03 m high at -0.035 m (rcssserver3d",
         "before 0.6.6; the sole 0.05 m below the ankle in both). Falls with Wilson 95 % intervals.",
@@ -99,10 +101,10 @@ def main() -> None:
     args = ap.parse_args()
     assert nao_walk_env  # registers the envs
     path = args.out / "feet.json"
-    results = {"seeds": args.seeds, "engines": {}}
+    results = {"seeds": args.seeds, "seed_set": SEED_SET, "engines": {}}
     if path.exists():  # resume: the engines already walked at this many seeds are kept
         old = json.loads(path.read_text(encoding="utf-8"))
-        if old["seeds"] == args.seeds:
+        if old["seeds"] == args.seeds and old.get("seed_set") == SEED_SET:
             results = old
     args.out.mkdir(parents=True, exist_ok=True)
     for engine in args.engines:
