@@ -8,7 +8,11 @@ ask/tell contract of :mod:`optimizers.base` onto nevergrad's.
   :class:`ImportError` with that hint when it is missing).
 - Parametrization: ``ng.p.Array(shape=(dim,), lower=-1, upper=1)``, the unit
   box; the base class maps it affinely to the user's ``[lower, upper]``. ``x0``
-  is ignored (NGOpt starts from the box centre).
+  is ignored: NGOpt starts from the box centre (``start="centre"``), or with
+  ``start="uniform"`` from a uniform random point drawn from the optimizer's
+  own generator, the same point ``cma``'s ``start="uniform"`` and ``paper-es``'s
+  first individual draw at the same seed (the parametrization's initial value,
+  which NGOpt's algorithms start from), so entries compare from the same starts.
 - ``optimizer`` names any entry of ``nevergrad.optimizers.registry`` (default
   ``"NGOpt"``, the portfolio that picks an algorithm from the dimension, the
   budget and the number of workers). It is built with ``budget`` = the
@@ -152,6 +156,9 @@ class NGOptOptions(BaseOptions):
 
     optimizer: str = option("NGOpt", "name in nevergrad.optimizers.registry (NGOpt: the portfolio)")
     batch: int = option(12, "candidates per ask (nevergrad's num_workers; cma's popsize at 17)")
+    start: str = option(
+        "centre", "centre: start at the box centre; uniform: a random point from the seed (as cma's)"
+    )
 
 
 class NGOpt(Optimizer):
@@ -172,8 +179,11 @@ class NGOpt(Optimizer):
         self._ngmod = _nevergrad()
         super().__init__(dim=dim, seed=seed, budget=budget, options=options, bounds=bounds, x0=x0)
         ng = self._ngmod
+        init = np.zeros(self.dim)
+        if self.options.start == "uniform":
+            init = self.rng.uniform(-1.0, 1.0, size=self.dim)  # as cma draws its uniform start
         with _seeded(_call_seed(self.seed, _BUILD, 0)):  # building the Array draws from np.random
-            param = ng.p.Array(shape=(self.dim,), lower=-1.0, upper=1.0)
+            param = ng.p.Array(init=init, lower=-1.0, upper=1.0)
             param.random_state = np.random.RandomState(
                 np.random.MT19937(np.random.SeedSequence(self.seed, spawn_key=_PARAM_KEY))
             )
@@ -187,6 +197,8 @@ class NGOpt(Optimizer):
         o = self.options
         if o.batch < 1:
             raise OptionsError("batch must be >= 1")
+        if o.start not in ("centre", "uniform"):
+            raise OptionsError(f"start must be 'centre' or 'uniform', got {o.start!r}")
         names = sorted(self._ngmod.optimizers.registry)
         if o.optimizer not in names:
             close = difflib.get_close_matches(o.optimizer, names, n=5)
