@@ -243,8 +243,17 @@ def choose(gait: str, cards: Mapping[str, Mapping[str, Any]]) -> str:
 
     :param cards: candidate -> its validation card.
     """
+    from nao_walk_runs.selection import card_evidence
+    from nao_walk_runs.selection import choose as choose_on
+
     order = sorted(cards, key=lambda c: (c != START, c))
-    return max(order, key=lambda c: validation_score(gait, cards[c]))
+    labels, seeds = [], []
+    for c in order:
+        lab, sd = card_evidence(cards[c])
+        labels, seeds = labels + lab, seeds + sd
+    what = f"choosing the {gait} gait"
+    return choose_on({c: cards[c] for c in order}, lambda card: validation_score(gait, card),
+                     labels=labels, reset_seeds=seeds, what=what)  # fmt: skip
 
 
 def _load_cards(runs: Path, gait: str, sets: str, engine: str) -> dict[str, dict[str, Any]]:

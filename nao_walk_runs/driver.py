@@ -51,6 +51,7 @@ from .runfolder import (
     holdout_due,
     trial_record,
 )
+from .selection import check_choosable
 from .task import ENV_ID, WalkTask, is_count, run_env_kwargs, train_seed
 
 #: Built-in optimizers whose search starts from the run's ``x0`` (the others, ``paper-es``
@@ -516,6 +517,9 @@ def _write_best(st: _Run) -> dict[str, Any] | None:
             rec = {"normalized": x, "physical": phys, "holdout": hold}
             start = {"normalized": s["normalized"], "physical": s["physical"]}
             start["holdout"] = _figures(s)
+            eps = (*h.get("per_episode", ()), *s.get("per_episode", ()))
+            seeds = [e["reset_seed"] for e in eps]
+            check_choosable(reset_seeds=seeds, what="keeping the start over the recommendation")
             if keeps_recommendation(h, s):
                 extra = {"kept_start": False, "start": start}
             else:

@@ -1,7 +1,8 @@
 """``nao-walk tally``: floors crossed per held-out set, with exact paired tests.
 
 An *evaluation set* is what one ``nao-walk evaluate --seed S --json`` writes:
-its evaluation seed ``seed``, its figures and ``per_episode``, one record per
+its evaluation seed ``seed`` (or, with ``--set NAME``, the named set's name:
+``validation``, ``claim1``...), its figures and ``per_episode``, one record per
 held-out reset seed. A study keeps the sets of one policy (or deployment) on
 one kind of floor in one JSON-lines file, one set per line
 (:func:`append_set` writes them); a lone ``evaluate --json`` file is read as
@@ -36,6 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from .atomic import atomic_write_text
+from .task import EVAL_SETS
 
 #: Per policy, ``{reset seed: episode}`` per evaluation seed.
 Records = dict[str, list[dict[int, dict[str, Any]]]]
@@ -55,8 +57,8 @@ def check_set(record: Mapping[str, Any], where: str = "a set") -> None:
     if not isinstance(record, Mapping):
         raise TallyError(f"{where}: not a JSON object")
     seed = record.get("seed")
-    if not isinstance(seed, int) or isinstance(seed, bool):
-        raise TallyError(f"{where}: no integer 'seed'")
+    if not _is_set_label(seed):
+        raise TallyError(f"{where}: no 'seed' (an integer evaluation seed or a named set)")
     eps = record.get("per_episode")
     if not isinstance(eps, list) or not eps:
         raise TallyError(f"{where}: no 'per_episode' list")
@@ -65,6 +67,18 @@ def check_set(record: Mapping[str, Any], where: str = "a set") -> None:
             raise TallyError(f"{where}: an episode without an integer 'reset_seed'")
         if not isinstance(e.get("fell"), bool):
             raise TallyError(f"{where}: an episode's 'fell' is not true or false")
+
+
+def _is_set_label(seed: Any) -> bool:
+    """An evaluation set's label: an int evaluation seed, or a named set (``claim1``...)."""
+    if isinstance(seed, str):
+        return seed in EVAL_SETS
+    return isinstance(seed, int) and not isinstance(seed, bool)
+
+
+def set_order(seed: int | str) -> tuple[int, int | str]:
+    """Sort key of set labels: evaluation seeds in order, then the named sets in theirs."""
+    return (1, EVAL_SETS.index(seed)) if isinstance(seed, str) else (0, seed)
 
 
 def read_sets(path: Path) -> list[dict[str, Any]]:
@@ -129,7 +143,7 @@ def write_sets(path: Path, records: Sequence[Mapping[str, Any]]) -> None:
     seeds = [r["seed"] for r in records]
     if len(set(seeds)) != len(seeds):
         raise TallyError(f"{path}: two sets of the same evaluation seed")
-    ordered = sorted(records, key=lambda r: r["seed"])
+    ordered = sorted(records, key=lambda r: set_order(r["seed"]))
     atomic_write_text(
         Path(path), "".join(json.dumps(dict(r), allow_nan=False) + "\n" for r in ordered)
     )
@@ -171,9 +185,10 @@ def load(policies: Mapping[str, Sequence[str]]) -> tuple[list[int], Records]:
     for name, files in policies.items():
         by_seed = _policy_sets(name, files)
         if not seeds:
-            seeds = sorted(by_seed)
-        elif sorted(by_seed) != seeds:
-            raise TallyError(f"{name}: seeds {sorted(by_seed)}, not the first policy's {seeds}")
+            seeds = sorted(by_seed, key=set_order)
+        elif sorted(by_seed, key=set_order) != seeds:
+            got = sorted(by_seed, key=set_order)
+            raise TallyError(f"{name}: seeds {got}, not the first policy's {seeds}")
         runs[name] = [by_seed[s] for s in seeds]
     first = runs[next(iter(runs))]
     for name, sets in runs.items():

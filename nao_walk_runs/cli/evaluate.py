@@ -29,7 +29,7 @@ def evaluate_gait(
     action: np.ndarray,
     env_kwargs: dict[str, Any],
     episodes: int,
-    seed: int = 0,
+    seed: int | str = 0,
     backend: str = "process",
     workers: int = 2,
     env_id: str | None = None,
@@ -44,21 +44,22 @@ def evaluate_gait(
     :param env_kwargs: env keyword arguments (terrain, pushes, reset noise, engine...).
         The held-out seeds do not depend on them: on another engine, the same seeds.
     :param episodes: number of reset seeds.
-    :param seed: evaluation seed.
+    :param seed: evaluation seed, or the name of a named set (``claim1``...:
+        :func:`nao_walk_runs.evaluation.set_seeds`).
     :param backend: evaluation backend name.
     :param workers: workers of the backend.
     :param env_id: the env (a run's ``best.json`` records it); None: the task's
         ``NaoWalk-v0``, on which the shipped gaits were found.
     :return: success rate (no fall), distance and speed mean and std, per-episode rows.
     """
-    from ..evaluation import evaluate_action, holdout_seeds
+    from ..evaluation import evaluate_action, set_seeds
     from ..task import ENV_ID, engine_of
 
     env_id = env_id or ENV_ID
     res = evaluate_action(
         action,
         env_kwargs,
-        holdout_seeds(seed, episodes),
+        set_seeds(seed, episodes),
         env_id=env_id,
         backend_name=backend,
         workers=workers,
@@ -75,6 +76,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     """
     if args.episodes < 1:
         raise CliError("--episodes must be >= 1")
+    _resolve_set(args)
     _check_jsonl(args)
     folder = policy_folder(args.best)
     if folder is not None:
@@ -94,7 +96,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         np.asarray(best["normalized"]),
         env_kwargs,
         args.episodes,
-        args.seed,
+        args.label,
         args.backend,
         args.workers,
         env_id=best.get("env_id"),
@@ -102,6 +104,23 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     _print_eval(res, env_kwargs)
     _write(args, res)
     return 0
+
+
+def _resolve_set(args: argparse.Namespace) -> None:
+    """``args.label``: the named set of ``--set``, else the evaluation seed ``--seed`` (0).
+
+    :raises CliError: both given, or an unknown set name.
+    """
+    from ..task import EVAL_SETS
+
+    if args.set is None:
+        args.label = 0 if args.seed is None else args.seed
+        return
+    if args.seed is not None:
+        raise CliError("give --set or --seed, not both")
+    if args.set not in EVAL_SETS:
+        raise CliError(f"--set {args.set!r}: one of {', '.join(EVAL_SETS)}")
+    args.label = args.set
 
 
 def _check_jsonl(args: argparse.Namespace) -> None:
@@ -117,8 +136,8 @@ def _check_jsonl(args: argparse.Namespace) -> None:
         taken = {s["seed"] for s in read_sets(path)} if path.exists() else set()
     except TallyError as exc:
         raise CliError(str(exc)) from exc
-    if args.seed in taken:
-        raise CliError(f"--jsonl {path} holds a set of evaluation seed {args.seed} already")
+    if args.label in taken:
+        raise CliError(f"--jsonl {path} holds a set of evaluation seed {args.label} already")
 
 
 def _write(args: argparse.Namespace, res: dict[str, Any]) -> None:
@@ -133,7 +152,7 @@ def _write(args: argparse.Namespace, res: dict[str, Any]) -> None:
             append_set(Path(args.jsonl), res)
         except TallyError as exc:
             raise CliError(str(exc)) from exc
-        print(f"appended the set of seed {args.seed} to {args.jsonl}")
+        print(f"appended the set of seed {args.label} to {args.jsonl}")
 
 
 def _evaluate_policy(args: argparse.Namespace, folder: Path) -> int:
@@ -143,7 +162,7 @@ def _evaluate_policy(args: argparse.Namespace, folder: Path) -> int:
     :param folder: the policy's run folder.
     :return: 0.
     """
-    from ..evaluation import evaluation_record, holdout_seeds
+    from ..evaluation import evaluation_record, set_seeds
     from ..policies import make_env, observation, run_episodes
 
     meta, act = load_trained_policy(folder)
@@ -152,9 +171,9 @@ def _evaluate_policy(args: argparse.Namespace, folder: Path) -> int:
         env = make_env(meta["env_id"], env_kwargs, observation(meta))
     except (TypeError, ValueError) as exc:
         raise CliError(f"bad env kwargs {json.dumps(env_kwargs)}: {exc}") from exc
-    seeds = holdout_seeds(args.seed, args.episodes)
+    seeds = set_seeds(args.label, args.episodes)
     res = {
-        "seed": args.seed,
+        "seed": args.label,
         "env_kwargs": env_kwargs,
         "engine": engine_name(env_kwargs),
         "policy": str(folder),
@@ -173,7 +192,9 @@ def _print_eval(res: dict[str, Any], env_kwargs: dict[str, Any]) -> None:
     :param env_kwargs: the env kwargs it ran with.
     """
     print(f"episodes {res['episodes']}, env kwargs {json.dumps(env_kwargs)}")
-    print(f"held-out seeds of --seed {res['seed']}, judged on {engine_name(env_kwargs)}")
+    which = res["seed"]
+    where = f"the set {which}" if isinstance(which, str) else f"held-out seeds of --seed {which}"
+    print(f"{where}, judged on {engine_name(env_kwargs)}")
     print(f"success rate (no fall): {res['success_rate']:.0%} ({res['falls']} falls)")
     print(f"distance: {res['distance_mean_m']:.3f} +- {res['distance_std_m']:.3f} m")
     print(f"speed:    {res['speed_mean_mps']:.3f} +- {res['speed_std_mps']:.3f} m/s")
@@ -323,8 +344,14 @@ def add_parsers(sub: Any) -> None:
     e.add_argument(
         "--seed",
         type=int,
-        default=0,
-        help="evaluation seed (0: the held-out seeds of runs with holdout seed 0)",
+        default=None,
+        help="evaluation seed (default 0: the held-out seeds of runs with holdout seed 0)",
+    )
+    e.add_argument(
+        "--set",
+        default=None,
+        help="instead of --seed: a named evaluation set no search scores on (validation, "
+        "for choosing; claim1, claim2, claim3, for claims), its first --episodes episodes",
     )
     e.add_argument("--env-kwargs", help="override env keyword arguments (JSON object)")
     engine_arg(e, "that judges (overrides the gait's or run's; the same held-out seeds)")
