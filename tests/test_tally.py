@@ -85,7 +85,7 @@ def test_table_refuses_mismatched_sets(tmp_path) -> None:
     ("text", "match"),
     [
         ('{"seed": 0, "per_episode": [{"reset_seed": 1, "fell": false}]}\n{not json\n', "line 2"),
-        ('{"per_episode": [{"reset_seed": 1, "fell": false}]}\n', "no integer 'seed'"),
+        ('{"per_episode": [{"reset_seed": 1, "fell": false}]}\n', "no 'seed'"),
         ('{"seed": 0, "per_episode": [{"reset_seed": 1, "fell": 0}]}\n', "'fell'"),
         ('{"seed": 0, "per_episode": [{"fell": true}]}\n', "reset_seed"),
         ('{"seed": 0, "per_episode": []}\n', "per_episode"),
@@ -205,3 +205,28 @@ def test_evaluate_appends_sets_that_tally_reads(tmp_path, capsys):
     assert out.read_bytes() == before and not (tmp_path / "sets.json").exists()
     err = capsys.readouterr().err
     assert "already" in err and ".jsonl file" in err
+
+
+def test_evaluate_set_walks_a_named_set_that_tally_reads(tmp_path, capsys):
+    """``nao-walk evaluate --set claim1``: the named set's first episodes, its name as the
+    set's label; named sets sort after evaluation seeds; --set with --seed is refused."""
+    from nao_walk_runs.cli import main
+    from nao_walk_runs.evaluation import named_seeds
+
+    out = tmp_path / "sets.jsonl"
+    base = ["evaluate", "default", "--episodes", "2", "--backend", "serial"]
+    base += ["--env-kwargs", '{"trial_seconds": 0.3}', "--jsonl", str(out)]
+    for which in (["--set", "claim2"], ["--seed", "3"], ["--set", "claim1"]):
+        assert main([*base, *which]) == 0
+    sets = tally.read_sets(out)
+    assert [s["seed"] for s in sets] == ["claim2", 3, "claim1"]
+    assert [e["reset_seed"] for e in sets[0]["per_episode"]] == named_seeds("claim2", 2)
+    tally.write_sets(out, sets)
+    assert [s["seed"] for s in tally.read_sets(out)] == [3, "claim1", "claim2"]
+    before = out.read_bytes()
+    assert main([*base, "--set", "claim1"]) == 2  # taken
+    assert main([*base, "--set", "claim1", "--seed", "0"]) == 2
+    assert main([*base, "--set", "claim4"]) == 2
+    assert out.read_bytes() == before
+    err = capsys.readouterr().err
+    assert "already" in err and "not both" in err and "one of validation" in err
