@@ -26,7 +26,7 @@ there is skipped, so the study resumes.
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from multiprocessing import Pool
 from pathlib import Path
 from typing import Any
@@ -141,8 +141,104 @@ def main(argv: Sequence[str] | None = None) -> None:
         write_report(Path(args.out))
 
 
+def _files(out: Path, floor: str, engine: str) -> dict[str, list[str]]:
+    """``{label: [file]}`` of the entries whose sets on ``floor``/``engine`` are complete."""
+    from nao_walk_runs.tally import read_sets
+
+    got = {}
+    for entry, (label, _, _) in ENTRIES.items():
+        p = set_path(out, entry, floor, engine)
+        if p.exists() and {s["seed"] for s in read_sets(p)} == set(CLAIMS):
+            got[label] = [str(p)]
+    return got
+
+
+def summary(out: Path) -> dict[str, Any]:
+    """Per engine and entry: rough floors crossed (per claim set, in all, Wilson 95 %) and
+    the flat resets' crossings and mean speed; what the README's lines quote."""
+    from nao_walk_runs.conditions import wilson_interval
+    from nao_walk_runs.tally import read_sets
+
+    res: dict[str, Any] = {}
+    for engine in ENGINES:
+        for entry in ENTRIES:
+            sets = {f: set_path(out, entry, f, engine) for f in FLOORS}
+            if not all(p.exists() for p in sets.values()):
+                continue
+            rough = read_sets(sets["rough"])
+            flat = [e for s in read_sets(sets["flat"]) for e in s["per_episode"]]
+            per = {s["seed"]: sum(not e["fell"] for e in s["per_episode"]) for s in rough}
+            n = sum(len(s["per_episode"]) for s in rough)
+            k = sum(per.values())
+            speed = sum(e["mean_forward_speed_mps"] for e in flat) / len(flat)
+            res.setdefault(engine, {})[entry] = {
+                "rough_per_set": per, "rough_crossed": k, "rough_floors": n,
+                "rough_ci95": list(wilson_interval(k, n)),
+                "flat_crossed": sum(not e["fell"] for e in flat), "flat_resets": len(flat),
+                "flat_speed_mps": speed,
+            }  # fmt: skip
+    return res
+
+
+def _summary_lines(res: Mapping[str, Any]) -> list[str]:
+    lines = []
+    for engine, rows in res.items():
+        open_v = rows.get("open", {}).get("flat_speed_mps")
+        lines += [f"### Judged on {engine}", "",
+                  "| entry | rough: " + " | ".join(CLAIMS) + " | all floors | 95 % | flat: crossed "
+                  "| flat speed (m/s) | against the open loop's flat speed |",
+                  "|---" * (len(CLAIMS) + 6) + "|"]  # fmt: skip
+        for entry, r in rows.items():
+            rel = f"{100 * (r['flat_speed_mps'] / open_v - 1):+.1f} %" if open_v else "-"
+            lo, hi = r["rough_ci95"]
+            lines.append(
+                f"| {ENTRIES[entry][0]} | "
+                + " | ".join(f"{r['rough_per_set'][c]}/{ROUGH_EPISODES}" for c in CLAIMS)
+                + f" | {r['rough_crossed']}/{r['rough_floors']} "
+                f"({100 * r['rough_crossed'] / r['rough_floors']:.0f} %) "
+                f"| {100 * lo:.0f}-{100 * hi:.0f} % | {r['flat_crossed']}/{r['flat_resets']} "
+                f"| {r['flat_speed_mps']:.3f} | {rel} |"
+            )
+        lt = [rows[e]["rough_crossed"] for e in ("lt1", "lt2", "lt3") if e in rows]
+        if len(lt) == 3:
+            lines += ["", f"The three training seeds: {', '.join(map(str, lt))} of "
+                      f"{rows['lt1']['rough_floors']} (median {sorted(lt)[1]}, range "
+                      f"{min(lt)}-{max(lt)}); none is chosen here."]  # fmt: skip
+        lines.append("")
+    return lines
+
+
 def write_report(out: Path) -> None:
-    raise SystemExit("report: not written yet")
+    """``README.md`` (the summary, paired tables) and ``summary.json`` from the sets alone."""
+    from nao_walk_runs.atomic import atomic_write_json, atomic_write_text
+    from nao_walk_runs.tally import table
+
+    res = summary(out)
+    lines = [*_HEAD, *_summary_lines(res)]
+    for engine in ENGINES:
+        files = _files(out, "rough", engine)
+        if len(files) > 1:
+            lines += [f"Paired per floor against the policies' start ({engine}, exact two-sided "
+                      "sign test on the floors one crosses and the other does not):", "",
+                      table(files, ENTRIES["gated"][0]), ""]  # fmt: skip
+    atomic_write_text(out / "README.md", "\n".join(lines))
+    atomic_write_json(out / "summary.json", res)
+    print(f"wrote {out / 'README.md'}")
+
+
+_HEAD = [
+    "# The rough-floor policies on fresh claim floors (issue 28, item 1)", "",
+    "Every entry on floors no choice has touched: the first 134 episodes of each claim "
+    "set (`claim1`-`claim3`: 402 rough 1 cm floors, `nao_walk_runs.task.named_seed`) and "
+    "the first 20 of each on flat ground (60 resets, for the flat speed). All three "
+    "training seeds of the landing-trained policies are reported; nothing is chosen here. "
+    "Base gait of every entry: `default-v0` (the 0.1 `default`; flat speed "
+    "0.309 m/s on `NaoWalk-v0`, PyBullet), on `NaoWalkResidual-v0` (PyBullet, the "
+    "policies' training engine) and `NaoWalkResidual-v1` (ODE, SimSpark's physics, the "
+    "judge: ODE has no self-colliding `-v0`; the policies never trained there).", "",
+    "```bash", "python experiments/claim_floors.py run --workers 2",
+    "python experiments/claim_floors.py report", "```", "",
+]  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ and on the claim sets, which carry the claims), and with more budget and starts:
   counts the pushes condition (:func:`gait_search.validation_score`: every
   target of ``default``'s card, pushes among them).
 
-Cards walk on ODE (validation and claim sets) and on PyBullet (claim sets).
+Cards walk on ODE, the validation set and the claim sets.
 Every run's answer and its start is a candidate; :func:`gait_search.choose`
 picks on the validation set only. The trade-off between flat speed and pushes
 survived is every candidate's claim-set card (nothing is chosen on it).
@@ -40,7 +40,7 @@ import gait_search as gs  # noqa: E402
 OUT = gs.OUT.parent / "ode-gaits"
 BUDGET = 1200
 SEEDS = (0, 1, 2, 3, 4, 5)
-ENGINES = ("ode", "pybullet")
+ENGINES = ("ode",)
 _LONG = str(gs.OUT.parent / "long-cma" / "best.json")
 #: gait -> seed -> start (``--x0``); a gait not listed starts every seed from its own name.
 STARTS = {"fast-ode": {0: "fast", 1: "fast", 2: "default", 3: "default", 4: _LONG, 5: _LONG}}
@@ -59,8 +59,8 @@ def optimize_argv(gait: str, seed: int, out: Path, workers: int = 1) -> list[str
         "optimize", "--optimizer", "cma", "--options", json.dumps({"sigma0": sigma0}),
         "--x0", x0, "--env-id", gs.ENV_ID, "--env-kwargs", json.dumps(kw),
         "--seeds-per-candidate", str(k), "--budget", str(BUDGET), "--seed", str(seed),
-        "--workers", str(workers), "--out", str(out), "--no-progress",
-    ]  # fmt: skip
+        "--workers", str(workers), "--backend", "serial", "--out", str(out), "--no-progress",
+    ]  # fmt: skip  (serial: a pool's daemonic worker cannot spawn; the same results)
 
 
 def configure() -> None:
