@@ -371,7 +371,7 @@ def gait_section(runs: Path, gait: str) -> tuple[list[str], dict[str, Any] | Non
     lines = [f"## {gait}", "", f"Searched with `{json.dumps(RECIPES[gait][0])}`, K = "
              f"{RECIPES[gait][1]}, sigma0 {RECIPES[gait][2]}, {BUDGET} episodes, from the "
              f"gait shipped before (`{START}`).", "",
-             "Validation set (PyBullet; targets reached at the point estimate, episodes "
+             f"Validation set ({ENGINES[0]}; targets reached at the point estimate, episodes "
              "without a fall, speed of the first condition): " + "; ".join(
                  f"{c} {validation_score(gait, v)[0]}, {validation_score(gait, v)[1]}, "
                  f"{validation_score(gait, v)[2]:.3f} m/s" for c, v in val.items())

@@ -63,6 +63,60 @@ def optimize_argv(gait: str, seed: int, out: Path, workers: int = 1) -> list[str
     ]  # fmt: skip  (serial: a pool's daemonic worker cannot spawn; the same results)
 
 
+#: Fixed candidates beside the runs' answers: ``default-v0`` (the 0.1 gait that survived
+#: the pushes, 60/60 on PyBullet) walks the same cards, as a candidate like the others.
+EXTRA = {"default-ode": ("default-v0",)}
+_candidates = gs.candidates
+
+
+def candidates(runs: Path, gait: str) -> dict[str, tuple[list[float], dict]]:
+    """:func:`gait_search.candidates` plus the :data:`EXTRA` gaits (on ``NaoWalk-v1``)."""
+    from nao_walk_env import GAITS
+
+    out = _candidates(runs, gait)
+    for name in EXTRA.get(gait, ()):
+        out[name] = ([float(v) for v in GAITS[name]], {})
+    return out
+
+
+def tradeoff_points(runs: Path) -> dict[str, list[float]]:
+    """Every held-out checkpoint of the ``default-ode`` runs (the search's recommendation
+    every 200 episodes), ``default`` and ``default-v0``: the points of the trade-off curve."""
+    from nao_walk_env import GAITS
+
+    pts = {"default": [float(v) for v in GAITS["default"]],
+           "default-v0": [float(v) for v in GAITS["default-v0"]]}  # fmt: skip
+    for s in SEEDS:
+        path = runs / "default-ode" / f"seed{s}" / "holdout.jsonl"
+        if not path.exists():
+            continue
+        for line in path.read_text().splitlines():
+            h = json.loads(line)
+            if h.get("of") != "start" and h.get("after_episodes"):
+                pts[f"seed{s}@{h['after_episodes']}"] = h["normalized"]
+    return pts
+
+
+def cmd_tradeoff(args) -> None:
+    """Walk every :func:`tradeoff_points` gait on ``claim1`` (flat and pushes, ODE) into
+    ``--runs/default-ode/tradeoff.json`` (resumable): what flat speed costs in pushes."""
+    from nao_walk_runs.atomic import atomic_write_json
+    from nao_walk_runs.conditions import gait_card
+
+    runs = Path(args.runs)
+    path = runs / "default-ode" / "tradeoff.json"
+    done = json.loads(path.read_text()) if path.exists() else {}
+    for name, x in tradeoff_points(runs).items():
+        if name in done:
+            continue
+        card = gait_card(x, {"engine": "ode"}, ["flat", "pushes"], 20, sets=["claim1"],
+                         workers=args.workers, env_id=f"nao_walk_env:{gs.ENV_ID}")  # fmt: skip
+        done[name] = {"normalized": x, "card": card}
+        atomic_write_json(path, done)
+        print(name, {c: (card[c]["no_fall"], round(card[c]["speed_mean_mps"], 3))
+                     for c in ("flat", "pushes")}, flush=True)  # fmt: skip
+
+
 def configure() -> None:
     """Point :mod:`gait_search`'s machinery at this study (its recipes, seeds, engines)."""
     gs.RECIPES = RECIPES
@@ -72,11 +126,21 @@ def configure() -> None:
     gs.ENGINES = ENGINES
     gs.OUT = OUT
     gs.optimize_argv = optimize_argv
+    gs.candidates = candidates
 
 
 def main(argv: Sequence[str] | None = None) -> None:
     configure()
-    gs.main(argv)
+    args = list(sys.argv[1:] if argv is None else argv)
+    if args[:1] == ["tradeoff"]:
+        import argparse
+
+        ap = argparse.ArgumentParser(prog="ode_gaits.py tradeoff")
+        ap.add_argument("--runs", default="runs/ode-gaits")
+        ap.add_argument("--workers", type=int, default=1)
+        cmd_tradeoff(ap.parse_args(args[1:]))
+        return
+    gs.main(args)
 
 
 if __name__ == "__main__":
