@@ -5,8 +5,9 @@ its evaluation seed ``seed`` (or, with ``--set NAME``, the named set's name:
 ``validation``, ``claim1``...), its figures and ``per_episode``, one record per
 held-out reset seed. A study keeps the sets of one policy (or deployment) on
 one kind of floor in one JSON-lines file, one set per line
-(:func:`append_set` writes them); a lone ``evaluate --json`` file is read as
-one set.
+(:func:`append_set` writes them), or in its gzip (``.jsonl.gz``, as the
+studies commit them: :func:`write_sets` writes one); a lone ``evaluate --json``
+file is read as one set.
 
 Each ``--policy NAME FILE [FILE ...]`` names one policy and the files of its
 sets; every policy needs the same evaluation seeds. The same seed gives every
@@ -28,15 +29,17 @@ the same, bit for bit (the same forward distance).
 from __future__ import annotations
 
 import argparse
+import gzip
 import json
 import math
 import os
 import sys
+import zlib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .atomic import atomic_write_text
+from .atomic import atomic_write_bytes, atomic_write_text
 from .task import EVAL_SETS
 
 #: Per policy, ``{reset seed: episode}`` per evaluation seed.
@@ -81,18 +84,29 @@ def set_order(seed: int | str) -> tuple[int, int | str]:
     return (1, EVAL_SETS.index(seed)) if isinstance(seed, str) else (0, seed)
 
 
+def _is_gzip(path: Path) -> bool:
+    """A ``.jsonl.gz`` file of sets: the gzip of the ``.jsonl`` lines."""
+    return path.name.endswith(".jsonl.gz")
+
+
 def read_sets(path: Path) -> list[dict[str, Any]]:
     """The evaluation sets of one file: one per line of a ``.jsonl`` file, else the file's one.
 
-    :param path: a ``.jsonl`` file of sets, or one ``nao-walk evaluate --json`` file.
+    :param path: a ``.jsonl`` file of sets (or its gzip, ``.jsonl.gz``), or one
+        ``nao-walk evaluate --json`` file.
     :raises TallyError: the file is missing, not valid JSON, or holds something else.
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise TallyError(f"{path}: cannot read ({exc.strerror})") from exc
-    if path.suffix == ".jsonl":
+        if _is_gzip(path):
+            text = gzip.decompress(path.read_bytes()).decode("utf-8")
+        else:
+            text = path.read_text(encoding="utf-8")
+    except OSError as exc:  # gzip.BadGzipFile too
+        raise TallyError(f"{path}: cannot read ({exc.strerror or exc})") from exc
+    except (EOFError, zlib.error, UnicodeDecodeError) as exc:  # a torn or corrupt gzip
+        raise TallyError(f"{path}: cannot read ({exc})") from exc
+    if path.suffix == ".jsonl" or _is_gzip(path):
         lines = [(k + 1, line) for k, line in enumerate(text.split("\n")) if line.strip()]
     else:
         lines = [(0, text)]
@@ -113,11 +127,17 @@ def read_sets(path: Path) -> list[dict[str, Any]]:
 def append_set(path: Path, record: Mapping[str, Any]) -> None:
     """Append one evaluation set to a JSON-lines file as one line (flushed and fsynced).
 
-    :param path: the ``.jsonl`` file (made if missing).
+    :param path: the ``.jsonl`` file (made if missing); not its gzip: a committed
+        ``.jsonl.gz`` is read back with :func:`read_sets` and rewritten with :func:`write_sets`.
     :param record: a set as ``nao-walk evaluate --json`` writes it.
     :raises TallyError: the record is not a set, or the file holds a set of its seed already.
     """
     path = Path(path)
+    if _is_gzip(path):
+        raise TallyError(
+            f"{path}: sets are appended to a plain .jsonl file, not its gzip "
+            "(read it with read_sets, add the set, rewrite it with write_sets)"
+        )
     if path.suffix != ".jsonl":
         raise TallyError(f"{path}: evaluation sets go to a .jsonl file")
     check_set(record, f"the set for {path}")
@@ -134,7 +154,10 @@ def append_set(path: Path, record: Mapping[str, Any]) -> None:
 def write_sets(path: Path, records: Sequence[Mapping[str, Any]]) -> None:
     """Write evaluation sets to a JSON-lines file whole (atomically), in order of seed.
 
-    :param path: the ``.jsonl`` file.
+    A ``.jsonl.gz`` path gets the gzip of the same lines, deterministic (no name, no
+    time stamp in its header), so the same sets give the same bytes.
+
+    :param path: the ``.jsonl`` file, or ``.jsonl.gz``.
     :param records: the sets, each of another evaluation seed.
     :raises TallyError: a record is not a set, or two share a seed.
     """
@@ -144,9 +167,11 @@ def write_sets(path: Path, records: Sequence[Mapping[str, Any]]) -> None:
     if len(set(seeds)) != len(seeds):
         raise TallyError(f"{path}: two sets of the same evaluation seed")
     ordered = sorted(records, key=lambda r: set_order(r["seed"]))
-    atomic_write_text(
-        Path(path), "".join(json.dumps(dict(r), allow_nan=False) + "\n" for r in ordered)
-    )
+    text = "".join(json.dumps(dict(r), allow_nan=False) + "\n" for r in ordered)
+    if _is_gzip(Path(path)):
+        atomic_write_bytes(Path(path), gzip.compress(text.encode("utf-8"), 9, mtime=0))
+    else:
+        atomic_write_text(Path(path), text)
 
 
 def sign_test(b: int, c: int) -> float:

@@ -230,3 +230,31 @@ def test_evaluate_set_walks_a_named_set_that_tally_reads(tmp_path, capsys):
     assert out.read_bytes() == before
     err = capsys.readouterr().err
     assert "already" in err and "not both" in err and "one of validation" in err
+
+
+def test_gzipped_sets_read_and_write_as_the_plain_lines(tmp_path) -> None:
+    """``.jsonl.gz``: the gzip of the same lines, read by read_sets and tally, written
+    deterministically by write_sets; append_set refuses it (plain ``.jsonl`` only)."""
+    import gzip
+
+    plain = tmp_path / "sets.jsonl"
+    tally.append_set(plain, _set(3, [False, True]))
+    tally.append_set(plain, _set(1, [True]))
+    packed = tmp_path / "sets.jsonl.gz"
+    tally.write_sets(packed, tally.read_sets(plain))
+    first = packed.read_bytes()
+    assert gzip.decompress(first).decode() == "".join(
+        json.dumps(s) + "\n" for s in (_set(1, [True]), _set(3, [False, True]))
+    )
+    assert tally.read_sets(packed) == [_set(1, [True]), _set(3, [False, True])]
+    tally.write_sets(packed, tally.read_sets(packed))
+    assert packed.read_bytes() == first  # no time stamp: the same sets, the same bytes
+    assert tally.table({"a": [str(packed)]}, None) == tally.table({"a": [str(plain)]}, None)
+    with pytest.raises(TallyError, match="not its gzip"):
+        tally.append_set(packed, _set(5, [False]))
+    assert packed.read_bytes() == first
+    (tmp_path / "bad.jsonl.gz").write_bytes(b"not gzip")
+    (tmp_path / "torn.jsonl.gz").write_bytes(first[:-12])
+    for name in ("bad.jsonl.gz", "torn.jsonl.gz", "missing.jsonl.gz"):
+        with pytest.raises(TallyError, match="cannot read"):
+            tally.read_sets(tmp_path / name)
