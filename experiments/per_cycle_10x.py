@@ -35,7 +35,7 @@ training curve: the policy judged is the last one, and nothing is chosen on them
   flat resets. The recorded ``NaoWalk-v0`` rows of the landing-trigger study
   are the other references.
 - ``report``: ``README.md``, ``table.csv``, ``curves.png`` and the judged
-  sets (``sets/``, for ``nao-walk tally``) in ``--out``. Per run it gives the
+  sets (``sets/``, gzipped, for ``nao-walk tally``) in ``--out``. Per run it gives the
   rough floors crossed in all (Wilson 95 % interval), the exact paired test
   against the reflex with both triggers (Holm over the runs), the mean
   rough-floor speed, and the flat speed paired per reset against the open loop.
@@ -159,12 +159,12 @@ REFERENCES: dict[str, tuple[str, dict[str, Any]]] = {
 }
 REFERENCE_GAIT = "base-gait-v1.json"
 #: The landing-trigger study's recorded rows (``NaoWalk-v0``, PyBullet, seeds 0-19).
-RECORDED_REFLEX_ROUGH = (RESULTS / "landing-reflex" / "landing_rough.jsonl",)
+RECORDED_REFLEX_ROUGH = (RESULTS / "landing-reflex" / "landing_rough.jsonl.gz",)
 RECORDED_OPEN_LOOP_FLAT = (
-    RESULTS / "landing-reflex" / "open_loop_flat.jsonl",
-    RESULTS / "stride-reflex" / "open_loop_flat.jsonl",
-    RESULTS / "rl-reflex" / "ars_reflex_gated16" / "open_loop_flat.jsonl",
-    RESULTS / "rl-reflex" / "heldout_seeds5-9" / "open_loop_flat.jsonl",
+    RESULTS / "landing-reflex" / "open_loop_flat.jsonl.gz",
+    RESULTS / "stride-reflex" / "open_loop_flat.jsonl.gz",
+    RESULTS / "rl-reflex" / "ars_reflex_gated16" / "open_loop_flat.jsonl.gz",
+    RESULTS / "rl-reflex" / "heldout_seeds5-9" / "open_loop_flat.jsonl.gz",
 )
 #: The rough-floor speed asked (m/s).
 MIN_ROUGH_SPEED = 0.15
@@ -593,7 +593,10 @@ def flat_head(against: str) -> list[str]:
 
 
 def copy_sets(out: Path, runs_root: Path, runs: Sequence[Mapping[str, Any]]) -> dict[str, Path]:
-    """Copy every complete set file into ``out/sets`` (the tables' inputs); name -> copy."""
+    """Copy every complete set file, gzipped, into ``out/sets`` (the tables' inputs).
+
+    :return: name -> its copy.
+    """
     sets = out / "sets"
     sets.mkdir(parents=True, exist_ok=True)
     files = {n: Path(runs_root) / "reference" / f"{n}.jsonl" for n in REFERENCES}
@@ -603,8 +606,8 @@ def copy_sets(out: Path, runs_root: Path, runs: Sequence[Mapping[str, Any]]) -> 
     copied = {}
     for name, src in files.items():
         if is_judged(src):
-            write_sets(sets / f"{name}.jsonl", read_sets(src))
-            copied[name] = sets / f"{name}.jsonl"
+            write_sets(sets / f"{name}.jsonl.gz", read_sets(src))
+            copied[name] = sets / f"{name}.jsonl.gz"
     return copied
 
 
@@ -687,9 +690,10 @@ def report_lines(runs_root: Path, out: Path, runs: Sequence[Mapping[str, Any]]) 
     lines += [
         "The references (the base gait on `NaoWalk-v1`, PyBullet) are walked once per study "
         "into `<runs>/reference/`; their copies here serve another runs folder as well: "
-        "`mkdir -p runs/reference && cp docs/results/per-cycle-10x/sets/{"
-        + ",".join(REFERENCES)
-        + "}.jsonl runs/reference/`.",
+        "`mkdir -p runs/reference && for n in "
+        + " ".join(REFERENCES)
+        + "; do gunzip -c docs/results/per-cycle-10x/sets/$n.jsonl.gz > runs/reference/$n.jsonl;"
+        " done`.",
         "",
     ]
     # the study page includes what is between the markers: one source for its tables

@@ -329,9 +329,9 @@ def test_report_lists_the_runs_in_progress_and_copies_the_judged_sets(tmp_path):
     text = "\n".join(lines)
     assert "**In progress**: 0 of 1 runs judged on both floors." in text  # flat not walked
     assert "| ARS seed 0 | 18 / 20 | 331/400 (83 %" in text and "+0 / -0, p = 1.00" in text
-    assert (out / "sets" / "ars-seed0-rough.jsonl").is_file()
+    assert (out / "sets" / "ars-seed0-rough.jsonl.gz").is_file()
     tables = text.split(pc.TABLES[0])[1].split(pc.TABLES[1])[0]  # what the study page includes
     assert "| ARS seed 0 | 18 / 20" in tables and "| flat, evaluation seeds" in tables
-    assert not (out / "sets" / "ars-seed0-flat.jsonl").exists()
+    assert not (out / "sets" / "ars-seed0-flat.jsonl.gz").exists()
     rows = (out / "table.csv").read_text().splitlines()
     assert rows[0].startswith("run,algo,seed,budget") and rows[1].startswith("ARS seed 0,ars,0")
