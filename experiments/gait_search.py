@@ -38,6 +38,11 @@ from pathlib import Path
 from typing import Any
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "results" / "gaits-v1"
+#: Report folders whose runs' records are folded, per gait, into ``<gait>/records.tar.gz``
+#: beside each run's ``best.json`` (:mod:`nao_walk_runs.folded`: ``docs/`` under 10 MB).
+#: A study reusing this report (``ode_gaits.py``) keeps its run files loose unless it adds
+#: its folder here.
+FOLDED_REPORTS = (OUT,)
 ENV_ID = "NaoWalk-v1"
 BUDGET = 600
 SEEDS = (0, 1, 2, 3, 4)
@@ -342,7 +347,9 @@ def frontier_lines(gait: str, rows: Sequence[Mapping[str, Any]]) -> list[str]:
 
 
 def _export(runs: Path, gait: str, out: Path) -> None:
-    """Each run's small files (its config, answer, held-out log, summary) into ``out``."""
+    """Each run's small files (its config, answer, held-out log, summary) into ``out``; in a
+    folder of :data:`FOLDED_REPORTS`, all but ``best.json`` then folded into
+    ``out/<gait>/records.tar.gz``."""
     for s in SEEDS:
         d = runs / gait / f"seed{s}"
         if not _complete(d):
@@ -352,6 +359,10 @@ def _export(runs: Path, gait: str, out: Path) -> None:
         for f in ("config.json", "best.json", "status.json", "holdout.jsonl", "summary.md"):
             if (d / f).exists():
                 shutil.copyfile(d / f, dest / f)
+    if (out / gait).is_dir() and any(Path(out).resolve() == f for f in FOLDED_REPORTS):
+        from nao_walk_runs.folded import fold
+
+        fold(out / gait)
 
 
 def _strip(card: Mapping[str, Any]) -> dict[str, Any]:

@@ -1,5 +1,6 @@
 """The shipped gaits: each is the final recommendation of one ``nao-walk optimize`` run
-(its records copied from ``docs/results/gaits-v1/<name>/seed<S>/``, and for the ``-v0``
+(its records copied from ``docs/results/gaits-v1/<name>/seed<S>/``, its ``best.json``
+there and the rest in ``<name>/records.tar.gz``, and for the ``-v0``
 gaits from ``docs/results/<name>/``, to ``tests/data/gaits/<name>/``), and the names work
 wherever a gait is taken, per env version."""
 
