@@ -22,7 +22,9 @@ step over the edge of the trackable region to find it, and the PD clips every
 command to the speed limit, so an untrackable gait is a lagging gait, not an
 invalid one.
 
-The joint-speed ceiling (the key to ``omega``, ``H``, ``h``, ``alpha_max``).
+The joint-speed ceiling of *tracked* gaits (the key to ``omega``, ``H``, ``h``,
+``alpha_max``; measured gaits lag their targets and may walk faster, so it is no
+bound on measured speed: docs/studies/kinematic-ceiling.md).
 Joint rates are ``omega * dq/dphi``: at fixed geometry they scale with the
 frequency, so the speed limit caps the product of stride and frequency, not
 the frequency. The cosine timing of eq. (3) moves the support foot at a peak
