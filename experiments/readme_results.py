@@ -1,0 +1,185 @@
+"""The README's result table, recomputed from the data committed under ``docs/results/``.
+
+Each row of the table in the README's "Results" section is built here from
+per-episode (or per-run) records, never typed: ``tests/test_readme_results.py``
+checks that every row below appears in the README verbatim, so a figure that
+its data do not carry fails the suite. Every row names its judging engine and
+its seed counts. Print the table with::
+
+    python experiments/readme_results.py
+"""
+
+from __future__ import annotations
+
+import gzip
+import json
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parents[1]
+RES = REPO / "docs" / "results"
+HEADER = (
+    "| claim | judged on ODE (SimSpark's physics) | judged on PyBullet | seeds | data |",
+    "|---|---|---|---|---|",
+)
+
+
+def load(rel: str) -> Any:
+    """A committed JSON file (``.json`` or ``.json.gz``) under ``docs/results``."""
+    path = RES / rel
+    if path.suffix == ".gz":
+        return json.loads(gzip.decompress(path.read_bytes()))
+    return json.loads(path.read_text())
+
+
+def sets(rel: str) -> list[dict[str, Any]]:
+    """The evaluation sets of a committed ``.jsonl`` or ``.jsonl.gz`` file."""
+    from nao_walk_runs.tally import read_sets
+
+    return read_sets(RES / rel)
+
+
+def card_row(rel: str, gait: str, cond: str) -> Mapping[str, Any]:
+    """One condition's row of a committed ``nao-walk card --json`` file."""
+    return load(rel)["gaits"][gait]["card"][cond]
+
+
+def _wilson(k: int, n: int) -> str:
+    from nao_walk_runs.conditions import wilson_interval
+
+    lo, hi = wilson_interval(k, n)
+    return f"[{lo:.2f}, {hi:.2f}]"
+
+
+def walk(row: Mapping[str, Any], ci: bool = False, speed: bool = True) -> str:
+    """``57/60 at 0.34 m/s`` (with the Wilson interval when ``ci``) of a card row."""
+    k, n = int(row["no_fall"]), int(row["episodes"])
+    text = f"{k}/{n}" + (f" {_wilson(k, n)}" if ci else "")
+    return text + (f" at {row['speed_mean_mps']:.2f} m/s" if speed else "")
+
+
+Episodes = Sequence[Mapping[str, Any]]
+
+
+def paired(a: Episodes, b: Episodes) -> tuple[int, int, float]:
+    """Episodes ``a`` stands and ``b`` falls, the reverse, and the exact sign test's p
+    (McNemar's exact test), paired by reset seed.
+
+    :raises ValueError: the two lists have other reset seeds.
+    """
+    from nao_walk_runs.tally import sign_test
+
+    ka = {int(e["reset_seed"]): bool(e["fell"]) for e in a}
+    kb = {int(e["reset_seed"]): bool(e["fell"]) for e in b}
+    if ka.keys() != kb.keys():
+        raise ValueError("the two are not walked on the same reset seeds")
+    up = sum(kb[s] and not ka[s] for s in ka)
+    down = sum(ka[s] and not kb[s] for s in ka)
+    return up, down, sign_test(up, down)
+
+
+ODE_CARDS = "cards-ode/cards.json.gz"
+PB = "claim-cards/pybullet-{}.json"
+
+
+def row_default() -> list[str]:
+    """``default`` on flat ground and with three pushes; ``default-v0`` on the same resets."""
+    pb = PB.format("default")
+    flat_o, flat_p = card_row(ODE_CARDS, "default", "flat"), card_row(pb, "default", "flat")
+    push_o, push_p = card_row(ODE_CARDS, "default", "pushes"), card_row(pb, "default", "pushes")
+    v0 = card_row("gaits/claim-sets/cards-v0-pybullet.json", "default", "pushes")
+    up, down, p = paired(push_p["per_episode"], v0["per_episode"])
+    seeds = "5 search runs, chosen on the validation set; 3 x 20 claim episodes"
+    return [
+        f"| `default`, flat ground | {walk(flat_o)} | {walk(flat_p)} | {seeds} "
+        "| [cards](docs/results/claim-cards/README.md) |",
+        f"| `default`, three pushes of 0.5 N s | {walk(push_o, speed=False)} "
+        f"| {walk(push_p, speed=False)}; `default-v0` {walk(v0, speed=False)} on the same "
+        f"resets (+{up} / -{down}, exact p = {p:.3f}) | {seeds} "
+        "| [cards](docs/results/claim-cards/README.md) |",
+    ]
+
+
+def row_fast() -> list[str]:
+    o, p = card_row(ODE_CARDS, "fast", "flat"), card_row(PB.format("fast"), "fast", "flat")
+    return [
+        f"| `fast`, flat ground | {walk(o)} | {walk(p, ci=True)} | 5 search runs, chosen on the "
+        "validation set; 3 x 20 claim episodes | [cards](docs/results/claim-cards/README.md) |"
+    ]
+
+
+def row_rough() -> list[str]:
+    o, p = card_row(ODE_CARDS, "rough", "rough1"), card_row(PB.format("rough"), "rough", "rough1")
+    lo = card_row("rough-30s/ode.json.gz", "rough", "long-rough1")
+    lp = card_row("rough-30s/pybullet.json.gz", "rough", "long-rough1")
+    seeds = "3 x 20 claim floors"
+    return [
+        f"| `rough`, 1 cm rough floors, open loop | {walk(o)} | {walk(p)} | {seeds} "
+        "| [cards](docs/results/claim-cards/README.md) |",
+        f"| `rough`, 30 s on 1 cm rough floors | {walk(lo)} | {walk(lp)} | {seeds} "
+        "| [30 s](docs/results/rough-30s/pybullet.md) |",
+    ]
+
+
+def _floors(rel: str) -> tuple[int, int]:
+    eps = [e for s in sets(rel) for e in s["per_episode"]]
+    return sum(not e["fell"] for e in eps), len(eps)
+
+
+def _speed(rel: str) -> float:
+    eps = [e for s in sets(rel) for e in s["per_episode"]]
+    return sum(e["mean_forward_speed_mps"] for e in eps) / len(eps)
+
+
+def _policies(engine: str) -> str:
+    """The landing-trained policies (all three seeds) against their start and the reflex."""
+    base = "claim-floors/{}_rough_" + engine + ".jsonl"
+    names = ("lt1", "lt2", "lt3", "gated", "reflex")
+    if not all((RES / base.format(e)).exists() for e in names):
+        return "-"
+    lt = [_floors(base.format(e)) for e in ("lt1", "lt2", "lt3")]
+    (g, n), (r, _) = _floors(base.format("gated")), _floors(base.format("reflex"))
+    ks = sorted(k for k, _ in lt)
+    flat = [_speed(f"claim-floors/{e}_flat_{engine}.jsonl") for e in ("lt1", "lt2", "lt3")]
+    return (f"{ks[0]}-{ks[2]}/{n} ({100 * ks[0] / n:.0f}-{100 * ks[2] / n:.0f} %), "
+            f"their start {g}, the reflex alone {r}; "
+            f"flat {min(flat):.2f}-{max(flat):.2f} m/s")  # fmt: skip
+
+
+def row_policies() -> list[str]:
+    return [
+        "| stride reflex (both triggers) + landing-trained ARS, 1 cm rough floors, base gait "
+        f"`default-v0` (0.309 m/s flat, PyBullet) | {_policies('ode')} | {_policies('pybullet')} "
+        "| 3 training seeds, all reported; 402 fresh claim floors, 60 flat resets "
+        "| [claim floors](docs/results/claim-floors/README.md) |"
+    ]
+
+
+def row_ppo() -> list[str]:
+    k, n = _floors("per-cycle-10x/sets/ppo-seed0-rough.jsonl.gz")
+    v = _speed("per-cycle-10x/sets/ppo-seed0-rough.jsonl.gz")
+    a, m = _floors("per-cycle-10x/sets/ars-seed0-rough.jsonl.gz")
+    return [
+        "| per-cycle PPO / ARS without the landing trigger, 30,000 episodes on MuJoCo, 1 cm "
+        f"rough floors | - | PPO {k}/{n} ({100 * k / n:.0f} %) at {v:.2f} m/s, ARS {a}/{m} "
+        "| 1 training seed each; held-out evaluation seeds 0-19 "
+        "| [per-cycle 10x](docs/results/per-cycle-10x/README.md) |"
+    ]
+
+
+ROWS: tuple[Callable[[], list[str]], ...] = (
+    row_default, row_fast, row_rough, row_policies, row_ppo,
+)  # fmt: skip
+
+
+def table() -> list[str]:
+    """The README's result table, header included."""
+    out = list(HEADER)
+    for fn in ROWS:
+        out += fn()
+    return out
+
+
+if __name__ == "__main__":
+    print("\n".join(table()))
