@@ -2,7 +2,7 @@
 
     python experiments/landing_reflex.py --episodes 60 --flat-episodes 200 --workers 2 \
         --windows 0.30:1.5,0.35:1.5,0.40:1.4,0.45:1.5,0.50:1.5 \
-        --json docs/results/landing-reflex/training_grid.json
+        --json docs/results/landing-reflex/training_grid.json.gz
 
 The stride reflex (:mod:`nao_walk_env.stride_reflex`) at the setting of
 BENCHMARKS.md, "A stride reflex" (yaw-rate energy 1.6 rad^2/s^2, cap 2 cm,

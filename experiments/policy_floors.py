@@ -4,7 +4,7 @@
         --workers 2 --variant own '{}' --variant gated '{"residual_after_reflex": true}' \
         --variant gated16 '{"residual_after_reflex": true, "reflex_threshold": 1.6,
                             "reflex_stride": 0.02}' \
-        --json docs/results/rl-reflex/ars_reflex_gated16/training_floors.json
+        --json docs/results/rl-reflex/ars_reflex_gated16/training_floors.json.gz
 
 A trained policy can be deployed otherwise than it was trained: with the
 stride reflex at another setting, or acting only once the reflex fired
@@ -22,6 +22,7 @@ come from ``nao-walk evaluate RUN --env-kwargs ...``.
 from __future__ import annotations
 
 import argparse
+import gzip
 import json
 import sys
 from concurrent.futures import ProcessPoolExecutor
@@ -103,9 +104,13 @@ def main(argv: list[str] | None = None) -> int:
     if a.json:
         from pathlib import Path
 
-        from nao_walk_runs.atomic import atomic_write_json
+        from nao_walk_runs.atomic import atomic_write_bytes, atomic_write_json
 
-        atomic_write_json(Path(a.json), out)
+        if a.json.endswith(".gz"):  # as committed: deterministic gzip (no time stamp)
+            text = json.dumps(out, indent=2, allow_nan=False) + "\n"
+            atomic_write_bytes(Path(a.json), gzip.compress(text.encode("utf-8"), 9, mtime=0))
+        else:
+            atomic_write_json(Path(a.json), out)
     return 0
 
 

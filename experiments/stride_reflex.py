@@ -1,7 +1,7 @@
 """Choose the stride reflex's setting on training floors (never on held-out seeds).
 
     python experiments/stride_reflex.py --episodes 20 --flat-episodes 40 --workers 2 \
-        --json docs/results/stride-reflex/training_grid.json
+        --json docs/results/stride-reflex/training_grid.json.gz
 
 The stride reflex (:mod:`nao_walk_env.stride_reflex`) caps the stride once
 the torso's yaw-rate energy passes a threshold. Two questions, on the
@@ -23,6 +23,7 @@ The held-out figures of the chosen setting come from ``nao-walk evaluate``
 from __future__ import annotations
 
 import argparse
+import gzip
 import json
 import sys
 from concurrent.futures import ProcessPoolExecutor
@@ -138,10 +139,15 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def write_json(path: Path, out: dict) -> None:
-    """Write ``out`` to ``path`` whole or not at all (a temporary file renamed)."""
+    """Write ``out`` to ``path`` whole or not at all (a temporary file renamed); a ``.gz``
+    path gets its gzip, deterministic (no time stamp), as the studies commit it."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(out, indent=1))
+    text = json.dumps(out, indent=1)
+    if path.suffix == ".gz":
+        tmp.write_bytes(gzip.compress(text.encode("utf-8"), 9, mtime=0))
+    else:
+        tmp.write_text(text)
     tmp.replace(path)
     print(f"wrote {path}")
 
