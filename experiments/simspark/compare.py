@@ -39,7 +39,7 @@ open loop (:func:`replay`), and measures how long the two stay together.
     python experiments/simspark/compare.py --gaits default fast --out /tmp/ss
     python experiments/simspark/compare.py --report-only        # README and figure again
 
-Writes ``summary.json``, ``traces-simspark.csv.gz``, ``traces-ode.csv.gz``,
+Writes ``summary.json.gz`` (deterministic gzip), ``traces-simspark.csv.gz``, ``traces-ode.csv.gz``,
 ``height.png`` and the generated part of ``README.md`` into ``docs/results/simspark/``.
 """
 
@@ -75,6 +75,8 @@ import simspark_sim as ss  # noqa: E402 (beside this file)
 
 REPO = HERE.parents[1]
 OUT = REPO / "docs" / "results" / "simspark"
+#: Every trial's figures and the protocol, gzipped (``docs/`` under 10 MB).
+SUMMARY = "summary.json.gz"
 GAITS_JSON = REPO / "docs" / "results" / "engines" / "gaits.json"
 #: 20 gaits of docs/results/engines/gaits.json (its 308 that are not shipped gaits),
 #: spread over distance: sorted by PyBullet distance (the mean of their 2 trials there;
@@ -566,7 +568,7 @@ def git_head() -> str:
 
 
 def protocol() -> dict:
-    """The protocol both engines walk, as summary.json records it."""
+    """The protocol both engines walk, as summary.json.gz records it."""
     return {
         "start": {
             "beam": list(ss.BEAM),
@@ -693,7 +695,8 @@ def run(gaits: list[dict], out: Path, repeats: int = REPEATS) -> dict:
             "wall_s": time.time() - wall0,
         },
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    text = json.dumps(summary, indent=1) + "\n"
+    (out / SUMMARY).write_bytes(gzip.compress(text.encode("utf-8"), 9, mtime=0))
     write_traces(out / "traces-simspark.csv.gz", rows_s)
     write_traces(out / "traces-ode.csv.gz", rows_o)
     write_csv_gz(
@@ -994,11 +997,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--report-only",
         action="store_true",
-        help="rewrite README.md's generated part and height.png from summary.json",
+        help=f"rewrite README.md's generated part and height.png from {SUMMARY}",
     )
     args = ap.parse_args(argv)
     if args.report_only:
-        summary = json.loads((args.out / "summary.json").read_text())
+        summary = json.loads(gzip.decompress((args.out / SUMMARY).read_bytes()))
     else:
         summary = run(load_gaits(args.gaits), args.out, args.repeats)
     plot_heights(args.out)
