@@ -14,6 +14,7 @@ flat-floor speed and rough-floor survival.
 from __future__ import annotations
 
 import argparse
+import gzip
 import json
 
 import numpy as np
@@ -32,7 +33,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=123)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--grid", default=",".join(str(a) for a in GRID), help="alpha_max values (m)")
-    ap.add_argument("--json", help="also write the rows here")
+    ap.add_argument("--json", help="also write the rows here (gzipped if it ends in .gz)")
     args = ap.parse_args()
     best = load_gait(args.gait)
     kw = controller_kwargs(best.get("env_kwargs"))
@@ -58,10 +59,12 @@ def main() -> None:
             f"| {n - r['falls']}/{n} | {r['distance_mean_m']:.2f} +- {r['distance_std_m']:.2f} |",
             flush=True,
         )
-    if args.json:
-        with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump({"gait": args.gait, "env_id": env_id, "episodes": args.episodes,
-                       "seed": args.seed, "rows": rows}, fh, indent=1)  # fmt: skip
+    if args.json:  # a .gz path gets its deterministic gzip (no time stamp), as committed
+        text = json.dumps({"gait": args.gait, "env_id": env_id, "episodes": args.episodes,
+                           "seed": args.seed, "rows": rows}, indent=1)  # fmt: skip
+        data = text.encode("utf-8")
+        with open(args.json, "wb") as fh:
+            fh.write(gzip.compress(data, 9, mtime=0) if args.json.endswith(".gz") else data)
 
 
 if __name__ == "__main__":
