@@ -6,7 +6,9 @@ no page shows and no script reads, but that hold the data behind the
 study's figures. Each takes a disk block of its own; folded into one gzipped
 tar beside the run folders, they take a tenth of that. A run folder keeps its
 ``best.json`` (the answer, which ``nao-walk evaluate`` and the study scripts
-read by path); a policy's folder (``policy.json``) is left whole.
+read by path), unless nothing reads it there (``fold --all``: the run
+folders go whole into the archive); a policy's folder (``policy.json``) is
+left whole.
 
 The archive is deterministic (members sorted, no time stamps, owners or
 modes of this machine), so the same records give the same bytes. Its members
@@ -15,6 +17,7 @@ there (or ``python -m nao_walk_runs.folded unfold FOLDER``) puts every file
 back in its run folder::
 
     python -m nao_walk_runs.folded fold docs/results/study/runs
+    python -m nao_walk_runs.folded fold --all docs/results/rl-residual/runs
     python -m nao_walk_runs.folded unfold docs/results/study/runs
 """
 
@@ -85,27 +88,35 @@ def run_folders(root: Path) -> list[Path]:
     )
 
 
-def fold(root: Path) -> dict[str, bytes]:
+def fold(root: Path, keep: Sequence[str] = KEPT) -> dict[str, bytes]:
     """Fold every run folder's records under ``root`` into ``root/records.tar.gz``.
 
-    Every file of a run folder but :data:`KEPT` goes into the archive (merged with
-    what it holds already) and is then deleted.
+    Every file of a run folder but ``keep`` goes into the archive (merged with
+    what it holds already) and is then deleted, and so is a folder left empty.
 
     :param root: the folder of the run folders (``docs/results/study/runs``).
+    :param keep: the files that stay in each run folder (``()``: none, the folders go).
     :return: the archive's members after folding.
     """
     root = Path(root)
     archive = root / ARCHIVE
     members = read_folded(archive) if archive.exists() else {}
     moved = []
-    for run in run_folders(root):
+    runs = run_folders(root)
+    for run in runs:
         for f in sorted(run.rglob("*")):
-            if f.is_file() and not (f.parent == run and f.name in KEPT):
+            if f.is_file() and not (f.parent == run and f.name in keep):
                 members[f.relative_to(root).as_posix()] = f.read_bytes()
                 moved.append(f)
     write_folded(archive, members)
     for f in moved:
         f.unlink()
+    for run in runs:  # the emptied folders, deepest first, up to root
+        for d in [*sorted(run.rglob("*"), reverse=True), run, *run.parents]:
+            if d == root or root not in d.parents:
+                break
+            if d.is_dir() and not any(d.iterdir()):
+                d.rmdir()
     return members
 
 
@@ -130,10 +141,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m nao_walk_runs.folded", description=__doc__)
     p.add_argument("action", choices=("fold", "unfold"))
     p.add_argument("folders", nargs="+", type=Path)
+    p.add_argument("--all", action="store_true", help="fold best.json too (nothing reads it)")
     args = p.parse_args(argv)
     for root in args.folders:
         if args.action == "fold":
-            n = len(fold(root))
+            n = len(fold(root, keep=() if args.all else KEPT))
             print(f"{root / ARCHIVE}: {n} files")
         else:
             print(f"{root}: {len(unfold(root))} files back")

@@ -84,7 +84,8 @@ def test_main_folds_and_unfolds(tmp_path, capsys):
 
 def test_the_committed_archives_hold_every_run_folder_s_records():
     """Each ``records.tar.gz`` of docs/results: its members' run folders keep their
-    ``best.json`` beside it, and every such run folder has its records in it."""
+    ``best.json`` beside it (or, folded ``--all``, in it), and every run folder left
+    has its records in it."""
     archives = sorted(DOCS_RESULTS.rglob(folded.ARCHIVE))
     assert archives
     for archive in archives:
@@ -92,11 +93,21 @@ def test_the_committed_archives_hold_every_run_folder_s_records():
         members = folded.read_folded(archive)
         runs = {str(Path(m).parent) for m in members}
         for run in runs:
-            assert (root / run / "best.json").is_file(), f"{archive}: {run}"
-        on_disk = {p.relative_to(root).as_posix() for p in folded.run_folders(root)}
-        assert on_disk == runs, archive
-        for run in runs:
+            assert (root / run / "best.json").is_file() != (f"{run}/best.json" in members), run
             assert f"{run}/status.json" in members and f"{run}/config.json" in members
+        on_disk = {p.relative_to(root).as_posix() for p in folded.run_folders(root)}
+        assert on_disk <= runs, archive
+
+
+def test_fold_all_folds_the_answers_too_and_drops_the_empty_folders(tmp_path):
+    files = _tree(tmp_path)
+    assert folded.main(["fold", "--all", str(tmp_path)]) == 0
+    assert not (tmp_path / "a@full").exists() and (tmp_path / "pol" / "config.json").exists()
+    members = folded.read_folded(tmp_path / folded.ARCHIVE)
+    assert members == {k: v for k, v in files.items() if k.startswith("a@full/")}
+    folded.unfold(tmp_path)
+    for name, data in files.items():
+        assert (tmp_path / name).read_bytes() == data
 
 
 def test_gait_search_export_folds_the_gaits_v1_records_only(tmp_path, monkeypatch):
