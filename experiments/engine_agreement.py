@@ -59,11 +59,12 @@ METRICS = ("forward_distance_m", "fell", "sideways_drift_m", "mean_forward_speed
 
 
 def write_json(path: Path, obj: Any) -> None:
-    """Write ``obj`` as JSON atomically (temp file in the same folder, then os.replace)."""
+    """Write ``obj`` as JSON atomically (temp file in the same folder, then os.replace),
+    unindented (``docs/`` under 10 MB)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     with os.fdopen(fd, "w", encoding="utf-8") as f:
-        json.dump(obj, f, indent=1)
+        json.dump(obj, f)
         f.write("\n")
     os.chmod(tmp, 0o644)
     os.replace(tmp, path)

@@ -39,9 +39,9 @@ from typing import Any
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "results" / "gaits-v1"
 #: Report folders whose runs' records are folded, per gait, into ``<gait>/records.tar.gz``
-#: beside each run's ``best.json`` (:mod:`nao_walk_runs.folded`: ``docs/`` under 10 MB).
-#: A study reusing this report (``ode_gaits.py``) keeps its run files loose unless it adds
-#: its folder here.
+#: beside each run's ``best.json`` (:mod:`nao_walk_runs.folded`), that and ``gaits.json``
+#: written without indentation (``docs/`` under 10 MB). A study reusing this report
+#: (``ode_gaits.py``) keeps its run files loose unless it adds its folder here.
 FOLDED_REPORTS = (OUT,)
 ENV_ID = "NaoWalk-v1"
 BUDGET = 600
@@ -346,9 +346,14 @@ def frontier_lines(gait: str, rows: Sequence[Mapping[str, Any]]) -> list[str]:
     return [*lines, ""]
 
 
+def _folded(out: Path) -> bool:
+    """Whether ``out`` is a report folder of :data:`FOLDED_REPORTS`."""
+    return any(Path(out).resolve() == f for f in FOLDED_REPORTS)
+
+
 def _export(runs: Path, gait: str, out: Path) -> None:
     """Each run's small files (its config, answer, held-out log, summary) into ``out``; in a
-    folder of :data:`FOLDED_REPORTS`, all but ``best.json`` then folded into
+    folder of :data:`FOLDED_REPORTS`, all but ``best.json`` (unindented) then folded into
     ``out/<gait>/records.tar.gz``."""
     for s in SEEDS:
         d = runs / gait / f"seed{s}"
@@ -359,10 +364,12 @@ def _export(runs: Path, gait: str, out: Path) -> None:
         for f in ("config.json", "best.json", "status.json", "holdout.jsonl", "summary.md"):
             if (d / f).exists():
                 shutil.copyfile(d / f, dest / f)
-    if (out / gait).is_dir() and any(Path(out).resolve() == f for f in FOLDED_REPORTS):
+    if (out / gait).is_dir() and _folded(out):
         from nao_walk_runs.folded import fold
 
         fold(out / gait)
+        for best in sorted((out / gait).glob("seed*/best.json")):
+            best.write_text(json.dumps(json.loads(best.read_text())) + "\n")
 
 
 def _strip(card: Mapping[str, Any]) -> dict[str, Any]:
@@ -425,7 +432,10 @@ def cmd_report(args: argparse.Namespace) -> None:
             shipped[gait] = entry
         _export(runs, gait, out)
     atomic_write_text(out / "README.md", "\n".join(lines))
-    atomic_write_json(out / "gaits.json", shipped)
+    if _folded(out):
+        atomic_write_text(out / "gaits.json", json.dumps(shipped, allow_nan=False) + "\n")
+    else:
+        atomic_write_json(out / "gaits.json", shipped)
     print(f"wrote {out / 'README.md'} and {out / 'gaits.json'}")
 
 

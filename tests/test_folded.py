@@ -112,7 +112,7 @@ def test_fold_all_folds_the_answers_too_and_drops_the_empty_folders(tmp_path):
 
 def test_gait_search_export_folds_the_gaits_v1_records_only(tmp_path, monkeypatch):
     """``experiments/gait_search.py report`` exports each run's files; into a folder of
-    FOLDED_REPORTS (gaits-v1) all but best.json go to ``<gait>/records.tar.gz``."""
+    FOLDED_REPORTS (gaits-v1) all but best.json (unindented) go to ``<gait>/records.tar.gz``."""
     import importlib.util
 
     path = Path(__file__).resolve().parents[1] / "experiments" / "gait_search.py"
@@ -124,8 +124,9 @@ def test_gait_search_export_folds_the_gaits_v1_records_only(tmp_path, monkeypatc
         d = runs / "default" / f"seed{s}"
         d.mkdir(parents=True)
         (d / "status.json").write_text('{"complete": true}\n')
-        for f in ("config.json", "best.json", "holdout.jsonl", "summary.md", "trials.jsonl"):
+        for f in ("config.json", "holdout.jsonl", "summary.md", "trials.jsonl"):
             (d / f).write_text(f"{f} {s}\n")
+        (d / "best.json").write_text(json.dumps({"normalized": [0.5, s]}, indent=2) + "\n")
     loose, packed = tmp_path / "loose", tmp_path / "packed"
     monkeypatch.setattr(gs, "FOLDED_REPORTS", (packed.resolve(),))
     gs._export(runs, "default", loose)
@@ -136,3 +137,6 @@ def test_gait_search_export_folds_the_gaits_v1_records_only(tmp_path, monkeypatc
     assert [p.name for p in (packed / "default" / "seed1").iterdir()] == ["best.json"]
     members = folded.read_folded(packed / "default" / folded.ARCHIVE)
     assert members["seed1/summary.md"] == b"summary.md 1\n" and len(members) == 8
+    best = (packed / "default" / "seed1" / "best.json").read_text()
+    assert best == '{"normalized": [0.5, 1]}\n'  # unindented, the same answer
+    assert json.loads((loose / "default" / "seed1" / "best.json").read_text()) == json.loads(best)
