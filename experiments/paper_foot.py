@@ -4,7 +4,7 @@ Issue 27 item 4: the ``foot="2008"`` model option beside ``"2012"``, and what
 it does to the shipped gaits: each gait walked on ``NaoWalk-v1`` (default env
 keywords but ``foot``) on every engine, at the first 20 reset seeds of the claim
 set ``claim1`` (no search or selection uses it), both feet. Writes
-``docs/results/paper-foot/feet.json`` and ``README.md``.
+``docs/results/paper-foot/feet.json.gz`` and ``README.md``.
 
     python experiments/paper_foot.py                  # all engines, about 4 min
     python experiments/paper_foot.py --engines ode --seeds 5
@@ -13,6 +13,7 @@ set ``claim1`` (no search or selection uses it), both feet. Writes
 from __future__ import annotations
 
 import argparse
+import gzip
 import json
 import statistics
 from pathlib import Path
@@ -22,7 +23,7 @@ import gymnasium as gym
 import nao_walk_env
 from nao_walk_env.gaits import GAIT_ENV_KWARGS, GAIT_NAMES, GAITS
 from nao_walk_env.sim import ENGINES
-from nao_walk_runs.atomic import atomic_write_json
+from nao_walk_runs.atomic import atomic_write_bytes
 from nao_walk_runs.conditions import wilson_interval as wilson
 from nao_walk_runs.evaluation import named_seeds
 
@@ -100,17 +101,18 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args()
     assert nao_walk_env  # registers the envs
-    path = args.out / "feet.json"
+    path = args.out / "feet.json.gz"  # gzipped, deterministic (docs/ under 10 MB)
     results = {"seeds": args.seeds, "seed_set": SEED_SET, "engines": {}}
     if path.exists():  # resume: the engines already walked at this many seeds are kept
-        old = json.loads(path.read_text(encoding="utf-8"))
+        old = json.loads(gzip.decompress(path.read_bytes()))
         if old["seeds"] == args.seeds and old.get("seed_set") == SEED_SET:
             results = old
     args.out.mkdir(parents=True, exist_ok=True)
     for engine in args.engines:
         if engine not in results["engines"]:
             results["engines"][engine] = {foot: walk(engine, foot, args.seeds) for foot in FEET}
-            atomic_write_json(path, results)
+            text = json.dumps(results, indent=2, allow_nan=False) + "\n"
+            atomic_write_bytes(path, gzip.compress(text.encode("utf-8"), 9, mtime=0))
         print(engine, "done", flush=True)
     (args.out / "README.md").write_text(report(results), encoding="utf-8")
 
