@@ -39,6 +39,10 @@ CLAIMS = ("claim1", "claim2", "claim3")
 ROUGH_EPISODES = 134
 FLAT_EPISODES = 20
 ENGINES = ("pybullet", "ode")
+#: The claim sets walked per engine: all three on ODE, the judge (402 floors); ``claim1``
+#: (134 floors) on PyBullet, the training engine, for the comparison with the old figures
+#: (the machine's two cores did not allow more there within the session).
+CLAIMS_OF = {"ode": CLAIMS, "pybullet": CLAIMS[:1]}
 _X = {"reflex_threshold": 1.6, "reflex_stride": 0.02, "reflex_tau": 0.6}
 _L = {"reflex_landing_window": [0.45, 1.5]}
 _G = {"residual_after_reflex": True, **_X}
@@ -112,7 +116,8 @@ def jobs(out: Path) -> list[tuple[str, str, str, str, str]]:
             for entry in ENTRIES:
                 p = set_path(out, entry, floor, engine)
                 have = {s["seed"] for s in read_sets(p)} if p.exists() else set()
-                todo += [(str(out), entry, floor, engine, c) for c in CLAIMS if c not in have]
+                todo += [(str(out), entry, floor, engine, c) for c in CLAIMS_OF[engine]
+                         if c not in have]  # fmt: skip
     return todo
 
 
@@ -141,18 +146,6 @@ def main(argv: Sequence[str] | None = None) -> None:
         write_report(Path(args.out))
 
 
-def _files(out: Path, floor: str, engine: str) -> dict[str, list[str]]:
-    """``{label: [file]}`` of the entries whose sets on ``floor``/``engine`` are complete."""
-    from nao_walk_runs.tally import read_sets
-
-    got = {}
-    for entry, (label, _, _) in ENTRIES.items():
-        p = set_path(out, entry, floor, engine)
-        if p.exists() and {s["seed"] for s in read_sets(p)} == set(CLAIMS):
-            got[label] = [str(p)]
-    return got
-
-
 def summary(out: Path) -> dict[str, Any]:
     """Per engine and entry: rough floors crossed (per claim set, in all, Wilson 95 %) and
     the flat resets' crossings and mean speed; what the README's lines quote."""
@@ -165,14 +158,19 @@ def summary(out: Path) -> dict[str, Any]:
             sets = {f: set_path(out, entry, f, engine) for f in FLOORS}
             if not all(p.exists() for p in sets.values()):
                 continue
-            rough = read_sets(sets["rough"])
-            flat = [e for s in read_sets(sets["flat"]) for e in s["per_episode"]]
+            mine = CLAIMS_OF[engine]
+            rough = [s for s in read_sets(sets["rough"]) if s["seed"] in mine]
+            flat = [e for s in read_sets(sets["flat"]) if s["seed"] in mine
+                    for e in s["per_episode"]]  # fmt: skip
+            if {s["seed"] for s in rough} != set(mine):
+                continue
             per = {s["seed"]: sum(not e["fell"] for e in s["per_episode"]) for s in rough}
             n = sum(len(s["per_episode"]) for s in rough)
             k = sum(per.values())
             speed = sum(e["mean_forward_speed_mps"] for e in flat) / len(flat)
+            stood = {e["reset_seed"]: not e["fell"] for s in rough for e in s["per_episode"]}
             res.setdefault(engine, {})[entry] = {
-                "rough_per_set": per, "rough_crossed": k, "rough_floors": n,
+                "rough_per_set": per, "rough_crossed": k, "rough_floors": n, "_stood": stood,
                 "rough_ci95": list(wilson_interval(k, n)),
                 "flat_crossed": sum(not e["fell"] for e in flat), "flat_resets": len(flat),
                 "flat_speed_mps": speed,
@@ -180,23 +178,38 @@ def summary(out: Path) -> dict[str, Any]:
     return res
 
 
+def _paired(r: Mapping[str, Any], ref: Mapping[str, Any] | None) -> str:
+    """Floors ``r`` crosses and ``ref`` does not, the reverse, exact two-sided sign test."""
+    from nao_walk_runs.tally import sign_test
+
+    if ref is None or ref is r:
+        return ""
+    a, b = r["_stood"], ref["_stood"]
+    up = sum(v and not b[k] for k, v in a.items())
+    down = sum(b[k] and not v for k, v in a.items())
+    p = sign_test(up, down)
+    return f"+{up} / -{down}, p = {p:.2f}" if p >= 0.01 else f"+{up} / -{down}, p = {p:.1g}"
+
+
 def _summary_lines(res: Mapping[str, Any]) -> list[str]:
     lines = []
     for engine, rows in res.items():
         open_v = rows.get("open", {}).get("flat_speed_mps")
-        lines += [f"### Judged on {engine}", "",
-                  "| entry | rough: " + " | ".join(CLAIMS) + " | all floors | 95 % | flat: crossed "
-                  "| flat speed (m/s) | against the open loop's flat speed |",
-                  "|---" * (len(CLAIMS) + 6) + "|"]  # fmt: skip
+        mine = CLAIMS_OF[engine]
+        lines += [f"## Judged on {engine}", "",
+                  "| entry | rough: " + " | ".join(mine) + " | all floors | 95 % | paired against "
+                  "their start | flat: crossed | flat speed (m/s) | against the open loop's |",
+                  "|---" * (len(mine) + 7) + "|"]  # fmt: skip
         for entry, r in rows.items():
             rel = f"{100 * (r['flat_speed_mps'] / open_v - 1):+.1f} %" if open_v else "-"
             lo, hi = r["rough_ci95"]
             lines.append(
                 f"| {ENTRIES[entry][0]} | "
-                + " | ".join(f"{r['rough_per_set'][c]}/{ROUGH_EPISODES}" for c in CLAIMS)
+                + " | ".join(f"{r['rough_per_set'][c]}/{ROUGH_EPISODES}" for c in mine)
                 + f" | {r['rough_crossed']}/{r['rough_floors']} "
                 f"({100 * r['rough_crossed'] / r['rough_floors']:.0f} %) "
-                f"| {100 * lo:.0f}-{100 * hi:.0f} % | {r['flat_crossed']}/{r['flat_resets']} "
+                f"| {100 * lo:.0f}-{100 * hi:.0f} % | {_paired(r, rows.get('gated'))} "
+                f"| {r['flat_crossed']}/{r['flat_resets']} "
                 f"| {r['flat_speed_mps']:.3f} | {rel} |"
             )
         lt = [rows[e]["rough_crossed"] for e in ("lt1", "lt2", "lt3") if e in rows]
@@ -211,26 +224,27 @@ def _summary_lines(res: Mapping[str, Any]) -> list[str]:
 def write_report(out: Path) -> None:
     """``README.md`` (the summary, paired tables) and ``summary.json`` from the sets alone."""
     from nao_walk_runs.atomic import atomic_write_json, atomic_write_text
-    from nao_walk_runs.tally import table
 
     res = summary(out)
-    lines = [*_HEAD, *_summary_lines(res)]
-    for engine in ENGINES:
-        files = _files(out, "rough", engine)
-        if len(files) > 1:
-            lines += [f"Paired per floor against the policies' start ({engine}, exact two-sided "
-                      "sign test on the floors one crosses and the other does not):", "",
-                      table(files, ENTRIES["gated"][0]), ""]  # fmt: skip
+    lines = [*_HEAD, *_summary_lines(res), _PAIRED]
     atomic_write_text(out / "README.md", "\n".join(lines))
-    atomic_write_json(out / "summary.json", res)
+    plain = {e: {k: {f: v for f, v in r.items() if not f.startswith("_")} for k, r in rows.items()}
+             for e, rows in res.items()}  # fmt: skip
+    atomic_write_json(out / "summary.json", plain)
     print(f"wrote {out / 'README.md'}")
 
 
+_PAIRED = (
+    "Paired: floors the entry crosses and its start (`ars_reflex` gated) does not, and the "
+    "reverse, on the same floors (exact two-sided sign test). The flat speed is the mean "
+    "over the flat resets; its last column against the open loop's on the same resets."
+)
 _HEAD = [
     "# The rough-floor policies on fresh claim floors (issue 28, item 1)", "",
     "Every entry on floors no choice has touched: the first 134 episodes of each claim "
     "set (`claim1`-`claim3`: 402 rough 1 cm floors, `nao_walk_runs.task.named_seed`) and "
-    "the first 20 of each on flat ground (60 resets, for the flat speed). All three "
+    "the first 20 of each on flat ground (60 resets, for the flat speed), judged on ODE; "
+    "on PyBullet `claim1` only (134 rough floors, 20 flat resets). All three "
     "training seeds of the landing-trained policies are reported; nothing is chosen here. "
     "Base gait of every entry: `default-v0` (the 0.1 `default`; flat speed "
     "0.309 m/s on `NaoWalk-v0`, PyBullet), on `NaoWalkResidual-v0` (PyBullet, the "
