@@ -106,6 +106,42 @@ def cmd_tradeoff(args) -> None:
                         for c in ("flat", "pushes")}, flush=True)  # fmt: skip
 
 
+def tradeoff_lines(out: Path) -> list[str]:
+    """The trade-off section of the report, from ``tradeoff.json`` alone."""
+    path = Path(out) / "tradeoff.json"
+    if not path.exists():
+        return []
+    done = json.loads(path.read_text())
+    lines = ["## `default`: flat speed against pushes (claim1, 20 episodes per condition)", "",
+             "Nothing is chosen on these: every gait of `tradeoff_points` is shown. Pushes: "
+             "three of 0.5 N s per trial (the card's `pushes`).", "",
+             "| gait | " + " | ".join(f"{e}: flat | {e}: with pushes" for e in TRADEOFF_ENGINES)
+             + " |", "|---" * (1 + 2 * len(TRADEOFF_ENGINES)) + "|"]  # fmt: skip
+    for name in tradeoff_points():
+        cells = []
+        for e in TRADEOFF_ENGINES:
+            rec = done.get(f"{name} | {e}")
+            for c in ("flat", "pushes"):
+                row = rec["card"][c] if rec else None
+                cells.append(f"{row['no_fall']}/{row['episodes']} at "
+                             f"{row['speed_mean_mps']:.3f} m/s" if row else "-")  # fmt: skip
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return [*lines, ""]
+
+
+def cmd_report(argv: Sequence[str]) -> None:
+    """:func:`gait_search.cmd_report` for ``fast-ode``, then the trade-off section."""
+    gs.main(["report", *argv])
+    out = Path(OUT)
+    readme = out / "README.md"
+    text = readme.read_text().replace(
+        "# The shipped gaits re-searched on NaoWalk-v1 (issue 20, item 5)",
+        "# `fast` re-searched on ODE; `default`'s flat speed against pushes (issue 28)")
+    text = text.replace("Five CMA-ES runs per gait on PyBullet from the gait shipped before",
+                        "Six CMA-ES runs on ODE from three starts (`experiments/ode_gaits.py`)")
+    readme.write_text(text + "\n" + "\n".join(tradeoff_lines(out)))
+
+
 def configure() -> None:
     """Point :mod:`gait_search`'s machinery at this study (its recipes, seeds, engines)."""
     gs.RECIPES = RECIPES
@@ -127,6 +163,9 @@ def main(argv: Sequence[str] | None = None) -> None:
         ap.add_argument("--out", default=str(OUT))
         ap.add_argument("--workers", type=int, default=1)
         cmd_tradeoff(ap.parse_args(args[1:]))
+        return
+    if args[:1] == ["report"]:
+        cmd_report(args[1:])
         return
     gs.main(args)
 
