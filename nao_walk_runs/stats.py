@@ -432,3 +432,144 @@ def pairwise(groups: dict[str, list[dict[str, Any]]]) -> list[dict[str, Any]]:
         r["p_holm"] = adj
         r["significant"] = bool(rej)
     return out
+
+
+# -- equivalence and verdicts -----------------------------------------------------------
+#
+# A comparison that is not significant is not a tie: it is either an equivalence,
+# shown by its own test, or unresolved. The equivalence test is TOST (two one-sided
+# tests at 0.05) by interval inclusion: the two samples are equivalent within a
+# margin ``m`` iff the bootstrap 90 % interval of the difference lies inside
+# ``[-m, +m]`` (a 1 - 2 x 0.05 interval inside the margin rejects both "below -m"
+# and "above +m" at 0.05). :func:`verdict` names what a comparison carries:
+# "differs" (Holm-corrected p below 0.05), "equivalent within +-m m" (TOST), or
+# "not resolved" (neither: the interval says how large a difference stays possible).
+
+#: The equivalence margin (m) of :func:`verdict`: 0.3 m in 10 s is 3 cm/s of mean
+#: forward speed, under a tenth of what a gait that holds (>= 3 m) walks.
+EQUIVALENCE_MARGIN_M = 0.3
+#: Coverage of the TOST interval (1 - 2 alpha).
+TOST_LEVEL = 0.90
+#: The three verdicts of :func:`verdict` (the equivalence one formatted with the margin).
+DIFFERS, EQUIVALENT, NOT_RESOLVED = "differs", "equivalent within ±{margin:g} m", "not resolved"
+
+
+def wilcoxon_paired(a: Sequence[float], b: Sequence[float]) -> float:
+    """Two-sided Wilcoxon signed-rank p of the pairs ``(a[i], b[i])``; safe for no difference.
+
+    :param a: first sample.
+    :param b: second sample, paired with ``a`` (same length).
+    :return: p (1.0 when every difference is 0).
+    """
+    from scipy.stats import wilcoxon
+
+    d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+    if d.size == 0 or np.all(d == 0):
+        return 1.0
+    p = float(wilcoxon(d, alternative="two-sided").pvalue)
+    return p if math.isfinite(p) else 1.0
+
+
+def bootstrap_paired_median_ci(
+    a: Sequence[float],
+    b: Sequence[float],
+    *,
+    resamples: int = BOOTSTRAP_RESAMPLES,
+    seed: int = BOOTSTRAP_SEED,
+    level: float = 0.95,
+) -> tuple[float, float]:
+    """Percentile bootstrap CI of the median of the paired differences ``a[i] - b[i]``.
+
+    The pairs are resampled together (one sample of differences).
+
+    :param a: first sample (at least 2 values).
+    :param b: second sample, paired with ``a``.
+    :param resamples: number of bootstrap resamples.
+    :param seed: seed of the ``numpy.random.Generator``.
+    :param level: coverage of the interval.
+    :return: ``(low, high)``.
+    """
+    from scipy.stats import bootstrap
+
+    d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+    if np.all(d == d[0]):  # scipy refuses a degenerate sample
+        return float(d[0]), float(d[0])
+    res = bootstrap(
+        (d,),
+        np.median,
+        n_resamples=resamples,
+        confidence_level=level,
+        method="percentile",
+        vectorized=True,
+        random_state=np.random.default_rng(seed),
+    )
+    return float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def equivalence_interval(
+    a: Sequence[float],
+    b: Sequence[float],
+    *,
+    paired: bool = False,
+    margin: float = EQUIVALENCE_MARGIN_M,
+    level: float = TOST_LEVEL,
+) -> dict[str, Any]:
+    """TOST by interval inclusion on the median difference of two samples.
+
+    :param a: first sample (at least 2 values).
+    :param b: second sample (paired with ``a`` when ``paired``).
+    :param paired: the median of the paired differences (else the difference of the
+        medians, samples resampled independently).
+    :param margin: the equivalence margin.
+    :param level: the interval's coverage (0.90: TOST at 0.05).
+    :return: ``lo``, ``hi`` (the interval), ``margin`` and ``equivalent`` (the interval
+        inside ``[-margin, +margin]``).
+    """
+    ci = bootstrap_paired_median_ci if paired else bootstrap_median_diff_ci
+    lo, hi = ci(a, b, level=level)
+    return {"lo": lo, "hi": hi, "margin": margin, "equivalent": -margin <= lo and hi <= margin}
+
+
+def verdict(
+    p_holm: float,
+    lo: float,
+    hi: float,
+    *,
+    margin: float = EQUIVALENCE_MARGIN_M,
+    alpha: float = ALPHA,
+) -> str:
+    """What one comparison carries: "differs", "equivalent within ±m m" or "not resolved".
+
+    "differs" when the Holm-corrected p is below ``alpha`` (it wins over the
+    equivalence: a small difference can be both resolved and inside the margin);
+    else "equivalent within ±m m" when the TOST interval ``[lo, hi]`` lies inside
+    ``[-margin, +margin]``; else "not resolved" (NaN inputs: not resolved).
+
+    :param p_holm: the Holm-corrected p of the difference test.
+    :param lo: low end of the TOST (90 %) interval of the difference.
+    :param hi: high end.
+    :param margin: the equivalence margin.
+    :param alpha: the family-wise level.
+    """
+    if math.isfinite(p_holm) and p_holm < alpha:
+        return DIFFERS
+    if math.isfinite(lo) and math.isfinite(hi) and -margin <= lo and hi <= margin:
+        return EQUIVALENT.format(margin=margin)
+    return NOT_RESOLVED
+
+
+def describe_verdict(
+    p_holm: float, lo: float, hi: float, *, margin: float = EQUIVALENCE_MARGIN_M
+) -> str:
+    """:func:`verdict` with the interval it rests on, e.g. ``not resolved (90 % CI [-0.52,
+    +0.81] m)``.
+
+    :param p_holm: the Holm-corrected p.
+    :param lo: low end of the 90 % interval.
+    :param hi: high end.
+    :param margin: the equivalence margin.
+    """
+    v = verdict(p_holm, lo, hi, margin=margin)
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return v
+    return f"{v} (90 % CI [{lo:+.2f}, {hi:+.2f}] m, margin ±{margin:g} m)"

@@ -63,14 +63,33 @@ def test_family_pairs_are_holm_corrected_within_a_family_and_engine():
     assert clear["p"] < 1e-6 and clear["significant"] and clear["diff"] == pytest.approx(2.0)
     assert clear["p_holm"] == pytest.approx(min(1.0, 2 * clear["p"]))  # 2 tests in the family
     assert not same["significant"] and same["lo"] < 0 < same["hi"]
-    line = study.pair_line(same)
-    assert "not significant; the CI rules out paper-es ahead by more than" in line
-    assert f"{same['hi']:.2f} m" in line and f"{-same['lo']:.2f} m" in line
-    assert "**significant**" in study.pair_line(clear)
+    assert clear["verdict"] == "differs"
+    assert same["verdict"] == "equivalent within ±0.3 m"  # 5 mm apart: inside the margin
+    assert -0.3 <= same["lo90"] <= same["hi90"] <= 0.3
+    table = "\n".join(study.pairs_md([clear, same]))
+    assert "| differs |" in table and "| equivalent within ±0.3 m |" in table
+    assert "tie" not in table and "significant" not in table
     # the PyBullet family: nothing judged there, nothing tested
     pb = [p for p in study.family_pairs(study_runs) if p["engine"] == "pybullet"]
     assert all(math.isnan(p["p"]) for p in pb)
-    assert "not tested" in study.pair_line(pb[0])
+    assert all(p["verdict"] == "not tested" for p in pb)
+    assert "not tested" in study.pairs_md(pb)[2]
+
+
+def test_paired_family_pairs_runs_by_seed():
+    rows = {
+        "ngopt (random start)": [
+            {"seed": s, "claim1 ode": _judged(1.0, 2.0 + s + 0.3)} for s in range(20)
+        ],
+        "cma (random start)": [{"seed": s, "claim1 ode": _judged(1.0, 2.0 + s)} for s in range(20)],
+    }
+    (p,) = [q for q in study.family_pairs(rows, ("claim1 ode",)) if q["family"] in study.PAIRED]
+    assert p["paired"] and p["diff"] == pytest.approx(0.3) and p["verdict"] == "differs"
+    unpaired = study.compare_pair(
+        study.values(rows["ngopt (random start)"], "claim1 ode", "distance_mean_m"),
+        study.values(rows["cma (random start)"], "claim1 ode", "distance_mean_m"),
+    )
+    assert unpaired["p"] > 0.5  # the seeds' spread hides the shift unless paired
 
 
 def test_entry_table_counts_runs_that_hold_per_engine():
