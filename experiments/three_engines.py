@@ -763,7 +763,6 @@ def cmd_report(args: argparse.Namespace) -> None:
                args.out / "agreement.png")  # fmt: skip
     if table:
         lines += answers_section(ans, table)
-        put_ode_block(args.study_readme, ode_block(table, check_txt(ans)))
     if t:
         lines += transfer_section(t)
     lines += LIMITS
