@@ -20,7 +20,7 @@ from typing import Any
 REPO = Path(__file__).resolve().parents[1]
 RES = REPO / "docs" / "results"
 HEADER = (
-    "| claim | judged on ODE (SimSpark's physics) | judged on PyBullet | seeds | data |",
+    "| claim | judged on ODE (SimSpark's physics) | judged on the engine named | seeds | data |",
     "|---|---|---|---|---|",
 )
 
@@ -168,8 +168,75 @@ def row_ppo() -> list[str]:
     ]
 
 
+def _study() -> tuple[Any, dict[str, Any], list[dict[str, Any]]]:
+    """The optimizer study's module, its runs by entry and its pairs on ``claim1``."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import optimizer_study as os_  # noqa: PLC0415
+
+    study, _ = os_.load_study(os_.OUT)
+    return os_, study, os_.family_pairs(study, judges=("claim1 ode", "claim1 mujoco"))
+
+
+def _pair(pairs: list[dict[str, Any]], a: str, b: str, judge: str) -> dict[str, Any]:
+    return next(p for p in pairs if (p["a"], p["b"], p["engine"]) == (a, b, judge))
+
+
+def _v(p: Mapping[str, Any]) -> str:
+    """A pair's verdict with its median difference and 90 % interval (m)."""
+    return f"{p['verdict']}, {p['diff']:+.2f} m [{p['lo90']:+.2f}, {p['hi90']:+.2f}]"
+
+
+def row_optimizers() -> list[str]:
+    """The optimizer study on ``claim1``: holds on ODE, the order and ngopt's start."""
+    import statistics
+
+    os_, study, pairs = _study()
+    opts = [e for e in os_._OPTIMIZERS if e in study]
+    held = [os_.count_holds(study[e], "claim1 ode") for e in opts]
+    every = [os_.count_holds(rows, "claim1 ode") for rows in study.values()]
+    order = [p for p in pairs if p["family"] == "optimizers" and p["engine"] == "claim1 ode"]
+    med = {e: statistics.median(os_.values(study[e], "claim1 mujoco", "distance_mean_m"))
+           for e in ("ngopt", "ngopt (random start)")}  # fmt: skip
+    hm = {e: os_.count_holds(study[e], "claim1 mujoco") for e in med}
+    start = _pair(pairs, "ngopt", "ngopt (random start)", "claim1 mujoco")
+    same = _pair(pairs, "ngopt (random start)", "cma (random start)", "claim1 mujoco")
+    return [
+        f"| {len(opts)} optimizers at 600 episodes, searched on MuJoCo | runs that hold: "
+        f"{sum(k for k, _ in held)}/{sum(n for _, n in held)} "
+        f"({sum(k for k, _ in every)}/{sum(n for _, n in every)} with the ablations and K = 4); "
+        f"of the {len(order)} pairs {sum(p['verdict'] == 'differs' for p in order)} differ, "
+        f"{sum(p['verdict'] == 'not resolved' for p in order)} not resolved "
+        f"| MuJoCo: `ngopt` {med['ngopt']:.2f} m, {hm['ngopt'][0]}/20 hold; from the others' "
+        f"random starts {med['ngopt (random start)']:.2f} m, {hm['ngopt (random start)'][0]}/20 "
+        f"({_v(start)}); against CMA-ES from the same starts {_v(same)} "
+        "| 20 seeds per entry; 20 `claim1` episodes each "
+        "| [optimizer study](docs/results/optimizer-study/README.md) |"
+    ]
+
+
+def row_mechanisms() -> list[str]:
+    """The paper's two mechanisms and K = 4 against the ES, on ``claim1``."""
+    _, _, pairs = _study()
+    es = "paper-es"
+    cells = []
+    for judge in ("claim1 ode", "claim1 mujoco"):
+        k4 = _pair(pairs, "paper-es K=4", es, judge)
+        touch = _pair(pairs, es, "paper-es no touch feedback", judge)
+        stride = _pair(pairs, es, "paper-es no stride update", judge)
+        cells.append(f"K = 4 against K = 1: {_v(k4)}; the ES against no touch feedback: "
+                     f"{_v(touch)}; against no stride update: {_v(stride)}")  # fmt: skip
+    return [
+        f"| the paper's mechanisms and K = 4 (the ES, 600 episodes, MuJoCo) | {cells[0]} "
+        f"| MuJoCo: {cells[1]} | 20 seeds per entry; 20 `claim1` episodes each; Holm within "
+        "each family, equivalence margin +-0.3 m (TOST) "
+        "| [optimizer study](docs/results/optimizer-study/README.md) |"
+    ]
+
+
 ROWS: tuple[Callable[[], list[str]], ...] = (
-    row_default, row_fast, row_rough, row_policies, row_ppo,
+    row_default, row_fast, row_rough, row_policies, row_ppo, row_optimizers, row_mechanisms,
 )  # fmt: skip
 
 
