@@ -235,8 +235,29 @@ def row_mechanisms() -> list[str]:
     ]
 
 
+def row_ceiling() -> list[str]:
+    """The kinematic ceiling against the measured gaits of every study, per engine."""
+    summ = load("kinematic-ceiling/ceilings.json.gz")["summary"]
+    by: dict[str, list[int]] = {}
+    for r in summ:
+        if r["study"] != "all" and r["engine"] != "all":
+            got = by.setdefault(r["engine"], [0, 0])
+            got[0] += r["over_ceiling"]
+            got[1] += r["standing"] - r["no_valid_stride"]
+    tot = next(r for r in summ if r["study"] == "all")
+    cell = {e: f"{k}/{n}" for e, (k, n) in by.items()}
+    return [
+        "| the joint speed limit as a cap: gaits that did not fall and walk faster than their "
+        f"geometry's tracked ceiling | {cell['ode']} | PyBullet {cell['pybullet']}, MuJoCo "
+        f"{cell['mujoco']}; up to +{tot['largest_excess_mps']:.2f} m/s over it: no cap "
+        "| every committed gait of every study "
+        "| [ceiling](docs/studies/kinematic-ceiling.md) |"
+    ]
+
+
 ROWS: tuple[Callable[[], list[str]], ...] = (
-    row_default, row_fast, row_rough, row_policies, row_ppo, row_optimizers, row_mechanisms,
+    row_default, row_fast, row_ceiling, row_rough, row_policies, row_ppo, row_optimizers,
+    row_mechanisms,
 )  # fmt: skip
 
 
