@@ -140,6 +140,20 @@ def cmd_report(argv: Sequence[str]) -> None:
     text = text.replace("Five CMA-ES runs per gait on PyBullet from the gait shipped before",
                         "Six CMA-ES runs on ODE from three starts (`experiments/ode_gaits.py`)")
     readme.write_text(text + "\n" + "\n".join(tradeoff_lines(out)))
+    runs = argv[argv.index("--runs") + 1] if "--runs" in argv else "runs/ode-gaits"
+    _export_cards(Path(runs))
+
+
+def _export_cards(runs: Path) -> None:
+    """Every candidate's cards (validation and claim sets, per episode) into one
+    ``<out>/fast-ode/cards.json.gz``, so the runs' spread recomputes."""
+    import gzip
+
+    cards = {p.name: json.loads(p.read_text())
+             for p in sorted((runs / "fast-ode" / "cards").glob("*.json"))}  # fmt: skip
+    dest = OUT / "fast-ode" / "cards.json.gz"
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    dest.write_bytes(gzip.compress(json.dumps(cards, sort_keys=True).encode(), mtime=0))
 
 
 def configure() -> None:

@@ -4,9 +4,9 @@ Each row of the table in the README's "Results" section is built here from
 per-episode (or per-run) records, never typed: ``tests/test_readme_results.py``
 checks that every row below appears in the README verbatim, so a figure that
 its data do not carry fails the suite. Every row names its judging engine and
-its seed counts. Print the table with::
+its seed counts. Print the table, or write it into the README between its markers::
 
-    python experiments/readme_results.py
+    python experiments/readme_results.py [--write]
 """
 
 from __future__ import annotations
@@ -88,7 +88,7 @@ def row_default() -> list[str]:
     pb = PB.format("default")
     flat_o, flat_p = card_row(ODE_CARDS, "default", "flat"), card_row(pb, "default", "flat")
     push_o, push_p = card_row(ODE_CARDS, "default", "pushes"), card_row(pb, "default", "pushes")
-    v0 = card_row("gaits/claim-sets/cards-v0-pybullet.json", "default", "pushes")
+    v0 = card_row(PB.format("default-v0"), "default-v0", "pushes")  # on NaoWalk-v1 as well
     up, down, p = paired(push_p["per_episode"], v0["per_episode"])
     seeds = "5 search runs, chosen on the validation set; 3 x 20 claim episodes"
     return [
@@ -269,5 +269,30 @@ def table() -> list[str]:
     return out
 
 
+BEGIN, END = "<!-- results table: experiments/readme_results.py -->", "<!-- /results table -->"
+
+
+def block(text: str) -> str:
+    """The README's result table: the lines between :data:`BEGIN` and :data:`END`.
+
+    :raises ValueError: the markers are missing.
+    """
+    if BEGIN not in text or END not in text:
+        raise ValueError(f"README.md has no {BEGIN} ... {END} block")
+    return text.split(BEGIN, 1)[1].split(END, 1)[0].strip("\n")
+
+
+def write(readme: Path = REPO / "README.md") -> None:
+    """Replace the README's result table by :func:`table`."""
+    text = readme.read_text(encoding="utf-8")
+    old = block(text)
+    readme.write_text(text.replace(old, "\n".join(table()), 1), encoding="utf-8")
+
+
 if __name__ == "__main__":
-    print("\n".join(table()))
+    import sys
+
+    if sys.argv[1:] == ["--write"]:
+        write()
+    else:
+        print("\n".join(table()))
