@@ -793,6 +793,26 @@ def answers_section(ans: dict, table: list[dict]) -> list[str]:
     ]
 
 
+#: (success, distance) cut pairs of the threshold sensitivity; the study's rule is (0.95, 3).
+CUTS = ((0.90, 2.0), (0.95, 2.0), (0.95, 3.0), (1.00, 3.0), (0.95, 4.0), (1.00, 4.0))
+
+
+def cuts_md(runs: list[dict]) -> list[str]:
+    """Runs that hold under other cut-offs than the rule's: the matrix's sensitivity."""
+    head = "| searched on -> judged on | " + " | ".join(
+        f">= {a:.2f}, >= {d:g} m" + (" (the rule)" if (a, d) == study.HOLDS else "")
+        for a, d in CUTS) + " |"  # fmt: skip
+    lines = ["Threshold sensitivity: runs that hold as the success and distance cut-offs move "
+             "(the same judgements).", "", head, "|---" * (len(CUTS) + 1) + "|"]  # fmt: skip
+    for s in ENGINES:
+        for j in ENGINES:
+            judged = [r["judged"][j] for r in runs if r["search_engine"] == s and j in r["judged"]]
+            if judged:
+                cells = [f"{sum(study.holds(x, c) for x in judged)}/{len(judged)}" for c in CUTS]
+                lines.append(f"| {NAMES[s]} -> {NAMES[j]} | " + " | ".join(cells) + " |")
+    return [*lines, ""]
+
+
 def transfer_section(t: dict) -> list[str]:
     m = t["matrix"]
     lines = [
@@ -805,6 +825,7 @@ def transfer_section(t: dict) -> list[str]:
         "",
         *matrix_md(m),
         "",
+        *cuts_md(t["runs"]),
     ]
     lines += runs_md(t["runs"])
     own = [r["own_equals_run_final"] for r in t["runs"] if "own_equals_run_final" in r]

@@ -157,7 +157,7 @@ class NGOptOptions(BaseOptions):
     optimizer: str = option("NGOpt", "name in nevergrad.optimizers.registry (NGOpt: the portfolio)")
     batch: int = option(12, "candidates per ask (nevergrad's num_workers; cma's popsize at 17)")
     start: str = option(
-        "centre", "centre: start at the box centre; uniform: a random point from the seed (as cma's)"
+        "centre", "centre: the box centre; uniform: a random point from the seed (as cma's)"
     )
 
 
