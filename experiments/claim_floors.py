@@ -20,6 +20,7 @@ evaluation set (``nao-walk tally``'s format) per claim set; a set that is
 there is skipped, so the study resumes.
 
     python experiments/claim_floors.py run --workers 2
+    python experiments/claim_floors.py pack      # gzip the sets, as committed
     python experiments/claim_floors.py report
 """
 
@@ -63,7 +64,10 @@ ENTRIES: dict[str, tuple[str, str, dict[str, Any]]] = {
 
 
 def set_path(out: Path, entry: str, floor: str, engine: str) -> Path:
-    return out / f"{entry}_{floor}_{engine}.jsonl"
+    """The entry's set file: the committed ``.jsonl.gz`` when there, else the ``.jsonl``
+    a run appends to (``pack`` gzips it)."""
+    gz = out / f"{entry}_{floor}_{engine}.jsonl.gz"
+    return gz if gz.exists() else gz.with_suffix("")
 
 
 def _episodes(floor: str) -> int:
@@ -98,11 +102,15 @@ def evaluate_set(entry: str, floor: str, engine: str, claim: str) -> dict[str, A
 
 
 def _job(job: tuple[str, str, str, str, str]) -> str:
-    from nao_walk_runs.tally import append_set
+    from nao_walk_runs.tally import append_set, read_sets, write_sets
 
     out, entry, floor, engine, claim = job
     rec = evaluate_set(entry, floor, engine, claim)
-    append_set(set_path(Path(out), entry, floor, engine), rec)
+    path = set_path(Path(out), entry, floor, engine)
+    if path.suffix == ".gz":
+        write_sets(path, [*read_sets(path), rec])
+    else:
+        append_set(path, rec)
     return f"{entry} {floor} {engine} {claim}: {rec['episodes'] - rec['falls']}/{rec['episodes']}"
 
 
@@ -131,6 +139,15 @@ def cmd_run(args: argparse.Namespace) -> None:
             print(line, flush=True)
 
 
+def cmd_pack(out: Path) -> None:
+    """Gzip every plain ``.jsonl`` set file (the same lines, deterministic) and remove it."""
+    from nao_walk_runs.tally import read_sets, write_sets
+
+    for plain in sorted(out.glob("*.jsonl")):
+        write_sets(plain.with_name(plain.name + ".gz"), read_sets(plain))
+        plain.unlink()
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -139,9 +156,13 @@ def main(argv: Sequence[str] | None = None) -> None:
     r.add_argument("--out", default=str(OUT))
     rep = sub.add_parser("report", help="write README.md from the sets")
     rep.add_argument("--out", default=str(OUT))
+    pk = sub.add_parser("pack", help="gzip the set files (what is committed)")
+    pk.add_argument("--out", default=str(OUT))
     args = ap.parse_args(argv)
     if args.cmd == "run":
         cmd_run(args)
+    elif args.cmd == "pack":
+        cmd_pack(Path(args.out))
     else:
         write_report(Path(args.out))
 
@@ -251,7 +272,8 @@ _HEAD = [
     "policies' training engine) and `NaoWalkResidual-v1` (ODE, SimSpark's physics, the "
     "judge: ODE has no self-colliding `-v0`; the policies never trained there).", "",
     "```bash", "python experiments/claim_floors.py run --workers 2",
-    "python experiments/claim_floors.py report", "```", "",
+    "python experiments/claim_floors.py pack", "python experiments/claim_floors.py report",
+    "```", "",
 ]  # fmt: skip
 
 

@@ -137,8 +137,18 @@ def cmd_report(argv: Sequence[str]) -> None:
     text = readme.read_text().replace(
         "# The shipped gaits re-searched on NaoWalk-v1 (issue 20, item 5)",
         "# `fast` re-searched on ODE; `default`'s flat speed against pushes (issue 28)")
-    text = text.replace("Five CMA-ES runs per gait on PyBullet from the gait shipped before",
-                        "Six CMA-ES runs on ODE from three starts (`experiments/ode_gaits.py`)")
+    for old, new in (
+        ("Five CMA-ES runs per gait on PyBullet from the gait shipped before",
+         "Six CMA-ES runs on ODE from three starts (`experiments/ode_gaits.py`)"),
+        ("python experiments/gait_search.py", "python experiments/ode_gaits.py"),
+        ("--runs runs/gaits-v1", "--runs runs/ode-gaits --gaits fast-ode"),
+        ("from the gait shipped before (`start`).",
+         "from three starts, two seeds each: `fast` (seeds 0-1; the candidate `start`), "
+         "`default` (2-3) and the long CMA-ES run's best gait (4-5)."),
+        ("every candidate of the five runs", "every candidate of the six runs"),
+        ("; `rough-ext` is judged as `rough`", ""),
+    ):  # fmt: skip
+        text = text.replace(old, new)
     readme.write_text(text + "\n" + "\n".join(tradeoff_lines(out)))
     runs = argv[argv.index("--runs") + 1] if "--runs" in argv else "runs/ode-gaits"
     _export_cards(Path(runs))

@@ -133,25 +133,32 @@ def _speed(rel: str) -> float:
 
 
 def _policies(engine: str) -> str:
-    """The landing-trained policies (all three seeds) against their start and the reflex."""
-    base = "claim-floors/{}_rough_" + engine + ".jsonl"
-    names = ("lt1", "lt2", "lt3", "gated", "reflex")
-    if not all((RES / base.format(e)).exists() for e in names):
+    """The landing-trained policies (all three seeds) against their start and the reflex,
+    from the sets (:func:`claim_floors.summary`)."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import claim_floors  # noqa: PLC0415
+
+    rows = claim_floors.summary(RES / "claim-floors").get(engine, {})
+    if not all(e in rows for e in ("lt1", "lt2", "lt3", "gated", "reflex", "open")):
         return "-"
-    lt = [_floors(base.format(e)) for e in ("lt1", "lt2", "lt3")]
-    (g, n), (r, _) = _floors(base.format("gated")), _floors(base.format("reflex"))
-    ks = sorted(k for k, _ in lt)
-    flat = [_speed(f"claim-floors/{e}_flat_{engine}.jsonl") for e in ("lt1", "lt2", "lt3")]
-    return (f"{ks[0]}-{ks[2]}/{n} ({100 * ks[0] / n:.0f}-{100 * ks[2] / n:.0f} %), "
-            f"their start {g}, the reflex alone {r}; "
-            f"flat {min(flat):.2f}-{max(flat):.2f} m/s")  # fmt: skip
+    ks = sorted(rows[e]["rough_crossed"] for e in ("lt1", "lt2", "lt3"))
+    n = rows["lt1"]["rough_floors"]
+    flat = [rows[e]["flat_speed_mps"] for e in ("lt1", "lt2", "lt3")]
+    crossed = {e: rows[e]["rough_crossed"] for e in ("gated", "reflex", "open")}
+    return (f"{ks[0]}-{ks[2]}/{n} ({100 * ks[0] / n:.0f}-{100 * ks[2] / n:.0f} %); their start "
+            f"{crossed['gated']}, the reflex alone {crossed['reflex']}, the open loop "
+            f"{crossed['open']}; flat {min(flat):.3f}-{max(flat):.3f} m/s against the open "
+            f"loop's {rows['open']['flat_speed_mps']:.3f}")  # fmt: skip
 
 
 def row_policies() -> list[str]:
     return [
         "| stride reflex (both triggers) + landing-trained ARS, 1 cm rough floors, base gait "
-        f"`default-v0` (0.309 m/s flat, PyBullet) | {_policies('ode')} | {_policies('pybullet')} "
-        "| 3 training seeds, all reported; 402 fresh claim floors, 60 flat resets "
+        f"`default-v0` | {_policies('ode')} | PyBullet: {_policies('pybullet')} "
+        "| 3 training seeds, all reported; ODE 402 fresh claim floors and 60 flat resets, "
+        "PyBullet 134 and 20 "
         "| [claim floors](docs/results/claim-floors/README.md) |"
     ]
 
@@ -235,6 +242,49 @@ def row_mechanisms() -> list[str]:
     ]
 
 
+def row_fast_search() -> list[str]:
+    """``fast`` re-searched on ODE: the chosen run and the spread of all six, claim sets."""
+    chosen = load("ode-gaits/gaits.json")["fast-ode"]["chosen"]
+    cards = load("ode-gaits/fast-ode/cards.json.gz")
+    claims = {k.split("-claim-")[0]: v["card"]["flat"] for k, v in cards.items() if "-claim-" in k}
+    runs = [r for c, r in claims.items() if c != "start"]
+    fast = sum(r["no_fall"] >= 59 and r["speed_mean_mps"] >= 0.58 for r in claims.values())
+    nf = sorted(int(r["no_fall"]) for r in runs)
+    sp = sorted(r["speed_mean_mps"] for r in runs)
+    return [
+        f"| 0.58 m/s without a fall: `fast` re-searched on ODE, {len(runs)} CMA-ES runs x 1,200 "
+        f"episodes from 3 starts | chosen on the validation set ({chosen}): "
+        f"{walk(claims[chosen], ci=True)}; the {len(runs)} runs {nf[0]}-{nf[-1]}/60 at "
+        f"{sp[0]:.2f}-{sp[-1]:.2f} m/s; candidates at >= 59/60 and 0.58 m/s: {fast} "
+        f"| - | {len(runs)} search seeds; validation 20, claim 3 x 20 episodes "
+        "| [ODE gaits](docs/results/ode-gaits/README.md) |"
+    ]
+
+
+def _tradeoff_cell(done: Mapping[str, Any], engine: str) -> str:
+    rows = {v["gait"]: v["card"] for v in done.values() if v["engine"] == engine}
+    ok = {g: c for g, c in rows.items() if c["pushes"]["no_fall"] >= 19}
+    best = max(ok, key=lambda g: ok[g]["flat"]["speed_mean_mps"])
+    d, v0 = rows["default, stride x1.0"], rows["default-v0"]
+    return (f"the fastest with >= 19/20 under pushes: `{best}` at "
+            f"{ok[best]['flat']['speed_mean_mps']:.2f} m/s; `default` "
+            f"{walk(d['pushes'], speed=False)} under pushes at "
+            f"{d['flat']['speed_mean_mps']:.2f}, `default-v0` {walk(v0['pushes'], speed=False)} at "
+            f"{v0['flat']['speed_mean_mps']:.2f}")  # fmt: skip
+
+
+def row_tradeoff() -> list[str]:
+    """``default``'s flat speed against pushes: every gait of the trade-off, ``claim1``."""
+    done = load("ode-gaits/tradeoff.json")
+    n = len({v["gait"] for v in done.values()})
+    return [
+        f"| `default`'s flat speed against three pushes ({n} gaits: its stride x0.7-1.0, the "
+        f"search's 5 answers, `default-v0`) | {_tradeoff_cell(done, 'ode')} "
+        f"| PyBullet: {_tradeoff_cell(done, 'pybullet')} | 20 `claim1` episodes per gait and "
+        "condition; nothing chosen on them | [trade-off](docs/results/ode-gaits/README.md) |"
+    ]
+
+
 def row_ceiling() -> list[str]:
     """The kinematic ceiling against the measured gaits of every study, per engine."""
     summ = load("kinematic-ceiling/ceilings.json.gz")["summary"]
@@ -256,8 +306,8 @@ def row_ceiling() -> list[str]:
 
 
 ROWS: tuple[Callable[[], list[str]], ...] = (
-    row_default, row_fast, row_ceiling, row_rough, row_policies, row_ppo, row_optimizers,
-    row_mechanisms,
+    row_default, row_tradeoff, row_fast, row_fast_search, row_ceiling, row_rough, row_policies,
+    row_ppo, row_optimizers, row_mechanisms,
 )  # fmt: skip
 
 
