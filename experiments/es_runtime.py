@@ -1,68 +1,65 @@
-"""The paper's claim, measured: episodes the (40+40)-ES needs to reach a gait that holds.
+"""The paper's claim, from committed records: episodes the (40+40)-ES needs to a gait that holds.
 
-A gait *holds* when it walks the 20 held-out seeds with at least 19/20 without
-a fall and at least 3 m in 10 s (``TARGET``). From uniform random starts, the
-ES and CMA-ES from the same starts (``cma`` with ``start="uniform"``) search
-``NaoWalk-v1`` on MuJoCo for 10,000 episodes at 20 seeds, their recommendation
-walked on the held-out seeds every 250 episodes; beside them the remedies for
-the elite's luck, each an option of ``paper-es`` (re-scoring surviving parents,
-a comma strategy) or of the task (K = 4 reset seeds per candidate). Each is an
-ordinary comparison (:data:`COMMANDS`, one folder each under ``--runs``).
+A gait *holds* when it walks 20 episodes with at least 19/20 without a fall and at least
+3 m in 10 s (:data:`TARGET`). From uniform random starts the ES, CMA-ES from the same
+starts (``cma`` with ``start="uniform"``) and the (20,40) comma strategy (``paper-es``
+with ``selection="comma"``, ``mu=20``) search ``NaoWalk-v1`` on MuJoCo, 10 seeds x
+1,500 episodes each (:data:`COMMANDS`); each run's recommendation walks its 20 held-out
+seeds (MuJoCo) every 100 episodes (:data:`GRID`; at the first generation end past each
+multiple of 100), so episodes to target is resolved to 100 episodes.
 
-- ``check``: for each run, the first held-out evaluation that holds on MuJoCo;
-  that recommendation walks the same held-out seeds on PyBullet
-  (``<run>/reach-pybullet.json``), and the evaluation set ``claim1`` (:data:`FRESH`,
-  seeds that no search or selection used: the held-out seeds chose the
-  evaluation) on both engines (``<run>/reach-fresh.json``). A complete run's
-  final recommendation walks ``claim1`` on both engines too
-  (``<run>/final-fresh.json``: does the gait still hold after 10,000 episodes?).
-  Each file is made once, so the check resumes.
-- ``report``: the runtime ECDF (the fraction of runs that reached the target
-  by each episode count; runs that never do count in the denominator), the
-  median [IQR] held-out success rate and distance against episodes, and how
-  many of the reached and of the final gaits hold on fresh seeds of each
-  engine (Wilson 95 % intervals over the runs), into ``--out``.
+- ``export``: one line per run into ``runs.jsonl`` (:data:`RUNS`): every held-out check
+  (episodes, success rate, falls, mean distance), the first check that holds and its
+  gait's vector, and the final recommendation's vector.
+- ``judge``: the first-reached and the final gait of every run in ``runs.jsonl`` walk
+  the fresh evaluation set ``claim1`` (:data:`FRESH`, seeds no search or selection used)
+  on MuJoCo and on ODE, SimSpark's physics, the judge; per-episode records are appended
+  to ``judged.jsonl`` (:data:`JUDGED`), so the judging resumes.
+- ``report``: ``README.md``, ``summary.json`` and ``runtime.png`` from those two files
+  alone. Paired comparisons with the ES (same seeds, same random starts) are exact sign
+  tests, Holm-adjusted over all the paired tests of the report.
 
-    python experiments/es_runtime.py check --runs runs
-    python experiments/es_runtime.py report --runs runs
+    python experiments/es_runtime.py commands --runs runs/es-runtime
+    python experiments/es_runtime.py export --runs runs/es-runtime
+    python experiments/es_runtime.py judge
+    python experiments/es_runtime.py report
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from nao_walk_runs.atomic import atomic_write_json
-from nao_walk_runs.compare import collect_runs, read_comparison
-from nao_walk_runs.stats import curve_quantiles, ecdf, ecdf_at, holdouts
-
 TARGET = (0.95, 3.0)
-#: The fresh evaluation set the reached and final gaits are judged on (20 episodes).
-FRESH = "claim1"
-ENGINES = ("mujoco", "pybullet")
+#: The fresh evaluation set the reached and final gaits are judged on, and its episodes.
+FRESH, FRESH_EPISODES = "claim1", 20
+#: The engines that judge on ``claim1``: the search engine, then ODE (the judge).
+JUDGES = ("mujoco", "ode")
+ENGINE_NAMES = {"mujoco": "MuJoCo", "ode": "ODE"}
+#: The scale of the re-run: runs per entry, training episodes per run, held-out grid.
+SEEDS, BUDGET, GRID = 10, 1500, 100
 #: The markers around the report's tables, which docs/studies/es-runtime.md includes.
 TABLES = ("<!-- tables -->", "<!-- /tables -->")
 OUT = Path(__file__).resolve().parents[1] / "docs" / "results" / "es-runtime"
-_HELDOUT = "--holdout 20 --holdout-every 250 --env-id NaoWalk-v1 --engine mujoco"
-_COMMON = f"--seeds 20 --budget 10000 {_HELDOUT}"
-#: The remedies run to 3,000 episodes (where the one run of the issue had fallen from
-#: 18/20 to 5/20) at 10 seeds, the plain ES's seeds 0-9: paired with its runs at 3,000.
-_REMEDY = f"--seeds 10 --budget 3000 {_HELDOUT}"
+RUNS, JUDGED, SUMMARY = OUT / "runs.jsonl", OUT / "judged.jsonl", OUT / "summary.json"
+ENV_ID = "nao_walk_env:NaoWalk-v1"
+_COMMON = (
+    f"--seeds {SEEDS} --budget {BUDGET} --holdout 20 --holdout-every {GRID} "
+    "--env-id NaoWalk-v1 --engine mujoco --workers 1"
+)
 #: The comparisons: folder -> command.
 COMMANDS: dict[str, str] = {
     "runtime": "nao-walk compare --optimizers paper-es,cma "
     f'--options \'{{"cma": {{"start": "uniform"}}}}\' {_COMMON}',
-    "runtime-rescore": "nao-walk compare --optimizers paper-es "
-    f'--options \'{{"paper-es": {{"rescore_parents": true}}}}\' {_REMEDY}',
     "runtime-comma": "nao-walk compare --optimizers paper-es "
-    f'--options \'{{"paper-es": {{"selection": "comma", "mu": 20}}}}\' {_REMEDY}',
-    "runtime-k4": f"nao-walk compare --optimizers paper-es --seeds-per-candidate 4 {_REMEDY}",
+    f'--options \'{{"paper-es": {{"selection": "comma", "mu": 20}}}}\' {_COMMON}',
 }
 #: The entry the others are paired with.
 BASE = "paper-es"
@@ -70,166 +67,394 @@ BASE = "paper-es"
 ENTRIES: dict[str, tuple[str, str]] = {
     "paper-es": ("runtime", "paper-es@full"),
     "cma (same random starts)": ("runtime", "cma@full"),
-    "paper-es, parents re-scored": ("runtime-rescore", "paper-es@full"),
     "paper-es, (20,40) comma": ("runtime-comma", "paper-es@full"),
-    "paper-es, K = 4": ("runtime-k4", "paper-es@full"),
 }
+#: The paired measures: key -> words.
+MEASURES = {
+    "first": "reached the target first (MuJoCo held-out)",
+    "final_heldout": "final gait holds on MuJoCo held-out seeds",
+    "final_mujoco": f"final gait holds on MuJoCo `{FRESH}`",
+    "final_ode": f"final gait holds on ODE `{FRESH}`",
+}
+_CHECK_KEYS = ("at_episodes", "success_rate", "falls", "distance_mean_m")
+_EPISODE_KEYS = ("reset_seed", "forward_distance_m", "fell", "fall_time_s", "sideways_drift_m")
+ALPHA = 0.05
 
 
 def reaches(rec: dict[str, Any]) -> bool:
-    """Whether one held-out evaluation holds (:data:`TARGET`)."""
+    """Whether one evaluation holds (:data:`TARGET`).
+
+    :param rec: a summary with ``success_rate`` and ``distance_mean_m``.
+    """
     return rec["success_rate"] >= TARGET[0] and rec["distance_mean_m"] >= TARGET[1]
 
 
-def first_reach(run: dict[str, Any]) -> dict[str, Any] | None:
-    """The run's first held-out evaluation that holds, if any."""
-    return next((h for h in holdouts(run) if reaches(h)), None)
+def first_reach(checks: Sequence[dict[str, Any]]) -> dict[str, Any] | None:
+    """The first held-out check that holds, in episode order, if any.
+
+    :param checks: held-out checks with ``at_episodes`` (None ones, the start, left out).
+    """
+    done = [c for c in checks if c.get("at_episodes") is not None]
+    return next((c for c in sorted(done, key=lambda c: float(c["at_episodes"])) if reaches(c)),
+                None)  # fmt: skip
 
 
-def at_cap(run: dict[str, Any], cap: int) -> dict[str, Any]:
-    """The run's last held-out evaluation at or before ``cap`` episodes (its gait then)."""
-    return [h for h in holdouts(run) if h["at_episodes"] <= cap][-1]
+def digest(x: Sequence[float]) -> str:
+    """A short digest of a gait's vector (which gait a judged record walked).
+
+    :param x: the normalized 17 parameters.
+    """
+    return hashlib.sha1(json.dumps([float(v) for v in x]).encode()).hexdigest()[:12]
 
 
-def _runs(runs_root: Path) -> dict[str, list[tuple[Path, dict[str, Any], dict[str, Any]]]]:
-    """Per entry: (run folder, run dict, run config) of every run that has started."""
-    out: dict[str, list[tuple[Path, dict[str, Any], dict[str, Any]]]] = {}
+def read_jsonl(path: Path) -> list[dict[str, Any]]:
+    """The JSON lines of ``path`` (none if it does not exist).
+
+    :param path: the file.
+    """
+    if not path.exists():
+        return []
+    return [json.loads(s) for s in path.read_text(encoding="utf-8").splitlines() if s.strip()]
+
+
+# -- export ------------------------------------------------------------------------------
+
+
+def _gait(check: dict[str, Any] | None) -> dict[str, Any] | None:
+    if check is None:
+        return None
+    return {"at_episodes": int(check["at_episodes"]), "x": [float(v) for v in check["normalized"]]}
+
+
+def run_record(label: str, run: dict[str, Any], cfg: dict[str, Any]) -> dict[str, Any]:
+    """One run's line: its held-out checks, the first that holds and the final gait.
+
+    :param label: the study entry.
+    :param run: the run (``nao_walk_runs.compare.collect_runs``).
+    :param cfg: the run's config (``compare.json``).
+    """
+    from nao_walk_runs.stats import holdouts
+
+    hs = holdouts(run)
+    checks = [{"covers": h.get("covers"), **{k: h[k] for k in _CHECK_KEYS}} for h in hs]
+    for c, h in zip(checks, hs, strict=True):
+        c["final"] = bool(h.get("final"))
+    reached = next((h for h in hs if reaches(h)), None)
+    final = [h for h in hs if h.get("final")] if run["complete"] else []
+    return {
+        "entry": label,
+        "optimizer": cfg["optimizer"],
+        "options": cfg.get("options") or {},
+        "seed": int(run["seed"]),
+        "budget": int(cfg["budget"]),
+        "episodes": int(run["episodes"]),
+        "complete": bool(run["complete"]),
+        "search_engine": run["engine"],
+        "holdout_seed": int(cfg["holdout_seed"]),
+        "holdout_episodes": int(cfg["holdout"]),
+        "holdout_every": int(cfg["holdout_every"]),
+        "checks": checks,
+        "reached": _gait(reached),
+        "final": _gait(final[-1] if final else None),
+    }
+
+
+def export_records(runs_root: Path) -> list[dict[str, Any]]:
+    """Every started run of every entry, in entry then seed order.
+
+    :param runs_root: the folder holding the comparisons (:data:`COMMANDS`).
+    """
+    from nao_walk_runs.compare import collect_runs, read_comparison
+
+    out = []
     for label, (name, entry) in ENTRIES.items():
         folder = runs_root / name
         if not (folder / "compare.json").exists():
             continue
         cfg = read_comparison(folder)
-        conf = {r["dir"]: r["config"] for r in cfg["runs"]}
-        dirs = {(r["entry"], r["seed"]): r["dir"] for r in cfg["runs"]}
-        rows = []
-        for r in collect_runs(folder, cfg):
-            if r["entry"] == entry and holdouts(r):
-                d = dirs[(r["entry"], r["seed"])]
-                rows.append((folder / d, r, conf[d]))
-        out[label] = rows
+        conf = {(r["entry"], r["seed"]): r["config"] for r in cfg["runs"]}
+        runs = [r for r in collect_runs(folder, cfg) if r["entry"] == entry and r["holdout"]]
+        for r in sorted(runs, key=lambda r: int(r["seed"])):
+            out.append(run_record(label, r, conf[(r["entry"], r["seed"])]))
     return out
 
 
-def _walk(rec: dict[str, Any], cfg: dict[str, Any], engine: str, seeds: list[int], workers: int):
-    """The held-out record's recommendation on ``seeds``, on ``engine``, with the run's env."""
-    from nao_walk_runs.evaluation import evaluate_action
-    from nao_walk_runs.task import run_env_kwargs
+def cmd_export(args: argparse.Namespace) -> None:
+    """Write ``runs.jsonl`` from the comparison folders."""
+    from nao_walk_runs.atomic import atomic_write_text
 
-    kw = {**run_env_kwargs(cfg), "engine": engine}
-    return evaluate_action(rec["normalized"], kw, seeds, env_id=cfg["env_id"], workers=workers)
-
-
-def _fresh(rec: dict[str, Any], cfg: dict[str, Any], workers: int) -> dict[str, Any]:
-    from nao_walk_runs.evaluation import named_seeds
-
-    seeds = named_seeds(FRESH, int(cfg["holdout"]))
-    walked = {e: _walk(rec, cfg, e, seeds, workers) for e in ENGINES}
-    return {"at_episodes": rec["at_episodes"], "set": FRESH, **walked}
+    recs = export_records(Path(args.runs))
+    path = Path(args.out)
+    atomic_write_text(path, "".join(json.dumps(r) + "\n" for r in recs))
+    done = sum(r["complete"] for r in recs)
+    print(f"wrote {path}: {len(recs)} runs, {done} complete ({path.stat().st_size:,} bytes)")
 
 
-def _say(label: str, run: dict[str, Any], what: str, res: dict[str, Any]) -> None:
-    s = ", ".join(f"{e} {res[e]['success_rate']:.2f} {res[e]['distance_mean_m']:.2f} m"
-                  for e in ENGINES if e in res)  # fmt: skip
-    print(f"{label} seed {run['seed']}: {what} at {res['at_episodes']}: {s}", flush=True)
+# -- judging -----------------------------------------------------------------------------
 
 
-def cmd_check(args: argparse.Namespace) -> None:
-    """Walk each run's first holding and final recommendations (once per run and file)."""
-    from nao_walk_runs.evaluation import holdout_seeds
-
-    entries = _runs(Path(args.runs))
-    # the remedies' budgets per seed: the ES's gait of that seed at those episodes is walked too
-    caps: dict[int, set[int]] = {}
-    for label, rows in entries.items():
-        for _, run, c in rows if label != BASE else ():
-            caps.setdefault(int(run["seed"]), set()).add(int(c["budget"]))
-    for label, rows in entries.items():
-        for d, run, cfg in rows:
-            rec = first_reach(run)
-            if rec is not None and not (d / "reach-pybullet.json").exists():
-                seeds = holdout_seeds(int(cfg["holdout_seed"]), int(cfg["holdout"]))
-                res = {"at_episodes": rec["at_episodes"],
-                       "pybullet": _walk(rec, cfg, "pybullet", seeds, args.workers)}  # fmt: skip
-                atomic_write_json(d / "reach-pybullet.json", res)
-                _say(label, run, "reached, held-out seeds", res)
-            if rec is not None and not (d / "reach-fresh.json").exists():
-                atomic_write_json(d / "reach-fresh.json", res := _fresh(rec, cfg, args.workers))
-                _say(label, run, f"reached, {FRESH}", res)
-            last = holdouts(run)[-1]
-            if run["complete"] and not (d / "final-fresh.json").exists():
-                atomic_write_json(d / "final-fresh.json", res := _fresh(last, cfg, args.workers))
-                _say(label, run, f"final, {FRESH}", res)
-            mine = caps.get(int(run["seed"]), set()) if label == BASE and run["complete"] else ()
-            for cap in sorted(c for c in mine if c < int(cfg["budget"])):
-                if not (d / f"at-{cap}-fresh.json").exists():
-                    res = _fresh(at_cap(run, cap), cfg, args.workers)
-                    atomic_write_json(d / f"at-{cap}-fresh.json", res)
-                    _say(label, run, f"at {cap}, {FRESH}", res)
+def _key(line: dict[str, Any]) -> tuple[str, int, str, str, str]:
+    return (line["entry"], int(line["seed"]), line["gait"], line["engine"], line["digest"])
 
 
-def _checks(rows: Sequence[tuple[Path, Any, Any]], name: str) -> list[dict[str, Any]]:
-    return [json.loads((d / name).read_text()) for d, _, _ in rows if (d / name).exists()]
+def judge_jobs(records: Sequence[dict[str, Any]], judged: Sequence[dict[str, Any]]) -> list:
+    """``(record, gait, engine)`` of every judgement not yet made (or made of another gait).
+
+    :param records: the lines of ``runs.jsonl``.
+    :param judged: the lines of ``judged.jsonl``.
+    """
+    done = {_key(j) for j in judged}
+    jobs = []
+    for r in records:
+        for gait in ("reached", "final"):
+            if r.get(gait) is None:
+                continue
+            d = digest(r[gait]["x"])
+            jobs += [
+                (r, gait, e) for e in JUDGES if (r["entry"], r["seed"], gait, e, d) not in done
+            ]
+    return jobs
 
 
-def _holding(checks: Sequence[dict[str, Any]], engine: str) -> tuple[int, int]:
-    """(gaits that hold on ``engine``, gaits checked)."""
-    return sum(reaches(c[engine]) for c in checks), len(checks)
+def episode_columns(per_episode: Sequence[dict[str, Any]]) -> dict[str, list[Any]]:
+    """Per-episode results as columns (distances to 0.1 mm).
+
+    :param per_episode: ``evaluate_action``'s ``per_episode`` rows.
+    """
+    cols: dict[str, list[Any]] = {k: [] for k in _EPISODE_KEYS}
+    for ep in per_episode:
+        for k in _EPISODE_KEYS:
+            v = ep.get(k)
+            cols[k].append(round(float(v), 5) if isinstance(v, float) else v)
+    return cols
 
 
-def entry_summary(rows: Sequence[tuple[Path, dict[str, Any], dict[str, Any]]]) -> dict[str, Any]:
-    """Runs, episodes run, runs reached (median episodes), and the checks on fresh seeds."""
-    reached = [first_reach(r) for _, r, _ in rows]
-    at = [float(h["at_episodes"]) for h in reached if h is not None]
-    checks = _checks(rows, "reach-pybullet.json")
-    fresh, final = _checks(rows, "reach-fresh.json"), _checks(rows, "final-fresh.json")
+def summary_of(line: dict[str, Any]) -> dict[str, Any]:
+    """Success rate, falls and mean distance of a judged record's episodes.
+
+    :param line: a line of ``judged.jsonl``.
+    """
+    fell = [bool(f) for f in line["fell"]]
+    dist = [float(d) for d in line["forward_distance_m"]]
     return {
-        **{f"reach_fresh_{e}": _holding(fresh, e) for e in ENGINES},
-        **{f"final_fresh_{e}": _holding(final, e) for e in ENGINES},
-        "runs": len(rows),
-        "episodes_min": min((r["episodes"] for _, r, _ in rows), default=0),
-        "reached": len(at),
-        "median_episodes": float(np.median(at)) if at else math.nan,
-        "checked": len(checks),
-        "holds_on_pybullet": sum(reaches(c["pybullet"]) for c in checks),
-        "ecdf_2000": ecdf_at([r for _, r, _ in rows], [TARGET], 2000),
-        "ecdf_end": ecdf_at([r for _, r, _ in rows], [TARGET], math.inf),
+        "episodes": len(fell),
+        "success_rate": 1.0 - sum(fell) / len(fell),
+        "falls": sum(fell),
+        "distance_mean_m": float(np.mean(dist)),
     }
 
 
-def _plots(entries: dict[str, list[Any]], out: Path) -> None:
-    import matplotlib
+def cmd_judge(args: argparse.Namespace) -> None:
+    """Judge every gait of ``runs.jsonl`` not judged yet, appending to ``judged.jsonl``."""
+    from nao_walk_runs.evaluation import evaluate_action, named_seeds
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    runs_path, path = Path(args.records), Path(args.judged)
+    judged = read_jsonl(path)
+    jobs = judge_jobs(read_jsonl(runs_path), judged)
+    seeds = named_seeds(FRESH, FRESH_EPISODES)
+    cache = {(j["engine"], j["digest"]): j for j in judged}
+    print(f"{len(jobs)} judgements to make", flush=True)
+    for k, (r, gait, engine) in enumerate(jobs, 1):
+        x = r[gait]["x"]
+        d = digest(x)
+        cols = {c: cache[(engine, d)][c] for c in _EPISODE_KEYS} if (engine, d) in cache else None
+        if cols is None:
+            res = evaluate_action(x, {"engine": engine}, seeds, env_id=ENV_ID,
+                                  backend_name="serial", workers=1)  # fmt: skip
+            cols = episode_columns(res["per_episode"])
+        line = {"entry": r["entry"], "seed": r["seed"], "gait": gait,
+                "at_episodes": r[gait]["at_episodes"], "engine": engine, "set": FRESH,
+                "digest": d, **cols}  # fmt: skip
+        cache[(engine, d)] = line
+        with path.open("a", encoding="utf-8") as f:
+            f.write(json.dumps(line) + "\n")
+        s = summary_of(line)
+        print(f"[{k}/{len(jobs)}] {r['entry']} seed {r['seed']} {gait} at "
+              f"{line['at_episodes']} on {engine}: {s['success_rate']:.2f}, "
+              f"{s['distance_mean_m']:.2f} m", flush=True)  # fmt: skip
 
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
-    for label, rows in entries.items():
-        runs = [r for _, r, _ in rows]
-        xs, ys = ecdf(runs, [TARGET])
-        if xs.size:
-            end = max(xs[-1], max(r["episodes"] for r in runs))  # the ECDF flat to the runs' end
-            axes[0].step(np.r_[0, xs, end], np.r_[0, ys, ys[-1]], where="post", label=label)
-        for ax, key in zip(axes[1:], ("success_rate", "distance_mean_m"), strict=True):
-            e, med, lo, hi, _ = curve_quantiles(runs, key)
-            if e.size:
-                ax.plot(e, med, label=label)
-                ax.fill_between(e, lo, hi, alpha=0.15)
-    axes[0].set(
-        xlabel="training episodes",
-        ylabel="fraction of runs holding",
-        title=">= 19/20 without a fall and >= 3 m (MuJoCo held-out)",
-        ylim=(0, 1),
+
+# -- the numbers -------------------------------------------------------------------------
+
+
+def judged_index(records: Sequence[dict[str, Any]], judged: Iterable[dict[str, Any]]) -> dict:
+    """``(entry, seed, gait, engine) -> summary`` of the judged records that walked the
+    record's gait (the last such line wins).
+
+    :param records: the lines of ``runs.jsonl``.
+    :param judged: the lines of ``judged.jsonl``.
+    """
+    want = {(r["entry"], r["seed"], g, digest(r[g]["x"])) for r in records for g in
+            ("reached", "final") if r.get(g)}  # fmt: skip
+    out = {}
+    for j in judged:
+        if (j["entry"], j["seed"], j["gait"], j["digest"]) in want:
+            out[(j["entry"], j["seed"], j["gait"], j["engine"])] = summary_of(j)
+    return out
+
+
+def study_rows(records: Sequence[dict[str, Any]], judged: Iterable[dict[str, Any]]) -> dict:
+    """Per entry, its complete runs: seed, episodes to target (inf: never), the final
+    held-out check, and the judged summaries ``{(gait, engine): summary or None}``.
+
+    :param records: the lines of ``runs.jsonl``.
+    :param judged: the lines of ``judged.jsonl``.
+    """
+    index = judged_index(records, judged)
+    out: dict[str, list[dict[str, Any]]] = {label: [] for label in ENTRIES}
+    for r in records:
+        if not r["complete"] or r["entry"] not in out:
+            continue
+        reached = first_reach(r["checks"])
+        row = {
+            "seed": r["seed"],
+            "reach": math.inf if reached is None else float(reached["at_episodes"]),
+            "final_check": [c for c in r["checks"] if c["final"]][-1],
+            "judged": {
+                (g, e): index.get((r["entry"], r["seed"], g, e))
+                for g in ("reached", "final")
+                for e in JUDGES
+            },  # fmt: skip
+        }
+        out[r["entry"]].append(row)
+    return out
+
+
+def _holds(rows: Sequence[dict[str, Any]], gait: str, engine: str) -> list[int]:
+    """``[holding, judged]`` of the runs' ``gait`` on ``engine``."""
+    got = [row["judged"][(gait, engine)] for row in rows]
+    got = [g for g in got if g is not None]
+    return [sum(reaches(g) for g in got), len(got)]
+
+
+def _quartiles(values: Sequence[float]) -> list[float] | None:
+    return [float(v) for v in np.percentile(values, [50, 25, 75])] if values else None
+
+
+def entry_numbers(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """One entry's headline numbers over its complete runs.
+
+    :param rows: the entry's :func:`study_rows`.
+    """
+    at = [row["reach"] for row in rows if math.isfinite(row["reach"])]
+    finals = [row["final_check"] for row in rows]
+    out: dict[str, Any] = {
+        "runs": len(rows),
+        "reached": len(at),
+        "episodes_to_target": _quartiles(at),
+        "final_heldout_holds": sum(reaches(c) for c in finals),
+        "final_heldout_success_median": _median([c["success_rate"] for c in finals]),
+    }
+    for g in ("reached", "final"):
+        for e in JUDGES:
+            out[f"{g}_{e}"] = _holds(rows, g, e)
+            dist = [row["judged"][(g, e)]["distance_mean_m"] for row in rows
+                    if row["judged"][(g, e)] is not None]  # fmt: skip
+            out[f"{g}_{e}_distance_median"] = _median(dist)
+    return out
+
+
+def _median(values: Sequence[float]) -> float | None:
+    return float(np.median(values)) if len(values) else None
+
+
+def _discordant(pairs: Sequence[tuple[Any, Any]]) -> list[int]:
+    """``[only the entry, only the base]`` among pairs of booleans (None pairs left out)."""
+    pairs = [(a, b) for a, b in pairs if a is not None and b is not None]
+    return [sum(a and not b for a, b in pairs), sum(b and not a for a, b in pairs)]
+
+
+def _judged_holds(row: dict[str, Any], engine: str) -> bool | None:
+    got = row["judged"][("final", engine)]
+    return None if got is None else reaches(got)
+
+
+def pair_counts(base: Sequence[dict[str, Any]], other: Sequence[dict[str, Any]]) -> dict:
+    """The paired counts of one entry against the base on the seeds both completed:
+    ``measure -> [entry ahead, base ahead]`` (ties and unjudged seeds dropped; a run that
+    never reached counts as later than one that did), and the seeds.
+
+    :param base: the base entry's :func:`study_rows`.
+    :param other: the entry's.
+    """
+    ref, got = {r["seed"]: r for r in base}, {r["seed"]: r for r in other}
+    seeds = sorted(set(ref) & set(got))
+    pairs = [(got[s], ref[s]) for s in seeds]
+    out: dict[str, Any] = {"seeds": len(seeds)}
+    out["first"] = [sum(a["reach"] < b["reach"] for a, b in pairs),
+                    sum(a["reach"] > b["reach"] for a, b in pairs)]  # fmt: skip
+    out["final_heldout"] = _discordant(
+        [(reaches(a["final_check"]), reaches(b["final_check"])) for a, b in pairs]
     )
-    axes[1].set(xlabel="training episodes", ylabel="held-out success rate", title="median, IQR")
-    axes[2].set(xlabel="training episodes", ylabel="held-out distance (m)", title="median, IQR")
-    axes[0].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "runtime.png", dpi=110)
-    plt.close(fig)
+    for e in JUDGES:
+        out[f"final_{e}"] = _discordant([(_judged_holds(a, e), _judged_holds(b, e))
+                                         for a, b in pairs])  # fmt: skip
+    return out
+
+
+def pair_tests(study: dict[str, list[dict[str, Any]]]) -> list[dict[str, Any]]:
+    """Every entry against :data:`BASE` on every measure: exact sign test, Holm over all.
+
+    :param study: :func:`study_rows`.
+    """
+    from nao_walk_runs.stats import holm
+    from nao_walk_runs.tally import sign_test
+
+    tests = []
+    for label, rows in study.items():
+        if label == BASE or not rows or not study.get(BASE):
+            continue
+        counts = pair_counts(study[BASE], rows)
+        for m in MEASURES:
+            b, c = counts[m]
+            tests.append({"entry": label, "measure": m, "seeds": counts["seeds"],
+                          "entry_ahead": b, "base_ahead": c, "p": sign_test(b, c)})  # fmt: skip
+    adjusted = holm([t["p"] for t in tests])[0] if tests else []
+    for t, p in zip(tests, adjusted, strict=True):
+        t["p_holm"] = float(p)
+        t["differs"] = bool(p < ALPHA)
+    return tests
+
+
+def build_summary(records: Sequence[dict[str, Any]], judged: Iterable[dict[str, Any]]) -> dict:
+    """The report's numbers (``summary.json``) from the committed records alone.
+
+    :param records: the lines of ``runs.jsonl``.
+    :param judged: the lines of ``judged.jsonl``.
+    """
+    study = study_rows(records, judged)
+    return {
+        "scale": {
+            "seeds": SEEDS,
+            "budget": BUDGET,
+            "grid_episodes": GRID,
+            "holdout_episodes": 20,
+            "search_engine": "mujoco",
+            "env_id": ENV_ID,
+            "fresh_set": FRESH,
+            "fresh_episodes": FRESH_EPISODES,
+            "judges": list(JUDGES),
+            "target": list(TARGET),
+        },  # fmt: skip
+        "runs": {
+            "planned": SEEDS * len(ENTRIES),
+            "started": len(records),
+            "complete": sum(bool(r["complete"]) for r in records),
+        },  # fmt: skip
+        "entries": {label: entry_numbers(rows) for label, rows in study.items()},
+        "pairs": pair_tests(study),
+    }
+
+
+# -- the report --------------------------------------------------------------------------
 
 
 def frac(k: int, n: int) -> str:
-    """``k/n [lo, hi]``: a fraction of runs with its Wilson 95 % interval (``-`` if n = 0)."""
+    """``k/n [lo, hi]``: a fraction of runs with its Wilson 95 % interval (``-`` if n = 0).
+
+    :param k: runs that count.
+    :param n: runs.
+    """
     from nao_walk_runs.conditions import wilson_interval
 
     if n == 0:
@@ -238,152 +463,226 @@ def frac(k: int, n: int) -> str:
     return f"{k}/{n} [{lo:.2f}, {hi:.2f}]"
 
 
-def _table(entries: dict[str, list[Any]]) -> list[str]:
-    """The report's tables: reaching the target, then the reached and final gaits on fresh seeds."""
+def _q(q: list[float] | None) -> str:
+    return "-" if q is None else f"{q[0]:.0f} [{q[1]:.0f}, {q[2]:.0f}]"
+
+
+def _m(v: float | None, fmt: str = "{:.2f}") -> str:
+    return "-" if v is None else fmt.format(v)
+
+
+def verdict(t: dict[str, Any]) -> str:
+    """The words of one paired test: ``differs`` only where Holm p < 0.05.
+
+    :param t: a :func:`pair_tests` row.
+    """
+    counts = f"{t['entry_ahead']} / {t['base_ahead']}, Holm p = {t['p_holm']:.3g}"
+    if not t["differs"]:
+        return f"not resolved ({counts})"
+    who = "entry" if t["entry_ahead"] > t["base_ahead"] else "ES"
+    return f"**differs** ({counts}; {who} ahead)"
+
+
+def tables_md(s: dict[str, Any]) -> list[str]:
+    """The report's three tables from :func:`build_summary`.
+
+    :param s: the summary.
+    """
     lines = [
-        "| entry | runs | episodes run (min) | reached (MuJoCo held-out) "
-        "| median [IQR] episodes to reach | reached by 2,000 |",
+        f"Reaching the target on MuJoCo's 20 held-out seeds (checks every {GRID} episodes: "
+        f"episodes to target resolved to {GRID} episodes, and a run that holds at the first "
+        f"check may have reached the target sooner); complete runs of {SEEDS} x "
+        f"{BUDGET:,} episodes.",
+        "",
+        "| entry | runs | reached (MuJoCo held-out) | median [IQR] episodes to target, of the "
+        "runs that reached | final gait holds (MuJoCo held-out) | median final held-out "
+        "success |",
         "|---|---|---|---|---|---|",
     ]
-    for label, rows in entries.items():
-        s = entry_summary(rows)
-        at = [float(h["at_episodes"]) for h in map(first_reach, (r for _, r, _ in rows)) if h]
-        med = "-"
-        if at:
-            q = np.percentile(at, [50, 25, 75])
-            med = f"{q[0]:.0f} [{q[1]:.0f}, {q[2]:.0f}]"
+    for label, e in s["entries"].items():
         lines.append(
-            f"| {label} | {s['runs']} | {s['episodes_min']} | {frac(s['reached'], s['runs'])} "
-            f"| {med} | {s['ecdf_2000']:.2f} |"
+            f"| {label} | {e['runs']} | {frac(e['reached'], e['runs'])} "
+            f"| {_q(e['episodes_to_target'])} | {frac(e['final_heldout_holds'], e['runs'])} "
+            f"| {_m(e['final_heldout_success_median'])} |"
         )
     lines += [
         "",
-        f"Gaits that hold (>= 19/20 without a fall, >= 3 m): the first-reached gait on "
-        f"PyBullet's same held-out seeds, and on the fresh set `{FRESH}` on each engine; the "
-        f"final recommendation (complete runs) on `{FRESH}`. Fractions of the runs checked, "
-        "Wilson 95 %.",
+        f"Gaits that hold on the fresh set `{FRESH}` ({FRESH_EPISODES} episodes no search or "
+        "selection used): the first-reached gait (of the runs that reached) and the final "
+        "recommendation after 1,500 episodes, judged on MuJoCo (the search engine) and on "
+        "ODE (SimSpark's physics, the judge). Wilson 95 %; median distance in m.",
         "",
-        "| entry | reached: PyBullet, same seeds | reached: MuJoCo, fresh | reached: PyBullet, "
-        "fresh | final: MuJoCo, fresh | final: PyBullet, fresh |",
+        "| entry | reached gait: MuJoCo | reached gait: ODE | final gait: MuJoCo "
+        "| final gait: ODE | final gait distance: MuJoCo / ODE |",
         "|---|---|---|---|---|---|",
     ]
-    for label, rows in entries.items():
-        s = entry_summary(rows)
-        cells = [frac(s["holds_on_pybullet"], s["checked"])]
-        cells += [frac(*s[f"{w}_fresh_{e}"]) for w in ("reach", "final") for e in ENGINES]
-        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    for label, e in s["entries"].items():
+        cells = [frac(*e[f"{g}_{j}"]) for g in ("reached", "final") for j in JUDGES]
+        dist = " / ".join(_m(e[f"final_{j}_distance_median"]) for j in JUDGES)
+        lines.append(f"| {label} | " + " | ".join(cells) + f" | {dist} |")
+    lines += ["", *pairs_md(s["pairs"])]
     return lines
 
 
-def _budget(rows: Sequence[tuple[Path, dict[str, Any], dict[str, Any]]]) -> int:
-    return min((int(c["budget"]) for _, _, c in rows), default=0)
+def pairs_md(pairs: Sequence[dict[str, Any]]) -> list[str]:
+    """The paired table.
+
+    :param pairs: :func:`pair_tests`.
+    """
+    if not pairs:
+        return []
+    lines = [
+        f"Paired with `{BASE}` seed by seed (the same random starts; seeds both completed): "
+        "counts are seeds where only the entry / only the ES is ahead (for *reached first*: "
+        "reached earlier, a run that never reached being later; ties dropped). Exact sign "
+        f"tests, Holm-adjusted over all {len(pairs)} tests; *differs* only where Holm "
+        "p < 0.05.",
+        "",
+        "| entry | measure | seeds | entry / ES | p | p (Holm) | verdict |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for t in pairs:
+        lines.append(
+            f"| {t['entry']} | {MEASURES[t['measure']]} | {t['seeds']} "
+            f"| {t['entry_ahead']} / {t['base_ahead']} | {t['p']:.3g} | {t['p_holm']:.3g} "
+            f"| {verdict(t)} |"
+        )
+    return lines
 
 
-def _per_seed(rows: Sequence[tuple[Path, dict[str, Any], dict[str, Any]]], cap: int) -> dict:
-    """Complete runs, judged at ``cap`` episodes: seed -> (episodes to reach, or inf if not
-    by ``cap``; held-out success rate at ``cap``; its gait holds on MuJoCo's held-out seeds;
-    and on fresh PyBullet seeds, or None if not walked)."""
-    out = {}
-    for d, run, cfg in rows:
-        if not run["complete"]:
-            continue
-        h, rec = first_reach(run), at_cap(run, cap)
-        f = d / ("final-fresh.json" if cap >= int(cfg["budget"]) else f"at-{cap}-fresh.json")
-        fresh = reaches(json.loads(f.read_text())["pybullet"]) if f.exists() else None
-        reach = math.inf if h is None or h["at_episodes"] > cap else float(h["at_episodes"])
-        out[int(run["seed"])] = (reach, rec["success_rate"], reaches(rec), fresh)
+def _entry_sentence(label: str, e: dict[str, Any]) -> str:
+    """One entry's headline sentence."""
+    med = e["episodes_to_target"]
+    at = (
+        ""
+        if med is None
+        else f", at a median of {med[0]:.0f} episodes (IQR {med[1]:.0f}-{med[2]:.0f})"
+    )
+    r_mj, r_ode = e["reached_mujoco"], e["reached_ode"]
+    f_mj, f_ode = e["final_mujoco"], e["final_ode"]
+    line = (
+        f"- **{label}**: {e['reached']} of {e['runs']} runs reached the target on MuJoCo's "
+        f"held-out seeds{at}."
+    )
+    if r_ode[1]:
+        line += (
+            f" On `{FRESH}` those gaits hold in {r_mj[0]} of {r_mj[1]} runs on MuJoCo and "
+            f"{r_ode[0]} of {r_ode[1]} on ODE."
+        )
+    if f_ode[1]:
+        line += (
+            f" The final gaits (1,500 episodes) hold in {f_mj[0]} of {f_mj[1]} on MuJoCo "
+            f"`{FRESH}` and {f_ode[0]} of {f_ode[1]} on ODE."
+        )
+    return line
+
+
+def findings_md(s: dict[str, Any]) -> list[str]:
+    """The headline sentences, each number from :func:`build_summary`.
+
+    :param s: the summary.
+    """
+    out = [_entry_sentence(label, e) for label, e in s["entries"].items() if e["runs"]]
+    for label in ENTRIES:
+        tests = [t for t in s["pairs"] if t["entry"] == label]
+        if tests:
+            parts = [f"{MEASURES[t['measure']]}: {verdict(t)}" for t in tests]
+            out.append(
+                f"- **{label} against the ES** ({tests[0]['seeds']} paired seeds; entry / ES, "
+                "Holm over all paired tests): " + "; ".join(parts) + "."
+            )
     return out
 
 
-def _discordant(pairs: Sequence[tuple[Any, Any]]) -> tuple[int, int]:
-    """(only the entry, only the base) among pairs of booleans, None pairs left out."""
-    pairs = [(a, b) for a, b in pairs if a is not None and b is not None]
-    return sum(a and not b for a, b in pairs), sum(b and not a for a, b in pairs)
+def render(s: dict[str, Any], figure: str = "runtime.png") -> str:
+    """``README.md`` from :func:`build_summary`.
 
-
-def _pair(ref: dict, other: dict) -> list:
-    """One entry's row: seeds, reached first (entry, base), median held-out success at the
-    cap (entry, base), held-out holds (only entry, only base), fresh PyBullet holds (same)."""
-    seeds = sorted(set(ref) & set(other))
-    first = (
-        sum(other[k][0] < ref[k][0] for k in seeds),
-        sum(other[k][0] > ref[k][0] for k in seeds),
-    )
-    med = tuple(float(np.median([x[k][1] for k in seeds])) for x in (other, ref))
-    held = _discordant([(other[k][2], ref[k][2]) for k in seeds])
-    fresh = _discordant([(other[k][3], ref[k][3]) for k in seeds])
-    return [len(seeds), first, med, held, fresh]
-
-
-def paired_rows(entries: dict[str, list[Any]], base: str = BASE) -> list[str]:
-    """Each entry against ``base`` on the seeds both completed (the same random starts),
-    at the shorter of their budgets (the remedies stop at 3,000 episodes; the ES is taken
-    at the same count).
-
-    Exact sign tests over the seeds (Holm over the entries, each test its own family):
-    which run reached the target first (a run that never reached by then counts as later
-    than any that did; equal episodes are ties, dropped), whose gait then holds on MuJoCo's
-    held-out seeds, and on fresh PyBullet seeds (discordant seeds only).
+    :param s: the summary.
+    :param figure: the figure's file name.
     """
-    from nao_walk_runs.stats import holm
-    from nao_walk_runs.tally import sign_test
-
-    rows = []
-    for label, got in entries.items():
-        if label == base or not got:
-            continue
-        cap = min(_budget(got), _budget(entries.get(base, [])))
-        row = _pair(_per_seed(entries.get(base, []), cap), _per_seed(got, cap))
-        if row[0]:  # some seed both completed
-            rows.append([label, cap, *row])
-    if not rows:
-        return []
-    adj = [holm([sign_test(*r[k]) for r in rows])[0] for k in (3, 5, 6)]
+    runs = s["runs"]
     lines = [
-        f"Paired with `{base}` seed by seed (the same random starts; complete runs), at the "
-        "shorter budget of the two: exact sign tests, Holm-adjusted p over the entries.",
+        "# Episodes to a gait that holds: the (40+40)-ES, CMA-ES and the (20,40) comma "
+        f"strategy, {SEEDS} seeds x {BUDGET:,} episodes",
         "",
-        "| entry | seeds | at episodes | reached first: entry / ES | p (Holm) "
-        "| median held-out success: entry / ES | gait holds on MuJoCo held-out: only entry "
-        "/ only ES | p (Holm) | gait holds on fresh PyBullet: only entry / only ES | p (Holm) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "The 20 x 10,000-episode figures and the three remedies' figures of 2026-12 are "
+        "withdrawn: their per-run data was not kept, so they could not be recomputed (git "
+        "history has the old page).",
+        "",
+        f"**Scale**: {SEEDS} seeds per entry x {BUDGET:,} training episodes, searched on "
+        f"MuJoCo (`NaoWalk-v1`) from uniform random starts; held-out checks (20 seeds, MuJoCo) "
+        f"every {GRID} episodes, so episodes to target is resolved to {GRID} episodes. "
+        f"**Runs complete: {runs['complete']} of {runs['planned']}** ({runs['started']} "
+        f"started). A gait holds at >= 19/20 without a fall and >= 3 m in 10 s.",
+        "",
+        "```bash",
+        *[f"{c} --out runs/es-runtime/{n}" for n, c in COMMANDS.items()],
+        "python experiments/es_runtime.py export --runs runs/es-runtime  # runs.jsonl",
+        "python experiments/es_runtime.py judge    # judged.jsonl: claim1 on MuJoCo and ODE",
+        "python experiments/es_runtime.py report   # README.md, summary.json, runtime.png",
+        "```",
+        "",
+        "Records: `runs.jsonl` (one line per run: every held-out check, the first that holds "
+        "and its gait's vector, the final gait's vector), `judged.jsonl` (every judged "
+        f"episode on `{FRESH}`), `summary.json` (the numbers below; "
+        "`tests/test_es_runtime_records.py` recomputes them from the two records).",
+        "",
+        TABLES[0],
+        "",
+        *findings_md(s),
+        "",
+        *tables_md(s),
+        "",
+        TABLES[1],
+        "",
+        f"![runtime]({figure})",
+        "",
     ]
-    for k, (label, cap, n, first, med, held, fresh) in enumerate(rows):
-        cells = [label, str(n), f"{cap:,}", "{} / {}".format(*first), f"{adj[0][k]:.3g}",
-                 "{:.2f} / {:.2f}".format(*med), "{} / {}".format(*held), f"{adj[1][k]:.3g}",
-                 "{} / {}".format(*fresh), f"{adj[2][k]:.3g}"]  # fmt: skip
-        lines.append("| " + " | ".join(cells) + " |")
-    return ["", *lines]
+    return "\n".join(lines)
+
+
+def _plot(records: Sequence[dict[str, Any]], path: Path) -> None:
+    """The runtime ECDF and the median held-out success rate against episodes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(8, 3))
+    for label in ENTRIES:
+        runs = [r for r in records if r["entry"] == label and r["complete"]]
+        if not runs:
+            continue
+        at = sorted(float(c["at_episodes"]) for c in map(first_reach, (r["checks"] for r in
+                    runs)) if c is not None)  # fmt: skip
+        ys = np.arange(1, len(at) + 1) / len(runs)
+        axes[0].step([0, *at, BUDGET], [0, *ys, ys[-1] if at else 0], where="post", label=label)
+        dues = range(GRID, BUDGET + 1, GRID)
+        rate = [[next(c["success_rate"] for c in r["checks"] if due in (c["covers"] or []))
+                 for r in runs] for due in dues]  # fmt: skip
+        axes[1].plot(list(dues), np.median(rate, axis=1), marker=".", label=label)
+    axes[0].set(xlabel="training episodes", ylabel="fraction of runs reached", ylim=(0, 1.02),
+                title=f"target on MuJoCo held-out (grid {GRID})")  # fmt: skip
+    axes[1].set(xlabel="training episodes", ylabel="median held-out success", ylim=(0, 1.02),
+                title="MuJoCo held-out, 20 seeds")  # fmt: skip
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
 
 
 def cmd_report(args: argparse.Namespace) -> None:
-    """README.md and runtime.png from the comparison folders."""
+    """``summary.json``, ``README.md`` and the figure from ``runs.jsonl`` and ``judged.jsonl``."""
+    from nao_walk_runs.atomic import atomic_write_text
+
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    entries = _runs(Path(args.runs))
-    _plots(entries, out)
-    lines = ["# Episodes to a gait that holds: the (40+40)-ES, CMA-ES and the remedies", ""]
-    done = sum(bool(r["complete"]) for rows in entries.values() for _, r, _ in rows)
-    started = sum(len(rows) for rows in entries.values())
-    planned = sum(
-        int(c.split("--seeds ")[1].split()[0])
-        * len(c.split("--optimizers ")[1].split()[0].split(","))
-        for c in COMMANDS.values()
-    )
-    if done < planned:
-        lines += [
-            f"**In progress**: {done} of {planned} runs complete, {started} started; the runs "
-            "continue (`nao-walk compare --resume`). Page: "
-            "[Episodes to a gait that holds](../../studies/es-runtime.md).",
-            "",
-        ]
-    lines += ["```bash", *[f"{c} --out runs/{n}" for n, c in COMMANDS.items()]]
-    lines += ["python experiments/es_runtime.py check --runs runs", "```", ""]
-    # the study page includes what is between the markers: one source for its tables
-    lines += [TABLES[0], "", *_table(entries), *paired_rows(entries), "", TABLES[1]]
-    lines += ["", "![runtime](runtime.png)", ""]
-    (out / "README.md").write_text("\n".join(lines), encoding="utf-8")
-    print(f"wrote {out / 'README.md'}")
+    records = read_jsonl(out / RUNS.name)
+    s = build_summary(records, read_jsonl(out / JUDGED.name))
+    atomic_write_text(out / SUMMARY.name, json.dumps(s, indent=1) + "\n")
+    atomic_write_text(out / "README.md", render(s))
+    if not args.no_figure:
+        _plot(records, out / "runtime.png")
+    print(f"wrote {out / 'README.md'}, {out / SUMMARY.name}")
 
 
 def cmd_commands(args: argparse.Namespace) -> None:
@@ -393,19 +692,26 @@ def cmd_commands(args: argparse.Namespace) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    """The command line."""
+    """The command line.
+
+    :param argv: the arguments (default: ``sys.argv``).
+    """
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="cmd", required=True)
     m = sub.add_parser("commands", help="the comparisons' command lines")
-    m.add_argument("--runs", default="runs")
+    m.add_argument("--runs", default="runs/es-runtime")
     m.set_defaults(func=cmd_commands)
-    c = sub.add_parser("check", help="the first holding gait of each run, on PyBullet")
-    c.add_argument("--runs", default="runs")
-    c.add_argument("--workers", type=int, default=2)
-    c.set_defaults(func=cmd_check)
-    r = sub.add_parser("report", help="README.md and runtime.png")
-    r.add_argument("--runs", default="runs")
+    x = sub.add_parser("export", help="runs.jsonl from the comparison folders")
+    x.add_argument("--runs", default="runs/es-runtime")
+    x.add_argument("--out", default=str(RUNS))
+    x.set_defaults(func=cmd_export)
+    j = sub.add_parser("judge", help=f"the reached and final gaits on {FRESH}, MuJoCo and ODE")
+    j.add_argument("--records", default=str(RUNS))
+    j.add_argument("--judged", default=str(JUDGED))
+    j.set_defaults(func=cmd_judge)
+    r = sub.add_parser("report", help="README.md, summary.json and runtime.png")
     r.add_argument("--out", default=str(OUT))
+    r.add_argument("--no-figure", action="store_true")
     r.set_defaults(func=cmd_report)
     args = p.parse_args(argv)
     args.func(args)

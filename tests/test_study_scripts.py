@@ -43,8 +43,8 @@ def test_first_reach_is_the_first_evaluation_that_holds_in_episode_order():
             {"at_episodes": None, "of": "start", **_judged(1.0, 9.0)},
         ]
     }
-    assert runtime.first_reach(run)["at_episodes"] == 500
-    assert runtime.first_reach({"holdout": [{"at_episodes": 1, **_judged(0.5, 1)}]}) is None
+    assert runtime.first_reach(run["holdout"])["at_episodes"] == 500
+    assert runtime.first_reach([{"at_episodes": 1, **_judged(0.5, 1)}]) is None
 
 
 def _rows(distances: list[float], engine: str = "mujoco") -> list[dict]:
@@ -197,55 +197,7 @@ def test_shipped_form_is_what_a_gait_name_walks():
     ]
 
 
-def _runtime_run(tmp_path, seed: int, reach_at: float | None, final_holds: bool | None,
-                 complete: bool = True, budget: int = 1000):  # fmt: skip
-    d = tmp_path / f"seed{seed}"
-    d.mkdir(parents=True)
-    hold = [{"at_episodes": 250, **_judged(0.5, 1.0)}]
-    if reach_at is not None:
-        hold.append({"at_episodes": reach_at, **_judged(1.0, 4.0)})
-    if final_holds is not None:
-        final = _judged(1.0 if final_holds else 0.5, 4.0)
-        (d / "final-fresh.json").write_text(json.dumps({"pybullet": final, "mujoco": final}))
-    run = {"seed": seed, "complete": complete, "holdout": hold, "episodes": budget}
-    return (d, run, {"budget": budget})
-
-
-def _cells(lines: list[str], label: str) -> list[str]:
-    return next(x for x in lines if x.startswith(f"| {label} |")).strip("| ").split(" | ")
-
-
-def test_runtime_pairs_count_who_reached_first_and_whose_final_gait_holds(tmp_path):
-    es = [_runtime_run(tmp_path / "es", s, r, f) for s, r, f in
-          [(0, 250.0, True), (1, None, False), (2, 500.0, False), (3, 750.0, None)]]  # fmt: skip
-    cma = [_runtime_run(tmp_path / "cma", s, r, f, c) for s, r, f, c in
-           [(0, 500.0, True, True), (1, 1000.0, True, True), (2, 500.0, True, True),
-            (3, None, None, False)]]  # fmt: skip
-    row = _cells(runtime.paired_rows({"paper-es": es, "cma": cma}), "cma")
-    # seeds 0-2 (seed 3 incomplete); first: 0 ES, 1 CMA (ES never reached), 2 a tie;
-    # at 1,000 episodes the held-out gaits: seeds 1 and 2 hold for CMA only (ES's last
-    # evaluation on seed 1 is its 0.5 at 250); fresh: seeds 1 and 2 hold for CMA only
-    assert row[1:4] == ["3", "1,000", "1 / 1"]
-    assert row[5] == "1.00 / 1.00" and row[6] == "1 / 0" and row[8] == "2 / 0"
-    assert runtime.frac(19, 20).startswith("19/20 [0.7") and runtime.frac(0, 0) == "-"
-
-
-def test_runtime_pairs_take_the_longer_runs_at_the_shorter_budget(tmp_path):
-    """A remedy stopped at 3,000 against the ES's 10,000-episode runs: the ES is taken at
-    3,000 (its reach after 3,000 does not count, its gait then is walked into at-3000)."""
-    es = [_runtime_run(tmp_path / "es", 0, 4000.0, None, budget=10000),
-          _runtime_run(tmp_path / "es", 1, 500.0, True, budget=10000)]  # fmt: skip
-    late = {"pybullet": _judged(0.5, 4.0), "mujoco": _judged(1.0, 4.0)}
-    for d, _, _ in es:
-        (d / "at-3000-fresh.json").write_text(json.dumps(late))
-    rem = [_runtime_run(tmp_path / "rem", 0, 2500.0, True, budget=3000),
-           _runtime_run(tmp_path / "rem", 1, 250.0 + 500, True, budget=3000)]  # fmt: skip
-    assert runtime.at_cap(es[1][1], 3000)["at_episodes"] == 500.0
-    row = _cells(runtime.paired_rows({"paper-es": es, "rem": rem}), "rem")
-    # seed 0: the remedy reached by 2,500, the ES not by 3,000; seed 1: the ES first
-    assert row[1:4] == ["2", "3,000", "1 / 1"]
-    # held-out at 3,000: seed 0 holds for the remedy only; fresh: both seeds remedy only
-    assert row[6] == "1 / 0" and row[8] == "2 / 0"
+# es_runtime's paired counts and report: tests/test_es_runtime_records.py
 
 
 three = _load("three_engines")
