@@ -25,6 +25,7 @@ start, on PyBullet) left two questions the data did not settle:
 
 from __future__ import annotations
 
+import gzip
 import json
 import sys
 from collections.abc import Sequence
@@ -86,13 +87,13 @@ def tradeoff_points() -> dict[str, list[float]]:
 
 def cmd_tradeoff(args) -> None:
     """Walk every :func:`tradeoff_points` gait on ``claim1`` (flat and pushes) on each of
-    :data:`TRADEOFF_ENGINES` into ``--out/tradeoff.json`` (resumable; nothing is chosen)."""
-    from nao_walk_runs.atomic import atomic_write_json
+    :data:`TRADEOFF_ENGINES` into ``--out/tradeoff.json.gz`` (resumable; nothing is chosen)."""
+    from nao_walk_runs.atomic import atomic_write_bytes
     from nao_walk_runs.conditions import gait_card
 
-    path = Path(args.out) / "tradeoff.json"
+    path = Path(args.out) / "tradeoff.json.gz"
     path.parent.mkdir(parents=True, exist_ok=True)
-    done = json.loads(path.read_text()) if path.exists() else {}
+    done = _read_gz(path) if path.exists() else {}
     for engine in TRADEOFF_ENGINES:
         for name, x in tradeoff_points().items():
             key = f"{name} | {engine}"
@@ -101,17 +102,21 @@ def cmd_tradeoff(args) -> None:
             card = gait_card(x, {"engine": engine}, ["flat", "pushes"], 20, sets=["claim1"],
                              workers=args.workers, env_id=f"nao_walk_env:{gs.ENV_ID}")  # fmt: skip
             done[key] = {"gait": name, "engine": engine, "normalized": x, "card": card}
-            atomic_write_json(path, done)
+            atomic_write_bytes(path, gzip.compress(json.dumps(done).encode(), mtime=0))
             print(key, {c: (card[c]["no_fall"], round(card[c]["speed_mean_mps"], 3))
                         for c in ("flat", "pushes")}, flush=True)  # fmt: skip
 
 
+def _read_gz(path: Path) -> dict:
+    return json.loads(gzip.decompress(path.read_bytes()))
+
+
 def tradeoff_lines(out: Path) -> list[str]:
-    """The trade-off section of the report, from ``tradeoff.json`` alone."""
-    path = Path(out) / "tradeoff.json"
+    """The trade-off section of the report, from ``tradeoff.json.gz`` alone."""
+    path = Path(out) / "tradeoff.json.gz"
     if not path.exists():
         return []
-    done = json.loads(path.read_text())
+    done = _read_gz(path)
     lines = ["## `default`: flat speed against pushes (claim1, 20 episodes per condition)", "",
              "Nothing is chosen on these: every gait of `tradeoff_points` is shown. Pushes: "
              "three of 0.5 N s per trial (the card's `pushes`).", "",

@@ -80,7 +80,7 @@ def paired(a: Episodes, b: Episodes) -> tuple[int, int, float]:
 
 
 ODE_CARDS = "cards-ode/cards.json.gz"
-PB = "claim-cards/pybullet-{}.json"
+PB = "claim-cards/pybullet-{}.json.gz"
 
 
 def row_default() -> list[str]:
@@ -275,7 +275,7 @@ def _tradeoff_cell(done: Mapping[str, Any], engine: str) -> str:
 
 def row_tradeoff() -> list[str]:
     """``default``'s flat speed against pushes: every gait of the trade-off, ``claim1``."""
-    done = load("ode-gaits/tradeoff.json")
+    done = load("ode-gaits/tradeoff.json.gz")
     n = len({v["gait"] for v in done.values()})
     return [
         f"| `default`'s flat speed against three pushes ({n} gaits: its stride x0.7-1.0, the "
@@ -335,8 +335,11 @@ def block(text: str) -> str:
 def write(readme: Path = REPO / "README.md") -> None:
     """Replace the README's result table by :func:`table`."""
     text = readme.read_text(encoding="utf-8")
-    old = block(text)
-    readme.write_text(text.replace(old, "\n".join(table()), 1), encoding="utf-8")
+    block(text)  # the markers are there
+    head, rest = text.split(BEGIN, 1)
+    tail = rest.split(END, 1)[1]
+    new = head + BEGIN + "\n" + "\n".join(table()) + "\n" + END + tail
+    readme.write_text(new, encoding="utf-8")
 
 
 if __name__ == "__main__":

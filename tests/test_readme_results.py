@@ -47,7 +47,7 @@ def test_the_per_episode_cards_are_the_shipped_totals(gait):
     """The claim-set cards walked again per episode give ``gaits.json``'s totals, bit for bit."""
     shipped = json.loads((REPO / "docs/results/gaits-v1/gaits.json").read_text())
     totals = shipped[gait]["claims"]["pybullet"]
-    card = readme_results.load(f"claim-cards/pybullet-{gait}.json")["gaits"][gait]["card"]
+    card = readme_results.load(f"claim-cards/pybullet-{gait}.json.gz")["gaits"][gait]["card"]
     for cond, row in card.items():
         if cond == "env_kwargs":
             continue
