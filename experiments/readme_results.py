@@ -305,9 +305,43 @@ def row_ceiling() -> list[str]:
     ]
 
 
+def row_es_runtime() -> list[str]:
+    """The paper's claim: episodes to a gait that holds, and whether that gait holds on ODE."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import es_runtime  # noqa: PLC0415
+
+    d = RES / "es-runtime"
+    summ = es_runtime.build_summary(es_runtime.read_jsonl(d / "runs.jsonl"),
+                                    es_runtime.read_jsonl(d / "judged.jsonl"))  # fmt: skip
+    sc, e = summ["scale"], summ["entries"]
+    es, cma = e["paper-es"], e["cma (same random starts)"]
+    comma_name = "paper-es, (20,40) comma"
+    comma = e[comma_name]
+    pair = next(p for p in summ["pairs"]
+                if p["entry"] == comma_name and p["measure"] == "final_mujoco")  # fmt: skip
+
+    def q(x: dict[str, Any]) -> str:
+        return f"median {x['episodes_to_target'][0]:.0f} episodes"
+
+    return [
+        f"| the paper's claim: the (40+40)-ES reaches a gait that holds (>= 19/20, >= 3 m), "
+        f"searched on MuJoCo from random starts | the reached gaits that hold on ODE: ES "
+        f"{es['reached_ode'][0]}/{es['reached_ode'][1]}, CMA-ES {cma['reached_ode'][0]}/"
+        f"{cma['reached_ode'][1]}, the (20,40) comma {comma['reached_ode'][0]}/"
+        f"{comma['reached_ode'][1]} | MuJoCo: reached by the ES in {es['reached']}/{es['runs']} "
+        f"runs ({q(es)}), CMA-ES {cma['reached']}/{cma['runs']} ({q(cma)}); comma against the "
+        f"ES, final gaits that hold {pair['entry_ahead']} / {pair['base_ahead']}: not resolved "
+        f"(Holm p = {pair['p_holm']:.2f}) | {sc['seeds']} seeds x {sc['budget']:,} episodes per "
+        f"entry; checks every {sc['grid_episodes']} episodes; 20 `claim1` episodes "
+        "| [ES runtime](docs/results/es-runtime/README.md) |"
+    ]
+
+
 ROWS: tuple[Callable[[], list[str]], ...] = (
     row_default, row_tradeoff, row_fast, row_fast_search, row_ceiling, row_rough, row_policies,
-    row_ppo, row_optimizers, row_mechanisms,
+    row_ppo, row_optimizers, row_mechanisms, row_es_runtime,
 )  # fmt: skip
 
 

@@ -61,7 +61,6 @@ HOLDOUT_SEED, HOLDOUT = 0, 20  # the study's held-out seeds: holdout_seeds(0, 20
 VARIANTS: dict[str, dict[str, Any]] = json.loads(study._VARIANTS.strip("'"))
 STUDY_CMA = "cma (random start)"  # the study's entry the MuJoCo row of the transfer reuses
 SUMMARY = study._SUMMARY_KEYS
-ODE_TABLE = ("<!-- three_engines.py: ODE table -->", "<!-- end of the ODE table -->")
 
 
 def r4(v: float) -> float:
@@ -654,42 +653,6 @@ def headline(g: dict | None, a: list[dict] | None, t: dict | None) -> list[str]:
     return out + [""]
 
 
-def ode_block(table: list[dict], n_check: str) -> list[str]:
-    """The ODE table for the optimizer study's README (between the :data:`ODE_TABLE` marks)."""
-    return [
-        ODE_TABLE[0],
-        "",
-        "## The same answers judged on ODE (SimSpark's physics)",
-        "",
-        'Each run\'s answer walked on `engine="ode"` at the same 20 held-out seeds '
-        "(`holdout_seeds(0, 20)`) with its entry's env variant kwargs, as the columns above; "
-        "median [IQR] over runs, runs that hold (Wilson 95 %), the other engines' counts "
-        "repeated for reference. From `python experiments/three_engines.py answers` "
-        f"(protocol check: {n_check} entries' first answer re-judged on MuJoCo bit for bit; "
-        "[the three-engine study](../engines-ode/README.md)).",
-        "",
-        *answers_md(table),
-        "",
-        ODE_TABLE[1],
-    ]
-
-
-def put_ode_block(readme: Path, block: list[str]) -> None:
-    """Insert or replace the ODE table after the study's figure line."""
-    from nao_walk_runs.atomic import atomic_write_text
-
-    text = readme.read_text(encoding="utf-8")
-    new = "\n".join(block)
-    if ODE_TABLE[0] in text:
-        head, rest = text.split(ODE_TABLE[0], 1)
-        text = head + new + rest.split(ODE_TABLE[1], 1)[1]
-    else:
-        anchor = "![distance](distance.png)\n"
-        i = text.index(anchor) + len(anchor) if anchor in text else len(text)
-        text = text[:i] + "\n" + new + "\n" + text[i:]
-    atomic_write_text(readme, text)
-
-
 LIMITS = [
     "## Limits",
     "",
@@ -859,8 +822,7 @@ def build_parser() -> argparse.ArgumentParser:
     tp.add_argument("--seeds", type=int, default=10, help="searches per engine (10)")
     tp.add_argument("--no-mujoco-from-study", dest="mujoco_from_study", action="store_false",
                     help="search on MuJoCo too instead of reusing the study's answers")  # fmt: skip
-    rp = sub.add_parser("report", help="README.md, agreement.png and the study's ODE table")
-    rp.add_argument("--study-readme", type=Path, default=STUDY / "README.md")
+    sub.add_parser("report", help="README.md and agreement.png")
     return ap
 
 

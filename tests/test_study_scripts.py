@@ -285,18 +285,6 @@ def test_answer_table_and_transfer_matrix_count_runs_that_hold(tmp_path):
     assert three.matrix_md(m)[2].startswith("| **ODE** (2 runs) | 2/2 [0.34, 1.00]; 3.50 m")
 
 
-def test_the_ode_block_goes_after_the_study_figure_and_is_replaced_in_place(tmp_path):
-    readme = tmp_path / "README.md"
-    readme.write_text("# t\n\n| table |\n\n![distance](distance.png)\n\nrest\n")
-    three.put_ode_block(readme, three.ode_block([], "1/1"))
-    first = readme.read_text()
-    assert first.index("distance.png") < first.index("judged on ODE") < first.index("rest")
-    three.put_ode_block(readme, three.ode_block([], "2/2"))
-    text = readme.read_text()
-    assert text.count(three.ODE_TABLE[0]) == 1 and "2/2 entries" in text
-    assert text.replace("2/2", "1/1") == first
-
-
 def test_report_renders_every_part_and_names_what_is_missing(tmp_path):
     recs = [_gait(i, 0.4 * i, 0.45 * i, 0.3 * i, (i % 3 == 0, i % 4 == 0, i % 2 == 0))
             for i in range(10)]  # fmt: skip
@@ -306,12 +294,12 @@ def test_report_renders_every_part_and_names_what_is_missing(tmp_path):
     three.ea.write_json(tmp_path / "gaits.json", gaits)
     study_readme = tmp_path / "study.md"
     study_readme.write_text("![distance](distance.png)\n")
-    three.main(["--out", str(tmp_path), "report", "--study-readme", str(study_readme)])
+    three.main(["--out", str(tmp_path), "report"])
     text = (tmp_path / "README.md").read_text()
     assert "**Missing (not run yet): answers, transfer.**" in text
     assert "- PyBullet vs ODE: Spearman rho of distance" in text and "three_engines.py" in text
     assert (tmp_path / "agreement.png").stat().st_size > 1000
-    assert study_readme.read_text() == "![distance](distance.png)\n"  # no answers: untouched
+    assert study_readme.read_text() == "![distance](distance.png)\n"  # never written
     runs = [{"seed": s, "judged_ode": {**_summary(1.0, 3.2), "episodes": 20}} for s in range(20)]
     ans = {"protocol_check": {"identical_on_mujoco": [True]},
            "entries": {"paper-es": {"env_kwargs": {}, "runs": runs}}}  # fmt: skip
@@ -320,15 +308,12 @@ def test_report_renders_every_part_and_names_what_is_missing(tmp_path):
     t_runs = [{"search_engine": "ode", "run_seed": 0, "judged": judged}]
     three.ea.write_json(tmp_path / "transfer.json", {"command": "c", "held_out_seeds": "h",
                         "matrix": three.transfer_matrix(t_runs), "runs": t_runs})  # fmt: skip
-    three.main(["--out", str(tmp_path), "report", "--study-readme", str(study_readme)])
+    three.main(["--out", str(tmp_path), "report"])
     text = (tmp_path / "README.md").read_text()
     assert "Missing" not in text and "20 hold on ODE, against 11 on MuJoCo" in text
     assert "| ODE | 0 | 19, 3.00 m * | - | 19, 3.00 m * |" in text
     assert "**Not finished: searched on PyBullet, MuJoCo.**" in text
-    assert (
-        "| paper-es | 20 | 1.00 [1.00, 1.00] | 3.20 [3.20, 3.20] | 20/20"
-        in study_readme.read_text()
-    )
+    assert study_readme.read_text() == "![distance](distance.png)\n"  # the study judges itself
 
 
 # -- calibration.py (issue 27 item 7) ------------------------------------------------------
