@@ -15,7 +15,8 @@ multiple of 100), so episodes to target is resolved to 100 episodes.
   the fresh evaluation set ``claim1`` (:data:`FRESH`, seeds no search or selection used)
   on MuJoCo and on ODE, SimSpark's physics, the judge; per-episode records are appended
   to ``judged.jsonl`` (:data:`JUDGED`), so the judging resumes.
-- ``report``: ``README.md``, ``summary.json`` and ``runtime.png`` from those two files
+- ``report``: ``README.md``, ``summary.json``, ``runtime.png`` and ``holds-claim1.png``
+  (the runs that hold as the success and distance cuts are swept) from those two files
   alone. Paired comparisons with the ES (same seeds, same random starts) are exact sign
   tests, Holm-adjusted over all the paired tests of the report.
 
@@ -38,11 +39,18 @@ from typing import Any
 import numpy as np
 
 TARGET = (0.95, 3.0)
+#: (success, distance) cut pairs the report also counts the runs that hold at.
+CUTS = tuple((s, d) for s in (0.90, 0.95, 1.00) for d in (2.0, 3.0, 4.0))
+#: The sweeps of the threshold figure (:data:`CUTS_FIGURE`).
+SUCCESS_SWEEP = tuple(round(0.80 + 0.01 * k, 2) for k in range(21))
+DISTANCE_SWEEP = tuple(round(2.0 + 0.1 * k, 1) for k in range(31))
 #: The fresh evaluation set the reached and final gaits are judged on, and its episodes.
 FRESH, FRESH_EPISODES = "claim1", 20
 #: The engines that judge on ``claim1``: the search engine, then ODE (the judge).
 JUDGES = ("mujoco", "ode")
 ENGINE_NAMES = {"mujoco": "MuJoCo", "ode": "ODE"}
+#: The threshold figure: runs that hold per entry and judge as each cut is swept.
+CUTS_FIGURE = f"holds-{FRESH}.png"
 #: The scale of the re-run: runs per entry, training episodes per run, held-out grid.
 SEEDS, BUDGET, GRID = 10, 1500, 100
 #: The markers around the report's tables, which docs/studies/es-runtime.md includes.
@@ -87,6 +95,16 @@ def reaches(rec: dict[str, Any]) -> bool:
     :param rec: a summary with ``success_rate`` and ``distance_mean_m``.
     """
     return rec["success_rate"] >= TARGET[0] and rec["distance_mean_m"] >= TARGET[1]
+
+
+def holds_at(rec: dict[str, Any], cut: tuple[float, float]) -> bool:
+    """Whether one evaluation holds at another ``(success, distance)`` cut than the target
+    (a success rate of k/20 against a cut to 1e-9; at :data:`TARGET` as :func:`reaches`).
+
+    :param rec: a summary with ``success_rate`` and ``distance_mean_m``.
+    :param cut: the success-rate and mean-distance (m) cut-offs.
+    """
+    return rec["success_rate"] >= cut[0] - 1e-9 and rec["distance_mean_m"] >= cut[1]
 
 
 def first_reach(checks: Sequence[dict[str, Any]]) -> dict[str, Any] | None:
@@ -327,6 +345,21 @@ def _holds(rows: Sequence[dict[str, Any]], gait: str, engine: str) -> list[int]:
     return [sum(reaches(g) for g in got), len(got)]
 
 
+def holds_at_cuts(
+    rows: Sequence[dict[str, Any]], gait: str, engine: str, cuts: Sequence[tuple] = CUTS
+) -> list[list[int]]:
+    """``[holding, judged]`` of the runs' ``gait`` on ``engine`` at each cut.
+
+    :param rows: an entry's :func:`study_rows`.
+    :param gait: ``"reached"`` or ``"final"``.
+    :param engine: the judging engine.
+    :param cuts: ``(success, distance)`` cut pairs.
+    """
+    got = [row["judged"][(gait, engine)] for row in rows]
+    got = [g for g in got if g is not None]
+    return [[sum(holds_at(g, c) for g in got), len(got)] for c in cuts]
+
+
 def _quartiles(values: Sequence[float]) -> list[float] | None:
     return [float(v) for v in np.percentile(values, [50, 25, 75])] if values else None
 
@@ -351,6 +384,8 @@ def entry_numbers(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
             dist = [row["judged"][(g, e)]["distance_mean_m"] for row in rows
                     if row["judged"][(g, e)] is not None]  # fmt: skip
             out[f"{g}_{e}_distance_median"] = _median(dist)
+    out["holds_at_cuts"] = {f"{g}_{e}": holds_at_cuts(rows, g, e) for g in ("reached", "final")
+                            for e in JUDGES}  # fmt: skip
     return out
 
 
@@ -435,6 +470,7 @@ def build_summary(records: Sequence[dict[str, Any]], judged: Iterable[dict[str, 
             "fresh_episodes": FRESH_EPISODES,
             "judges": list(JUDGES),
             "target": list(TARGET),
+            "cuts": [list(c) for c in CUTS],
         },  # fmt: skip
         "runs": {
             "planned": SEEDS * len(ENTRIES),
@@ -520,7 +556,33 @@ def tables_md(s: dict[str, Any]) -> list[str]:
         cells = [frac(*e[f"{g}_{j}"]) for g in ("reached", "final") for j in JUDGES]
         dist = " / ".join(_m(e[f"final_{j}_distance_median"]) for j in JUDGES)
         lines.append(f"| {label} | " + " | ".join(cells) + f" | {dist} |")
-    lines += ["", *pairs_md(s["pairs"])]
+    lines += ["", *cuts_md(s), "", *pairs_md(s["pairs"])]
+    return lines
+
+
+def cuts_md(s: dict[str, Any]) -> list[str]:
+    """The runs that hold on ``claim1`` at other cut pairs than the target's.
+
+    :param s: the summary (:func:`build_summary`).
+    """
+    cuts = [tuple(c) for c in s["scale"]["cuts"]]
+    head = ["entry", "gait", "judged on"] + [
+        f"{a:.2f} / {d:g} m" + (" (the target)" if (a, d) == TARGET else "") for a, d in cuts
+    ]
+    lines = [
+        f"Threshold sensitivity on `{FRESH}`: the runs whose gait holds as the success cut "
+        "(no-fall rate at least) and the distance cut (mean distance in 10 s at least) move, "
+        f"from the same judged episodes; the figure after the tables (`{CUTS_FIGURE}`) sweeps "
+        "each cut with the other at the target's.",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
+    for label, e in s["entries"].items():
+        for g in ("reached", "final"):
+            for j in JUDGES:
+                cells = ["{}/{}".format(*c) for c in e["holds_at_cuts"][f"{g}_{j}"]]
+                lines.append(f"| {label} | {g} | {ENGINE_NAMES[j]} | " + " | ".join(cells) + " |")
     return lines
 
 
@@ -594,11 +656,12 @@ def findings_md(s: dict[str, Any]) -> list[str]:
     return out
 
 
-def render(s: dict[str, Any], figure: str = "runtime.png") -> str:
+def render(s: dict[str, Any], figure: str = "runtime.png", cuts: str = CUTS_FIGURE) -> str:
     """``README.md`` from :func:`build_summary`.
 
     :param s: the summary.
-    :param figure: the figure's file name.
+    :param figure: the runtime figure's file name.
+    :param cuts: the threshold figure's file name.
     """
     runs = s["runs"]
     lines = [
@@ -619,7 +682,7 @@ def render(s: dict[str, Any], figure: str = "runtime.png") -> str:
         *[f"{c} --out runs/es-runtime/{n}" for n, c in COMMANDS.items()],
         "python experiments/es_runtime.py export --runs runs/es-runtime  # runs.jsonl",
         "python experiments/es_runtime.py judge    # judged.jsonl: claim1 on MuJoCo and ODE",
-        "python experiments/es_runtime.py report   # README.md, summary.json, runtime.png",
+        "python experiments/es_runtime.py report   # README.md, summary.json, figures",
         "```",
         "",
         "Records: `runs.jsonl` (one line per run: every held-out check, the first that holds "
@@ -634,6 +697,8 @@ def render(s: dict[str, Any], figure: str = "runtime.png") -> str:
         *tables_md(s),
         "",
         TABLES[1],
+        "",
+        f"![runs that hold on {FRESH} against the success and distance cuts]({cuts})",
         "",
         f"![runtime]({figure})",
         "",
@@ -671,17 +736,63 @@ def _plot(records: Sequence[dict[str, Any]], path: Path) -> None:
     plt.close(fig)
 
 
+def _sweep(rows: Sequence[dict[str, Any]], gait: str, engine: str) -> tuple[list, list]:
+    """The runs that hold as the success cut, then the distance cut, is swept."""
+    by_success = holds_at_cuts(rows, gait, engine, [(a, TARGET[1]) for a in SUCCESS_SWEEP])
+    by_distance = holds_at_cuts(rows, gait, engine, [(TARGET[0], d) for d in DISTANCE_SWEEP])
+    return [k for k, _ in by_success], [k for k, _ in by_distance]
+
+
+def sweep_figure(study: dict[str, list[dict[str, Any]]], path: Path) -> None:
+    """Runs that hold on ``claim1`` per entry, gait and judge as each cut is swept (the
+    other at the target's): one row per judge, entries by colour, the reached gait solid
+    and the final gait dashed, each line shifted by at most 0.2 runs so that equal counts
+    stay apart.
+
+    :param study: :func:`study_rows`.
+    :param path: the PNG to write.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(JUDGES), 2, figsize=(9, 1.7 * len(JUDGES) + 0.9),
+                             squeeze=False)  # fmt: skip
+    for i, j in enumerate(JUDGES):
+        for k, (label, rows) in enumerate(study.items()):
+            for m, (g, ls) in enumerate((("reached", "-"), ("final", "--"))):
+                style = {"color": plt.get_cmap("tab10")(k), "ls": ls, "lw": 1.1,
+                         "drawstyle": "steps-pre"}  # fmt: skip
+                shift = 0.07 * (2 * k + m - 2.5)
+                ys, yd = (np.asarray(y) + shift for y in _sweep(rows, g, j))
+                axes[i, 0].plot(SUCCESS_SWEEP, ys, label=f"{label}, {g}" if i == 0 else None,
+                                **style)  # fmt: skip
+                axes[i, 1].plot(DISTANCE_SWEEP, yd, **style)
+        for ax, x in ((axes[i, 0], TARGET[0]), (axes[i, 1], TARGET[1])):
+            ax.axvline(x, color="grey", lw=0.8, ls=":")
+            ax.set(ylim=(-0.5, SEEDS + 0.5), yticks=range(0, SEEDS + 1, 2))
+        axes[i, 0].set_ylabel(f"runs that hold\n{ENGINE_NAMES[j]}, {FRESH}", fontsize=8)
+    axes[-1, 0].set_xlabel(f"success cut (distance cut {TARGET[1]:g} m)")
+    axes[-1, 1].set_xlabel(f"distance cut, m (success cut {TARGET[0]:.2f})")
+    fig.legend(loc="center right", fontsize=7, frameon=False)
+    fig.subplots_adjust(left=0.09, right=0.74, top=0.97, bottom=0.13, hspace=0.3)
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
 def cmd_report(args: argparse.Namespace) -> None:
     """``summary.json``, ``README.md`` and the figure from ``runs.jsonl`` and ``judged.jsonl``."""
     from nao_walk_runs.atomic import atomic_write_text
 
     out = Path(args.out)
-    records = read_jsonl(out / RUNS.name)
-    s = build_summary(records, read_jsonl(out / JUDGED.name))
+    records, judged = read_jsonl(out / RUNS.name), read_jsonl(out / JUDGED.name)
+    s = build_summary(records, judged)
     atomic_write_text(out / SUMMARY.name, json.dumps(s, indent=1) + "\n")
     atomic_write_text(out / "README.md", render(s))
     if not args.no_figure:
         _plot(records, out / "runtime.png")
+        sweep_figure(study_rows(records, judged), out / CUTS_FIGURE)
     print(f"wrote {out / 'README.md'}, {out / SUMMARY.name}")
 
 
@@ -709,7 +820,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     j.add_argument("--records", default=str(RUNS))
     j.add_argument("--judged", default=str(JUDGED))
     j.set_defaults(func=cmd_judge)
-    r = sub.add_parser("report", help="README.md, summary.json and runtime.png")
+    r = sub.add_parser("report", help="README.md, summary.json and the figures")
     r.add_argument("--out", default=str(OUT))
     r.add_argument("--no-figure", action="store_true")
     r.set_defaults(func=cmd_report)

@@ -16,8 +16,8 @@ Issue 27 item 6. Subcommands (results under ``--out``, default
   command, ``--engine`` and ``--seeds`` changed) searched on each engine, each
   answer judged on the same 20 held-out seeds of all three (``transfer.json``); the
   MuJoCo row reuses the study's 20 ``cma (random start)`` answers (the same command);
-- ``report``: ``README.md`` and ``agreement.png`` here, and the ODE table in
-  ``docs/results/optimizer-study/README.md``.
+- ``report``: ``README.md``, ``agreement.png`` and ``holds-transfer.png`` (the transfer
+  matrix's runs that hold as the success and distance cuts are swept) here.
 
     python experiments/three_engines.py gaits
     python experiments/three_engines.py answers
@@ -728,6 +728,7 @@ def cmd_report(args: argparse.Namespace) -> None:
         lines += answers_section(ans, table)
     if t:
         lines += transfer_section(t)
+        cuts_figure(t["runs"], args.out / CUTS_FIGURE)
     lines += LIMITS
     atomic_write_text(args.out / "README.md", "\n".join(lines).rstrip() + "\n")
     print(f"wrote {args.out / 'README.md'}")
@@ -776,6 +777,49 @@ def cuts_md(runs: list[dict]) -> list[str]:
     return [*lines, ""]
 
 
+#: The transfer matrix's threshold figure.
+CUTS_FIGURE = "holds-transfer.png"
+
+
+def cuts_figure(runs: list[dict], path: Path) -> None:
+    """The share of runs that hold per search -> judge engine pair as the success cut and
+    the distance cut are swept (the other at the rule's): one row per judging engine, the
+    search engine by colour.
+
+    :param runs: ``transfer.json``'s runs, each with its ``judged`` summaries.
+    :param path: the PNG to write.
+    """
+    plt = study._plt()
+    fig, axes = plt.subplots(len(ENGINES), 2, figsize=(9, 1.7 * len(ENGINES) + 0.9),
+                             squeeze=False)  # fmt: skip
+    sweeps = (
+        [(a, study.HOLDS[1]) for a in study.SUCCESS_SWEEP],
+        [(study.HOLDS[0], d) for d in study.DISTANCE_SWEEP],
+    )
+    for i, j in enumerate(ENGINES):
+        for k, s in enumerate(ENGINES):
+            judged = [r["judged"][j] for r in runs if r["search_engine"] == s and j in r["judged"]]
+            if not judged:
+                continue
+            style = {"color": plt.get_cmap("tab10")(k), "lw": 1.1, "drawstyle": "steps-pre"}
+            label = f"searched on {NAMES[s]} ({len(judged)} runs)" if i == 0 else None
+            for ax, xs, cuts in zip(axes[i], (study.SUCCESS_SWEEP, study.DISTANCE_SWEEP), sweeps,
+                                    strict=True):  # fmt: skip
+                share = [np.mean([study.holds(x, c) for x in judged]) for c in cuts]
+                ax.plot(xs, np.asarray(share) + 0.01 * (k - 1), label=label, **style)
+                label = None
+        for ax, x in zip(axes[i], study.HOLDS, strict=True):
+            ax.axvline(x, color="grey", lw=0.8, ls=":")
+            ax.set_ylim(-0.05, 1.05)
+        axes[i, 0].set_ylabel(f"share that holds\njudged on {NAMES[j]}", fontsize=8)
+    axes[-1, 0].set_xlabel(f"success cut (distance cut {study.HOLDS[1]:g} m)")
+    axes[-1, 1].set_xlabel(f"distance cut, m (success cut {study.HOLDS[0]:.2f})")
+    fig.legend(loc="center right", fontsize=7, frameon=False)
+    fig.subplots_adjust(left=0.09, right=0.78, top=0.97, bottom=0.1, hspace=0.35)
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
 def transfer_section(t: dict) -> list[str]:
     m = t["matrix"]
     lines = [
@@ -789,6 +833,12 @@ def transfer_section(t: dict) -> list[str]:
         *matrix_md(m),
         "",
         *cuts_md(t["runs"]),
+        "The share of runs that hold as each cut is swept, the other at the rule's "
+        "(each line shifted by at most 0.01 so that equal shares stay apart):",
+        "",
+        f"![runs that hold against the success and distance cuts, per search and judge engine]"
+        f"({CUTS_FIGURE})",
+        "",
     ]
     lines += runs_md(t["runs"])
     own = [r["own_equals_run_final"] for r in t["runs"] if "own_equals_run_final" in r]
@@ -822,7 +872,7 @@ def build_parser() -> argparse.ArgumentParser:
     tp.add_argument("--seeds", type=int, default=10, help="searches per engine (10)")
     tp.add_argument("--no-mujoco-from-study", dest="mujoco_from_study", action="store_false",
                     help="search on MuJoCo too instead of reusing the study's answers")  # fmt: skip
-    sub.add_parser("report", help="README.md and agreement.png")
+    sub.add_parser("report", help="README.md, agreement.png and holds-transfer.png")
     return ap
 
 
