@@ -92,11 +92,11 @@ def row_default() -> list[str]:
     up, down, p = paired(push_p["per_episode"], v0["per_episode"])
     seeds = "5 search runs, chosen on the validation set; 3 x 20 claim episodes"
     return [
-        f"| `default`, flat ground | {walk(flat_o)} | {walk(flat_p)} | {seeds} "
+        f"| `default`, flat ground | {walk(flat_o)} | PyBullet: {walk(flat_p)} | {seeds} "
         "| [cards](docs/results/claim-cards/README.md) |",
         f"| `default`, three pushes of 0.5 N s | {walk(push_o, speed=False)} "
-        f"| {walk(push_p, speed=False)}; `default-v0` {walk(v0, speed=False)} on the same "
-        f"resets (+{up} / -{down}, exact p = {p:.3f}) | {seeds} "
+        f"| PyBullet: {walk(push_p, speed=False)}; `default-v0` {walk(v0, speed=False)} on the "
+        f"same resets (+{up} / -{down}, exact p = {p:.3f}) | {seeds} "
         "| [cards](docs/results/claim-cards/README.md) |",
     ]
 
@@ -104,8 +104,9 @@ def row_default() -> list[str]:
 def row_fast() -> list[str]:
     o, p = card_row(ODE_CARDS, "fast", "flat"), card_row(PB.format("fast"), "fast", "flat")
     return [
-        f"| `fast`, flat ground | {walk(o)} | {walk(p, ci=True)} | 5 search runs, chosen on the "
-        "validation set; 3 x 20 claim episodes | [cards](docs/results/claim-cards/README.md) |"
+        f"| `fast`, flat ground | {walk(o)} | PyBullet: {walk(p, ci=True)} | 5 search runs, "
+        "chosen on the validation set; 3 x 20 claim episodes "
+        "| [cards](docs/results/claim-cards/README.md) |"
     ]
 
 
@@ -113,11 +114,11 @@ def row_rough() -> list[str]:
     o, p = card_row(ODE_CARDS, "rough", "rough1"), card_row(PB.format("rough"), "rough", "rough1")
     lo = card_row("rough-30s/ode.json.gz", "rough", "long-rough1")
     lp = card_row("rough-30s/pybullet.json.gz", "rough", "long-rough1")
-    seeds = "3 x 20 claim floors"
+    seeds = "the 0.1 gait, kept over 5 search runs on the validation set; 3 x 20 claim floors"
     return [
-        f"| `rough`, 1 cm rough floors, open loop | {walk(o)} | {walk(p)} | {seeds} "
+        f"| `rough`, 1 cm rough floors, open loop | {walk(o)} | PyBullet: {walk(p)} | {seeds} "
         "| [cards](docs/results/claim-cards/README.md) |",
-        f"| `rough`, 30 s on 1 cm rough floors | {walk(lo)} | {walk(lp)} | {seeds} "
+        f"| `rough`, 30 s on 1 cm rough floors | {walk(lo)} | PyBullet: {walk(lp)} | {seeds} "
         "| [30 s](docs/results/rough-30s/pybullet.md) |",
     ]
 
@@ -169,7 +170,8 @@ def row_ppo() -> list[str]:
     a, m = _floors("per-cycle-10x/sets/ars-seed0-rough.jsonl.gz")
     return [
         "| per-cycle PPO / ARS without the landing trigger, 30,000 episodes on MuJoCo, 1 cm "
-        f"rough floors | - | PPO {k}/{n} ({100 * k / n:.0f} %) at {v:.2f} m/s, ARS {a}/{m} "
+        f"rough floors | - | PyBullet: PPO {k}/{n} ({100 * k / n:.0f} %) at {v:.2f} m/s, "
+        f"ARS {a}/{m} "
         "| 1 training seed each; held-out evaluation seeds 0-19 "
         "| [per-cycle 10x](docs/results/per-cycle-10x/README.md) |"
     ]
