@@ -1,14 +1,16 @@
 """nao-walk: the RoboCup 3D Nao in PyBullet or MuJoCo, walking by the CPG of Uchitane & Hatanaka.
 
 ``import nao_walk_env`` registers ``NaoWalk-v0``/``-v1`` (one step = one whole
-trial of a 17-parameter gait) and ``NaoWalkResidual-v0``/``-v1`` (one step =
-one 20 ms control cycle, the action residuals on the CPG; v1: no
-self-collision, as in SimSpark), by string entry point so the physics engine
-loads on ``gym.make``, and exports the 17-parameter vector's names, bounds and
-encoding, the shipped gaits (:data:`GAITS`, :data:`DEFAULT_ACTION`), the
-residual channels' names and scales, the controller's configuration
-(:class:`ControllerConfig`, :mod:`nao_walk_env.config`) and the presets of the
-reset distribution (:data:`PRESETS`, ``gym.make(..., preset="robust")``).
+trial of a 17-parameter gait), ``NaoWalkResidual-v0``/``-v1`` (one step = one
+20 ms control cycle, the action residuals on the CPG; v1: no self-collision,
+as in SimSpark) and ``T1Walk-v0`` (the league's 2026 robot, the Booster T1 of
+rcssservermj, :mod:`nao_walk_env.t1_walk_v0`), by string entry point so the
+physics engine loads on ``gym.make``, and exports the 17-parameter vector's
+names, bounds and encoding, the shipped gaits (:data:`GAITS`,
+:data:`DEFAULT_ACTION`), the residual channels' names and scales, the
+controller's configuration (:class:`ControllerConfig`,
+:mod:`nao_walk_env.config`) and the presets of the reset distribution
+(:data:`PRESETS`, ``gym.make(..., preset="robust")``).
 """
 
 from __future__ import annotations
@@ -65,6 +67,7 @@ _ENVS = {
     "NaoWalk-v1": "nao_walk_env.nao_walk_v1:NaoWalkV1Env",
     "NaoWalkResidual-v0": "nao_walk_env.nao_walk_residual_v0:NaoWalkResidualEnv",
     "NaoWalkResidual-v1": "nao_walk_env.nao_walk_residual_v1:NaoWalkResidualV1Env",
+    "T1Walk-v0": "nao_walk_env.t1_walk_v0:T1WalkEnv",
 }
 for _id, _entry in _ENVS.items():
     if _id not in registry:

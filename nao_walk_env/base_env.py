@@ -10,6 +10,7 @@ once, for every env.
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import math
 import os
@@ -31,6 +32,7 @@ from nao_walk_env.config import (
     signature,
 )
 from nao_walk_env.controller import CPGController
+from nao_walk_env.robots import NAO, Robot
 from nao_walk_env.sim import make_sim
 from nao_walk_env.sim.base import MODEL_STEMS
 from nao_walk_env.trial import Trial
@@ -79,6 +81,22 @@ def validate_action_list(
     return validate_action(action, names, what).tolist()
 
 
+def _overridden(
+    specs: tuple[Spec, ...], overrides: Mapping[str, Mapping[str, Any] | None]
+) -> tuple[Spec, ...]:
+    """``specs`` with an env's :attr:`NaoWalkBase.spec_overrides` applied."""
+    unknown = set(overrides) - {s.name for s in specs}
+    if unknown:
+        raise TypeError(f"spec_overrides of unknown keywords {sorted(unknown)}")
+    out = []
+    for spec in specs:
+        if spec.name not in overrides:
+            out.append(spec)
+        elif overrides[spec.name] is not None:
+            out.append(dataclasses.replace(spec, **overrides[spec.name]))
+    return tuple(out)
+
+
 class NaoWalkBase(gym.Env):
     """Base of the Nao walking envs; subclasses define the spaces, ``reset`` and ``step``.
 
@@ -101,15 +119,21 @@ class NaoWalkBase(gym.Env):
     version = 0
     #: The configuration the controller keywords build (a subclass adds keywords).
     controller_config_class: ClassVar[type[ControllerConfig]] = ControllerConfig
+    #: The robot walked (:mod:`nao_walk_env.robots`).
+    robot: ClassVar[Robot] = NAO
     #: The env's own keywords before :func:`~nao_walk_env.config.env_specs`.
     own_specs: ClassVar[tuple[Spec, ...]] = ()
+    #: Keywords whose declaration this env changes: name -> the :class:`Spec` fields
+    #: replaced (a robot's defaults), or None: the env has no such keyword.
+    spec_overrides: ClassVar[Mapping[str, Mapping[str, Any] | None]] = MappingProxyType({})
     #: Every keyword of the env (without ``preset``), in the Arguments table's order.
     keyword_specs: ClassVar[tuple[Spec, ...]] = env_specs(controller_config_class)
     __signature__: ClassVar[inspect.Signature] = signature(keyword_specs)
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
-        cls.keyword_specs = cls.own_specs + env_specs(cls.controller_config_class)
+        specs = cls.own_specs + env_specs(cls.controller_config_class)
+        cls.keyword_specs = _overridden(specs, cls.spec_overrides)
         cls.__signature__ = signature(cls.keyword_specs)
 
     def __init__(self, preset: str | None = None, **kwargs: Any) -> None:
@@ -138,6 +162,7 @@ class NaoWalkBase(gym.Env):
         self._configure()
         self.sim = make_sim(
             self.engine,
+            robot=self.robot,
             time_step=self.control_dt / self.physics_substeps,
             substeps=self.physics_substeps,
             solver_iterations=self.solver_iterations,
@@ -149,7 +174,8 @@ class NaoWalkBase(gym.Env):
             flat_resets=self.rough_fraction < 1.0,
             self_collision=self.self_collision,
             gui=self.render_mode == "human",
-            model=MODEL_STEMS[self.foot],
+            # the Nao's model file by its foot era; another robot's model is its own
+            model=MODEL_STEMS[self.foot] if "foot" in kw else self.robot.model,
             settings=self.engine_settings,
         )
         self.trial = Trial(
@@ -243,7 +269,12 @@ class NaoWalkBase(gym.Env):
         """A fresh controller of the physical gait ``params`` and a new trial."""
         sim = self.sim
         ctrl = CPGController(
-            params, self.control_dt, sim.joint_low, sim.joint_high, self.controller_config
+            params,
+            self.control_dt,
+            sim.joint_low,
+            sim.joint_high,
+            self.controller_config,
+            robot=self.robot,
         )
         self.trial.reset(ctrl, self._pushes)
 

@@ -33,23 +33,16 @@ from nao_walk_env.ankle import ankle_correction, torso_tilt
 from nao_walk_env.config import ControllerConfig
 from nao_walk_env.cpg import PhaseOscillators
 from nao_walk_env.heading import (
-    PITCH_COUPLING,
     HeadingFeedback,
     heading_rate,
     hip_yaw_targets,
 )
-from nao_walk_env.joints import (
-    ANKLE_PITCH,
-    ANKLE_ROLL,
-    LEGS,
-    UPPER_BODY,
-    UPPER_BODY_POSE,
-    leg_angles,
-)
+from nao_walk_env.joints import ANKLE_PITCH, ANKLE_ROLL, leg_angles
 from nao_walk_env.joints import JOINT_NAMES as JOINT_NAMES  # re-exported
-from nao_walk_env.joints import stance_pose as stance_pose  # re-exported
 from nao_walk_env.params import PARAM_INDEX
-from nao_walk_env.pd import MAX_JOINT_SPEED, leg_gains, pd_velocity_list
+from nao_walk_env.pd import leg_gains, pd_velocity_list
+from nao_walk_env.robots import NAO, Robot
+from nao_walk_env.robots import stance_pose as stance_pose  # re-exported
 from nao_walk_env.stance_profile import foot_target_fn
 from nao_walk_env.stride import StrideRule
 from nao_walk_env.stride_reflex import StrideReflex
@@ -100,7 +93,9 @@ class CPGController:
         paper's controller).
     :param min_air_s: a new contact counts only after the foot was off the
         ground at least this long (s), so contact chatter is not counted.
-    :param max_speed: joint speed limit for the PD output (rad/s).
+    :param max_speed: joint speed limit for the PD output (rad/s); None: the robot's.
+    :param robot: the robot driven (:mod:`nao_walk_env.robots`; the Nao by default):
+        its joints, legs and held pose; the joint vectors are in its order.
 
     A touchdown (a step: the event of eq. (2) and (7)) is a new contact inside
     the oscillator's touch window (:meth:`PhaseOscillators.in_touch_window`);
@@ -115,11 +110,15 @@ class CPGController:
         joint_high: np.ndarray,
         config: ControllerConfig = DEFAULT_CONFIG,
         min_air_s: float = 0.04,
-        max_speed: float = MAX_JOINT_SPEED,
+        max_speed: float | None = None,
+        robot: Robot = NAO,
     ) -> None:
         if not isinstance(config, ControllerConfig):
             raise TypeError(f"config must be a ControllerConfig, got {config!r}")
         self.config = config
+        self.robot = robot
+        self.leg = robot.leg
+        self._to_robot = None if robot.canonical_legs else robot.to_robot_leg
         p = np.asarray(params, dtype=np.float64)
         self.params = p
         g = PARAM_INDEX
@@ -129,20 +128,23 @@ class CPGController:
         self.gamma = float(p[g["gamma"]])
         self.roll = float(p[g["roll"]])
         self.touch_feedback = config.touch_feedback
-        self.max_speed = float(max_speed)
+        self.max_speed = float(robot.max_joint_speed if max_speed is None else max_speed)
         self.joint_low = np.asarray(joint_low, dtype=np.float64)
         self.joint_high = np.asarray(joint_high, dtype=np.float64)
         self.cpg = PhaseOscillators(p[g["omega"]], p[g["K12"]], p[g["K23"]])
         self.stride = StrideRule(p[g["stride"]], p[g["alpha_max"]], enabled=config.stride_update)
         leg_p, leg_d = leg_gains(p[g["p_gain1"] : g["d_gain4"] + 1])
-        self.p_gain = np.concatenate([np.full(10, UPPER_BODY_GAIN), leg_p, leg_p])
-        self.d_gain = np.concatenate([np.zeros(10), leg_d, leg_d])
+        order = list(robot.leg_order)  # the gains follow the joints, without their signs
+        leg_p, leg_d = leg_p[order], leg_d[order]
+        held = robot.n_held
+        self.p_gain = np.concatenate([np.full(held, UPPER_BODY_GAIN), leg_p, leg_p])
+        self.d_gain = np.concatenate([np.zeros(held), leg_d, leg_d])
         # the per-cycle arithmetic runs on Python floats (pd_velocity_list)
         self._p_list, self._d_list = self.p_gain.tolist(), self.d_gain.tolist()
         low, high = self.joint_low.tolist(), self.joint_high.tolist()
-        self._leg_low, self._leg_high = low[LEGS], high[LEGS]
-        # the upper body's targets are a constant pose: clipped once
-        pose, lows, highs = UPPER_BODY_POSE.tolist(), low[UPPER_BODY], high[UPPER_BODY]
+        self._leg_low, self._leg_high = low[robot.legs], high[robot.legs]
+        # the held joints' targets are a constant pose: clipped once
+        pose, lows, highs = list(robot.held_pose), low[robot.held], high[robot.held]
         self._upper_targets = [
             min(max(v, lo), hi) for v, lo, hi in zip(pose, lows, highs, strict=True)
         ]
@@ -159,7 +161,7 @@ class CPGController:
         self.tilt = (0.0, 0.0)  # (roll, pitch) of the torso, rad, when ankle_gain > 0
         # compiled (the same bits): the targets of eq. (3)'s cosine profile
         # without the torso feedbacks, and every controller's PD
-        kernel = cycle_kernel.KERNEL
+        kernel = cycle_kernel.KERNEL if cycle_kernel.fits(robot) else None
         self._targets_c = (
             kernel.targets
             if kernel is not None and config.stance_profile == "cosine" and not self.uses_torso
@@ -195,10 +197,11 @@ class CPGController:
         _, phi_l, phi_r = self.cpg.phi
         if self.heading is not None:
             yl, yr = hip_yaw_targets(self.heading.command, phi_l, phi_r)
+            coupling = self.robot.yaw_pitch_coupling  # the Nao's 45 degree yaw axis pitches
             left[0] += yl
-            left[2] += PITCH_COUPLING * yl  # undo the pitch of the 45 degree yaw axis
+            left[2] += coupling * yl
             right[0] += yr
-            right[2] += PITCH_COUPLING * yr
+            right[2] += coupling * yr
         if self.ankle_gain > 0.0:
             roll, pitch = self.tilt
             for leg, phi in ((left, phi_l), (right, phi_r)):
@@ -236,8 +239,8 @@ class CPGController:
             xl, zl = self.foot_target(phi_l, alpha, self.H, self.h)
             xr, zr = self.foot_target(phi_r, alpha, self.H, self.h)
             gamma = self.gamma
-            left = leg_angles(xl, zl, sway, gamma)
-            right = leg_angles(xr, zr, sway, gamma)
+            left = leg_angles(xl, zl, sway, gamma, self.leg)
+            right = leg_angles(xr, zr, sway, gamma, self.leg)
         else:
             # x + 0.0 == x and max(0, x) == x for x >= 0: zero residuals change no bit
             (_, d_alpha, d_h, d_gamma, d_roll, dxl, dzl, dxr, dzr, apl, arl, apr, arr) = residual
@@ -247,14 +250,16 @@ class CPGController:
             gamma = self.gamma + d_gamma
             xl, zl = self.foot_target(phi_l, alpha, self.H, h)
             xr, zr = self.foot_target(phi_r, alpha, self.H, h)
-            left = leg_angles(xl + dxl, zl + dzl, sway, gamma)
-            right = leg_angles(xr + dxr, zr + dzr, sway, gamma)
+            left = leg_angles(xl + dxl, zl + dzl, sway, gamma, self.leg)
+            right = leg_angles(xr + dxr, zr + dzr, sway, gamma, self.leg)
             left[ANKLE_PITCH] += apl
             left[ANKLE_ROLL] += arl
             right[ANKLE_PITCH] += apr
             right[ANKLE_ROLL] += arr
         if self.uses_torso:
             self._feedback(left, right, gamma)
+        if self._to_robot is not None:  # the canonical leg onto the robot's joints
+            left, right = self._to_robot(left), self._to_robot(right)
         # clipped to the joint limits as np.minimum(np.maximum(v, lo), hi) would
         # (the same bits; conditional expressions cost a third of min/max calls)
         return self._upper_targets + [

@@ -19,6 +19,9 @@ from array import array
 from collections.abc import Iterable
 from types import ModuleType
 
+from nao_walk_env.ik import NAO_LEG
+from nao_walk_env.robots import Robot
+
 KERNEL: ModuleType | None
 try:
     if os.environ.get("NAO_WALK_PURE_PYTHON"):
@@ -26,6 +29,21 @@ try:
     from nao_walk_env import _cycle as KERNEL  # noqa: N812
 except ImportError:  # not built (no C compiler at install), or switched off
     KERNEL = None
+
+
+def fits(robot: Robot) -> bool:
+    """Whether :data:`KERNEL` was compiled for ``robot``'s layout and leg.
+
+    The kernel's targets and PD are those of 10 held joints, two canonical legs
+    and the leg lengths of :mod:`nao_walk_env.ik` at import; another robot runs
+    the Python (the same arithmetic).
+    """
+    return (
+        KERNEL is not None
+        and robot.n_held == 10
+        and robot.canonical_legs
+        and robot.leg == NAO_LEG
+    )
 
 
 def packed(values: Iterable[float]) -> bytes:

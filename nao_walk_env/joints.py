@@ -1,7 +1,10 @@
-"""The Nao's joint table and its standing pose (pure math, no PyBullet).
+"""The Nao's joint table and the canonical leg's joint targets (pure math, no engine).
 
-:data:`JOINT_NAMES` fixes the order of every joint vector in the package
-(controller commands, :mod:`nao_walk_env.sim` I/O, observations).
+:data:`JOINT_NAMES` fixes the order of every joint vector of the Nao
+(controller commands, :mod:`nao_walk_env.sim` I/O, observations); another
+robot's is its :class:`~nao_walk_env.robots.Robot`'s. :func:`leg_angles` is the
+canonical leg of every robot (the Nao's order and signs); the standing pose is
+:func:`nao_walk_env.robots.stance_pose`.
 """
 
 from __future__ import annotations
@@ -10,7 +13,7 @@ import math
 
 import numpy as np
 
-from nao_walk_env.ik import ANKLE_TO_SOLE, leg_ik
+from nao_walk_env.ik import NAO_LEG, LegGeometry
 
 #: The 22 hinge joints, named as SimSpark's perceptors.
 JOINT_NAMES: tuple[str, ...] = (
@@ -34,34 +37,23 @@ UPPER_BODY_POSE = np.array(
 )
 
 
-def leg_angles(x: float, z: float, sway: float, lean: float) -> list[float]:
-    """One leg's 6 joint targets (lj1..lj6, rad) for a sole target in the ground frame.
+def leg_angles(
+    x: float, z: float, sway: float, lean: float, leg: LegGeometry = NAO_LEG
+) -> list[float]:
+    """One leg's 6 canonical joint targets (the Nao's lj1..lj6, rad) for a sole target.
 
     :param x: sole target forward of the hip-pitch axis (m).
     :param z: sole target above the hip-pitch axis (m, negative).
     :param sway: hip roll of the sway (rad), undone at the ankle to keep the sole flat.
     :param lean: forward lean of the torso (rad).
+    :param leg: the leg's link lengths (the Nao's by default).
     """
     # the curve lives in a ground-aligned hip frame; the torso leans forward by
     # `lean`, so rotate the ankle target into the torso frame
-    za = z + ANKLE_TO_SOLE
+    za = z + leg.ankle_to_sole
     c, s = math.cos(lean), math.sin(lean)
     xt, zt = c * x - s * za, s * x + c * za
-    (hip_roll, hip_pitch, knee, ankle_pitch, _), _ = leg_ik(xt, 0.0, zt, foot_pitch=lean)
+    (hip_roll, hip_pitch, knee, ankle_pitch, _), _ = leg.leg_ik(xt, 0.0, zt, foot_pitch=lean)
     # the roll oscillator sways both legs; the ankles undo it to keep the soles flat
     hip_roll -= sway
     return [0.0, hip_roll, hip_pitch, knee, ankle_pitch, -hip_roll]
-
-
-def stance_pose(hip_height: float, lean: float = 0.0) -> np.ndarray:
-    """All 22 joint angles (rad) of a standing pose with the soles flat under the hips.
-
-    :param hip_height: hip-pitch axis above the ground (m).
-    :param lean: forward lean of the torso (rad).
-    """
-    q = np.zeros(len(JOINT_NAMES))
-    q[UPPER_BODY] = UPPER_BODY_POSE
-    leg = leg_angles(0.0, -hip_height, 0.0, lean)
-    q[LEFT_LEG] = leg
-    q[RIGHT_LEG] = leg
-    return q

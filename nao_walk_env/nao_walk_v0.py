@@ -169,11 +169,8 @@ import numpy as np
 from gymnasium import spaces
 
 from nao_walk_env.base_env import NaoWalkBase, validate_action
-from nao_walk_env.joints import JOINT_NAMES
 from nao_walk_env.params import N_PARAMS, PARAM_NAMES, decode
 from nao_walk_env.sim.base import GRAVITY, quat_matrix, roll_pitch
-
-_OBS_DIM = len(JOINT_NAMES) + 2 + 3 + 3 + 2
 
 
 class NaoWalkEnv(NaoWalkBase):
@@ -182,13 +179,15 @@ class NaoWalkEnv(NaoWalkBase):
     _ready = False
 
     def _build_spaces(self) -> None:
+        self._bounds = self.robot.param_bounds
         self.action_space = spaces.Box(-1.0, 1.0, (N_PARAMS,), np.float32)
-        ang = 2.0 * math.pi
+        ang, n = 2.0 * math.pi, self.robot.n_joints
         low = np.concatenate(
-            [np.full(len(JOINT_NAMES), -ang), [-math.pi] * 2, [-100.0] * 3, [-200.0] * 3, [0.0] * 2]
+            [np.full(n, -ang), [-math.pi] * 2, [-100.0] * 3, [-200.0] * 3, [0.0] * 2]
         )
+        force = self.robot.foot_force_high
         high = np.concatenate(
-            [np.full(len(JOINT_NAMES), ang), [math.pi] * 2, [100.0] * 3, [200.0] * 3, [500.0] * 2]
+            [np.full(n, ang), [math.pi] * 2, [100.0] * 3, [200.0] * 3, [force] * 2]
         )
         self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32))
 
@@ -208,7 +207,7 @@ class NaoWalkEnv(NaoWalkBase):
         a = validate_action(action, PARAM_NAMES)
         clipped = bool(np.any(np.abs(a) > 1.0))
         a = np.clip(a, -1.0, 1.0)
-        params = decode(a)
+        params = decode(a, *self._bounds)
         self._ready = False
         wall0 = time.perf_counter()
         trial = self.trial

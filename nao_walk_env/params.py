@@ -161,6 +161,8 @@ import math
 
 import numpy as np
 
+from nao_walk_env.ik import NAO_LEG
+
 #: Parameter names in the paper's order.
 PARAM_NAMES: tuple[str, ...] = (
     "omega",
@@ -280,28 +282,57 @@ N_PARAMS = len(PARAM_NAMES)
 PARAM_INDEX = {name: i for i, name in enumerate(PARAM_NAMES)}
 
 
-def decode(action: np.ndarray) -> np.ndarray:
+#: The parameters in metres: their bounds scale with the leg (:func:`bounds_for_leg`).
+METRE_PARAMS: tuple[str, ...] = ("H", "h", "stride", "alpha_max")
+#: The Nao's leg, hip-pitch axis to sole, straight (m): the length the bounds above are for.
+NAO_LEG_LENGTH = NAO_LEG.length
+
+
+def bounds_for_leg(length: float) -> tuple[np.ndarray, np.ndarray]:
+    """The bounds for a leg of ``length`` (m, hip-pitch axis to sole, straight).
+
+    The bounds in metres (:data:`METRE_PARAMS`) scale by ``length`` over the
+    Nao's; the others are the Nao's. The Nao's leg gives :data:`PARAM_LOW` and
+    :data:`PARAM_HIGH` themselves (the same arrays).
+    """
+    if length == NAO_LEG_LENGTH:
+        return PARAM_LOW, PARAM_HIGH
+    scale = np.ones(N_PARAMS)
+    scale[[PARAM_INDEX[n] for n in METRE_PARAMS]] = float(length) / NAO_LEG_LENGTH
+    low, high = PARAM_LOW * scale, PARAM_HIGH * scale
+    low.setflags(write=False)
+    high.setflags(write=False)
+    return low, high
+
+
+def decode(
+    action: np.ndarray, low: np.ndarray = PARAM_LOW, high: np.ndarray = PARAM_HIGH
+) -> np.ndarray:
     """Map a normalized action in ``[-1, 1]^17`` to physical values (float64).
 
     :param action: normalized CPG vector, shape ``(17,)``; not clipped here.
+    :param low, high: the bounds (the Nao's by default; a robot's ``param_bounds``).
     :return: physical parameter vector in the units of :data:`PARAM_UNITS`.
     """
     a = np.asarray(action, dtype=np.float64)
     if a.shape != (N_PARAMS,):
         raise ValueError(f"expected a parameter vector of shape ({N_PARAMS},), got {a.shape}")
-    return PARAM_LOW + (a + 1.0) * 0.5 * (PARAM_HIGH - PARAM_LOW)
+    return low + (a + 1.0) * 0.5 * (high - low)
 
 
-def encode(physical: np.ndarray) -> np.ndarray:
+def encode(
+    physical: np.ndarray, low: np.ndarray = PARAM_LOW, high: np.ndarray = PARAM_HIGH
+) -> np.ndarray:
     """Map physical parameter values to the normalized action (float32).
 
     :param physical: physical values, shape ``(17,)``, in the units of :data:`PARAM_UNITS`.
+    :param low, high: the bounds (the Nao's by default; a robot's ``param_bounds``).
     :return: normalized vector; inside ``[-1, 1]`` when the values are within bounds.
     """
     x = np.asarray(physical, dtype=np.float64)
     if x.shape != (N_PARAMS,):
         raise ValueError(f"expected a parameter vector of shape ({N_PARAMS},), got {x.shape}")
-    return (2.0 * (x - PARAM_LOW) / (PARAM_HIGH - PARAM_LOW) - 1.0).astype(np.float32)
+    return (2.0 * (x - low) / (high - low) - 1.0).astype(np.float32)
 
 
 def as_dict(physical: np.ndarray) -> dict[str, float]:

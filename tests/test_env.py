@@ -14,7 +14,8 @@ from conftest import gait_v0_action
 
 import nao_walk_env
 from nao_walk_env.ik import ANKLE_TO_SOLE, leg_ik
-from nao_walk_env.joints import JOINT_NAMES, stance_pose
+from nao_walk_env.joints import JOINT_NAMES
+from nao_walk_env.robots import stance_pose
 
 SHORT = {"trial_seconds": 0.4}
 INFO_KEYS = {

@@ -63,9 +63,10 @@ import nao_walk_env
 from nao_walk_env.config import ControllerConfig
 from nao_walk_env.controller import CPGController
 from nao_walk_env.gaits import GAIT_ENV_KWARGS, GAIT_NAMES, GAITS
-from nao_walk_env.joints import JOINT_NAMES, stance_pose
+from nao_walk_env.joints import JOINT_NAMES
 from nao_walk_env.nao_walk_v1 import NaoWalkV1Env
 from nao_walk_env.params import decode
+from nao_walk_env.robots import stance_pose
 from nao_walk_env.sim.base import SETTLE_SECONDS, START_HIP_HEIGHT, roll_pitch, torso_axes
 from nao_walk_env.trial import Trial
 

@@ -93,7 +93,8 @@ from pathlib import Path
 
 import numpy as np
 
-from nao_walk_env.joints import JOINT_NAMES, stance_pose
+from nao_walk_env.joints import JOINT_NAMES
+from nao_walk_env.robots import stance_pose
 from nao_walk_env.sim.base import (
     DEFAULT_TORQUE_LIMIT,
     SETTLE_SECONDS,

@@ -14,6 +14,7 @@ from __future__ import annotations
 from importlib import import_module
 from typing import Any
 
+from nao_walk_env.robots import Robot, get_robot
 from nao_walk_env.sim.base import Simulation
 
 __all__ = ["DEFAULT_ENGINE", "ENGINE_DEFAULTS", "ENGINES", "Simulation", "check_engine", "make_sim"]
@@ -63,6 +64,28 @@ def binding(engine: str) -> type[Simulation]:
     return getattr(mod, name)
 
 
-def make_sim(engine: str = DEFAULT_ENGINE, **settings: Any) -> Simulation:
-    """A new simulation of ``engine`` with the binding's keyword ``settings``."""
-    return binding(engine)(**settings)
+#: Bindings of robots whose model comes from a package (``Robot.model`` "<package>:<name>").
+MODEL_BINDINGS: dict[str, tuple[str, str]] = {
+    "rcsssmj": ("nao_walk_env.sim.league_sim", "LeagueSim"),
+}
+
+
+def make_sim(
+    engine: str = DEFAULT_ENGINE, robot: str | Robot = "nao", **settings: Any
+) -> Simulation:
+    """A new simulation of ``engine`` with ``robot`` and the binding's keyword ``settings``.
+
+    :raises ValueError: an unknown robot, or an engine that has no model of it.
+    """
+    robot = get_robot(robot)
+    check_engine(engine)
+    if engine not in robot.engines:
+        raise ValueError(
+            f"robot={robot.name!r} runs on engine={robot.engines[0]!r} only "
+            f"(its model is for {', '.join(robot.engines)}), got engine={engine!r}"
+        )
+    source = robot.model.split(":", 1)[0] if ":" in robot.model else None
+    if source is None:
+        return binding(engine)(**settings)
+    module, name = MODEL_BINDINGS[source]
+    return getattr(import_module(module), name)(robot=robot, **settings)

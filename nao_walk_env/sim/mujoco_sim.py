@@ -42,16 +42,13 @@ if "mujoco" not in sys.modules and not (os.environ.get("DISPLAY") or sys.platfor
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from nao_walk_env.joints import JOINT_NAMES, stance_pose  # noqa: E402
+from nao_walk_env.robots import NAO, Robot  # noqa: E402
 from nao_walk_env.sim.base import (  # noqa: E402
     DEFAULT_TORQUE_LIMIT,
-    FOOT_LINKS,
     GRAVITY,
     SETTLE_SECONDS,
-    START_HIP_HEIGHT,
     TERRAIN_CELL,
     TERRAIN_PAD_HALF,
-    TORSO_ABOVE_HIP,
     Simulation,
     field_heights,
     fixed_heights,
@@ -99,13 +96,15 @@ class MuJoCoSim(Simulation):
     """
 
     engine = "mujoco"
+    #: The robot this binding builds (a subclass builds another).
+    robot: Robot = NAO
 
     def __init__(
         self,
         time_step: float = 0.005,
         substeps: int = 4,
         solver_iterations: int = 50,
-        torque_limit: float = DEFAULT_TORQUE_LIMIT,
+        torque_limit: float | None = DEFAULT_TORQUE_LIMIT,
         friction: float = 1.0,
         terrain: str = "flat",
         terrain_amplitude: float = 0.02,
@@ -139,7 +138,7 @@ class MuJoCoSim(Simulation):
         self._push: tuple[float, float, float] | None = None
         self._diverged = False
         self.model = model
-        spec = mujoco.MjSpec.from_file(str(model_path(f"{model}.xml")))
+        spec = self._load_spec(model)
         spec.option.timestep = self.time_step
         spec.option.iterations = int(solver_iterations)
         spec.option.gravity = [0.0, 0.0, -GRAVITY]
@@ -147,9 +146,9 @@ class MuJoCoSim(Simulation):
         self._grounds: list[str] = []
         self._add_world(spec, terrain, float(terrain_amplitude), terrain_seed, flat_resets)
         self.m = m = spec.compile()
-        if motor_kv is not None:  # a velocity actuator: force = kv ctrl - kv qd
-            m.actuator_gainprm[:, 0] = motor_kv
-            m.actuator_biasprm[:, 2] = -motor_kv
+        self._index(m)
+        if motor_kv is not None:
+            self._set_motor_kv(motor_kv)
         if armature is not None:
             m.dof_armature[6:] = armature
         if self.settings["solref"] is not None:
@@ -157,7 +156,6 @@ class MuJoCoSim(Simulation):
         if self.settings["solimp"] is not None:
             m.geom_solimp[:, :3] = self.settings["solimp"]
         self.d = mujoco.MjData(m)
-        self._index(m)
         self.set_torque_limit(torque_limit)
         self.set_friction(friction)
         # the robot's bodies, torso first, in the URDF's link order (not the grounds' bodies)
@@ -166,7 +164,7 @@ class MuJoCoSim(Simulation):
         self._nominal_inertia = m.body_inertia[self._bodies].copy()
         self._mass_scaled = False
         self._place_grounds()
-        self.command(np.zeros(len(JOINT_NAMES)))
+        self.command(np.zeros(self.robot.n_joints))
         self.start_state = self._settle()
         if gui:
             from mujoco import viewer
@@ -174,6 +172,15 @@ class MuJoCoSim(Simulation):
             self._viewer = viewer.launch_passive(m, self.d)
 
     # -- construction -----------------------------------------------------------------
+
+    def _load_spec(self, model: str) -> mujoco.MjSpec:
+        """The robot's model as an ``MjSpec`` (the shipped ``<model>.xml``)."""
+        return mujoco.MjSpec.from_file(str(model_path(f"{model}.xml")))
+
+    def _set_motor_kv(self, kv: float) -> None:
+        """The velocity actuators' gain: force = kv ctrl - kv qd."""
+        self.m.actuator_gainprm[:, 0] = kv
+        self.m.actuator_biasprm[:, 2] = -kv
 
     def _add_world(
         self, spec: mujoco.MjSpec, terrain: str, amplitude: float, seed: int | None, flat: bool
@@ -286,30 +293,21 @@ class MuJoCoSim(Simulation):
 
     def _index(self, m: mujoco.MjModel) -> None:
         """Joint, actuator, sensor and geom indices; collision bits of the robot's geoms."""
-        jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in JOINT_NAMES]
-        if min(jids) < 0:
-            raise RuntimeError("nao.xml lacks joints of JOINT_NAMES")
-        qadr = [int(m.jnt_qposadr[j]) for j in jids]
-        dadr = [int(m.jnt_dofadr[j]) for j in jids]
-        n = len(JOINT_NAMES)
-        # the hinges follow the free joint in JOINT_NAMES order: slices, not fancy indexing
-        if qadr != list(range(7, 7 + n)) or dadr != list(range(6, 6 + n)):
-            raise RuntimeError("nao.xml's hinge joints are not in JOINT_NAMES order")
-        acts = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, j) for j in JOINT_NAMES]
-        if acts != list(range(n)):
-            raise RuntimeError("nao.xml's actuators are not one per joint in JOINT_NAMES order")
-        self.joint_low = m.jnt_range[jids, 0].copy()
-        self.joint_high = m.jnt_range[jids, 1].copy()
-        self._torso = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "torso")
-        touch = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"{f}_touch") for f in FOOT_LINKS]
-        left, right = (int(m.sensor_adr[s]) for s in touch)
-        self._touch = slice(left, left + 2) if right == left + 1 else [left, right]
+        self._index_joints(m)
+        self._index_motors(m)
+        feet_links = self.robot.feet
+        # the sole touch sensors (nao.xml has them; a model without: None, see contacts())
+        ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"{f}_touch") for f in feet_links]
+        self._touch = None
+        if min(ids) >= 0:
+            left, right = (int(m.sensor_adr[s]) for s in ids)
+            self._touch = slice(left, left + 2) if right == left + 1 else [left, right]
         ground_ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, g) for g in self._grounds]
         self._mocap = {
             g: int(m.body_mocapid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, g)])
             for g in self._grounds
         }
-        feet = {mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f) for f in FOOT_LINKS}
+        feet = {mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f) for f in feet_links}
         self._is_robot = m.body_rootid[m.geom_bodyid] == self._torso  # per geom
         robot = self._is_robot & (m.geom_contype != 0)
         self._robot_geoms = np.flatnonzero(robot)
@@ -322,6 +320,31 @@ class MuJoCoSim(Simulation):
         self._kind = kind.tolist()  # read per contact in Python: a list is faster
         self._friction_geoms = np.concatenate([self._robot_geoms, ground_ids])
 
+    def _index_joints(self, m: mujoco.MjModel) -> None:
+        """The hinges' addresses (checked to be one slice after the free joint) and ranges."""
+        names = self.robot.model_joints
+        jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in names]
+        if min(jids) < 0:
+            raise RuntimeError(f"the {self.robot.name} model lacks joints of {names}")
+        qadr = [int(m.jnt_qposadr[j]) for j in jids]
+        dadr = [int(m.jnt_dofadr[j]) for j in jids]
+        n = len(names)
+        # the hinges follow the free joint in the robot's order: slices, not fancy indexing
+        if qadr != list(range(7, 7 + n)) or dadr != list(range(6, 6 + n)):
+            raise RuntimeError(f"the {self.robot.name} model's hinges are not in its joint order")
+        self._jids = jids
+        self._qend, self._vend = 7 + n, 6 + n
+        self.joint_low = m.jnt_range[jids, 0].copy()
+        self.joint_high = m.jnt_range[jids, 1].copy()
+        self._torso = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "torso")
+
+    def _index_motors(self, m: mujoco.MjModel) -> None:
+        """Check the Nao's motors: one velocity actuator per joint, named as it, in order."""
+        names = self.robot.model_joints
+        acts = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, j) for j in names]
+        if acts != list(range(len(names))):
+            raise RuntimeError("nao.xml's actuators are not one per joint in JOINT_NAMES order")
+
     def _place_grounds(self) -> None:
         """Every ground at its first place (the per-reset field at floor 0), before settling."""
         for name, mid in self._mocap.items():
@@ -332,11 +355,12 @@ class MuJoCoSim(Simulation):
     def _settle(self) -> np.ndarray:
         """Stand the robot on the ground in the start pose, let it come to rest, save."""
         m, d = self.m, self.d
-        q0 = stance_pose(START_HIP_HEIGHT)
+        robot = self.robot
+        q0 = robot.stance_pose(robot.start_hip_height)
         d.qpos[:7] = [
             0.0,
             0.0,
-            self.ground_z + START_HIP_HEIGHT + TORSO_ABOVE_HIP + 0.001,
+            self.ground_z + robot.start_hip_height + robot.torso_above_hip + 0.001,
             1,
             0,
             0,
@@ -360,7 +384,7 @@ class MuJoCoSim(Simulation):
 
     def set_torque_limit(self, torque: float) -> None:
         """Maximal motor torque of every joint (N m): the actuators' force range."""
-        self.torque = np.full(len(JOINT_NAMES), float(torque))
+        self.torque = np.full(self.robot.n_joints, float(torque))
         self.m.actuator_forcerange[:] = (-float(torque), float(torque))
 
     def set_mass_scale(self, scale: np.ndarray | None) -> None:
@@ -410,7 +434,7 @@ class MuJoCoSim(Simulation):
 
     def set_joint_angles(self, q: np.ndarray, qd: np.ndarray | None = None) -> None:
         """Set all 22 joint angles (rad) and rates (rad/s) at once."""
-        n = len(JOINT_NAMES)
+        n = self.robot.n_joints
         d = self.d
         d.qpos[7 : 7 + n] = q
         d.qvel[6 : 6 + n] = 0.0 if qd is None else qd
@@ -421,7 +445,7 @@ class MuJoCoSim(Simulation):
     def joint_lists(self) -> tuple[list[float], list[float]]:
         """Joint angles (rad) and rates (rad/s) as lists, JOINT_NAMES order."""
         d = self.d
-        return d.qpos[7:29].tolist(), d.qvel[6:28].tolist()
+        return d.qpos[7 : self._qend].tolist(), d.qvel[6 : self._vend].tolist()
 
     def contacts(self) -> tuple[float, float, bool]:
         """Foot normal forces (N, the sole touch sensors); whether another body touches ground."""

@@ -40,7 +40,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from nao_walk_env.joints import JOINT_NAMES, stance_pose
+from nao_walk_env.joints import JOINT_NAMES
+from nao_walk_env.robots import stance_pose
 from nao_walk_env.sim.base import (
     DEFAULT_TORQUE_LIMIT,
     FOOT_LINKS,

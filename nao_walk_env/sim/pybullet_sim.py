@@ -28,7 +28,8 @@ import pybullet as p
 import pybullet_data
 
 from nao_walk_env import cycle_kernel
-from nao_walk_env.joints import JOINT_NAMES, stance_pose
+from nao_walk_env.joints import JOINT_NAMES
+from nao_walk_env.robots import stance_pose
 from nao_walk_env.sim.base import (
     DEFAULT_TORQUE_LIMIT,
     FOOT_LINKS,

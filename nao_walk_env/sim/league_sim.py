@@ -1,0 +1,200 @@
+"""The league's robots in-process: rcssservermj's T1 on this project's MuJoCo binding.
+
+:class:`LeagueSim` is :class:`~nao_walk_env.sim.mujoco_sim.MuJoCoSim` (floors,
+pushes, masses, restore, frames) with the robot and the physics of the RoboCup
+3D league's MuJoCo server ``rcssservermj`` (package ``rcsssmj`` 0.2.1, which
+pins ``mujoco==3.5.0``; ``pip install 'nao-walk[league]'``):
+
+- the robot is the installed package's own ``resources/robots/<name>/robot.xml``,
+  attached to the world as the server attaches it (``MjSpec`` frame
+  ``attach_body`` of its ``torso``); no copy of its meshes is shipped here;
+- the options are the server's world's: 5 ms steps, 4 per 20 ms agent cycle,
+  MuJoCo's defaults otherwise (Euler integrator, pyramidal cone, Newton solver
+  with 100 iterations), air density 1.2 and viscosity 2e-5;
+- the motors are the server's: per joint a torque, a position and a velocity
+  actuator, the server's command ``(q, dq, kp, kd, tau)`` giving
+  ``kp (q - q_now) + kd (dq - dq_now) + tau``, the sum clipped to the joint's
+  torque range (``actuatorfrcrange``). The paper's controller commands joint
+  velocities, as SimSpark's motors take them: here each is sent as
+  ``(q_now, u, 0, kv, 0)``, a velocity servo of gain ``kv`` (N m s/rad) per joint
+  (:data:`MOTOR_KV`), exactly what :mod:`nao_walk_env.sim.league_server` sends
+  the server;
+- the T1 has no touch sensors: a foot's force is the normal force of its
+  contacts with the ground (MuJoCo's ``mj_contactForce``);
+- the start: the robot placed upright with every joint at zero, as the server
+  places a player, then servoed to the stance pose and left to settle
+  (:data:`LEAGUE_SETTLE_SECONDS`), so a trial through the server starts from
+  the same state up to the percepts' rounding.
+
+The field, goals and ball of the server's soccer world are not built here: a
+trial walks on this project's floors (flat, or the rough floors of
+:mod:`nao_walk_env.sim.base`).
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from nao_walk_env.robots import T1, Robot
+from nao_walk_env.sim.mujoco_sim import MuJoCoSim
+
+#: Seconds of the start: from the server's placement (joints at zero) to the stance, at rest.
+LEAGUE_SETTLE_SECONDS = 4.0
+#: The torso's height above the ground when the server places a player (robot.xml's torso z).
+PLACE_HEIGHT = {"t1": 0.6735}
+#: Velocity-servo gain kd per joint (N m s/rad): 2 for head, arms and waist, 10 for the
+#: legs. The server steps the actuators explicitly (Euler), so a stiff servo on a light
+#: joint oscillates: legs at 15 chatter (joint rates of 3 rad/s at rest) and at 6 the
+#: stance sags and falls; 10 holds the start's stance at rest
+#: (``python benchmarks/league_motor_gain.py``).
+MOTOR_KV = {"t1": (2.0,) * 11 + (10.0,) * 12}
+#: The server's world options (rcsssmj's soccer world.xml).
+AIR_DENSITY, AIR_VISCOSITY = 1.2, 2e-5
+#: Default solver iterations of the server's world (MuJoCo's default).
+LEAGUE_ITERATIONS = 100
+
+
+def league_model_file(robot: Robot) -> Path:
+    """The installed ``rcsssmj`` package's model file of ``robot`` (``model="rcsssmj:<name>"``).
+
+    :raises ImportError: ``rcsssmj`` is not installed (with the install line).
+    """
+    _, name = robot.model.split(":", 1)
+    try:
+        root = resources.files("rcsssmj")
+    except ModuleNotFoundError as e:
+        raise ImportError(
+            f"robot={robot.name!r} needs the league's server package: "
+            "pip install 'nao-walk[league]' (rcsssmj, mujoco==3.5.0)"
+        ) from e
+    path = Path(str(root.joinpath("resources", "robots", name, "robot.xml")))
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: the installed rcsssmj has no robot {name!r}")
+    return path
+
+
+class LeagueSim(MuJoCoSim):
+    """A league robot (rcssservermj's model and physics) on flat or rough ground.
+
+    The keywords of :class:`~nao_walk_env.sim.mujoco_sim.MuJoCoSim`, with
+    ``robot`` (a league robot, :data:`nao_walk_env.robots.T1`); ``torque_limit``
+    None keeps each joint's own range, a number caps every joint at it;
+    ``motor_kv`` is one gain for every joint or None (:data:`MOTOR_KV`).
+    """
+
+    def __init__(self, *, robot: Robot = T1, **kwargs) -> None:
+        self.robot = robot
+        kwargs.setdefault("solver_iterations", LEAGUE_ITERATIONS)
+        kwargs.setdefault("torque_limit", None)
+        super().__init__(**kwargs)
+
+    def _load_spec(self, model: str) -> mujoco.MjSpec:
+        """The server's world options with the package's robot attached as the server does."""
+        robot_spec = mujoco.MjSpec.from_file(str(league_model_file(self.robot)))
+        spec = mujoco.MjSpec()
+        spec.option.density = AIR_DENSITY
+        spec.option.viscosity = AIR_VISCOSITY
+        frame = spec.worldbody.add_frame()
+        frame.attach_body(robot_spec.body("torso"), "", "")
+        self._robot_spec = robot_spec  # attach keeps references into it
+        return spec
+
+    def _index_motors(self, m: mujoco.MjModel) -> None:
+        """Each joint's torque, position and velocity actuators (``<name>_tau/_pos/_vel``)."""
+        by_joint: dict[int, dict[str, int]] = {}
+        for a in range(m.nu):
+            name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a)
+            kind = name.rsplit("_", 1)[-1]
+            by_joint.setdefault(int(m.actuator_trnid[a, 0]), {})[kind] = a
+        try:
+            ids = [[by_joint[j][k] for j in self._jids] for k in ("tau", "pos", "vel")]
+        except KeyError as e:
+            raise RuntimeError(f"the {self.robot.name} model lacks a motor actuator: {e}") from e
+        self._tau_ids, self._pos_ids, self._vel_ids = (np.array(i) for i in ids)
+        self._nominal_torque = m.jnt_actfrcrange[self._jids, 1].copy()
+        # kp = 0, tau = 0: the position and torque actuators stay idle (the server's command)
+        m.actuator_gainprm[self._pos_ids, 0] = 0.0
+        m.actuator_biasprm[self._pos_ids, 1] = 0.0
+        self._set_motor_kv(MOTOR_KV[self.robot.name])
+
+    def _set_motor_kv(self, kv) -> None:
+        """The velocity servo's gain kd (one number or one per joint): ``kd (u - qd)``."""
+        kv = np.broadcast_to(np.asarray(kv, dtype=float), (self.robot.n_joints,))
+        self.m.actuator_gainprm[self._vel_ids, 0] = kv
+        self.m.actuator_biasprm[self._vel_ids, 2] = -kv
+        self.motor_kv = kv.copy()
+
+    def set_torque_limit(self, torque: float | None) -> None:
+        """Each joint's torque range (None: the model's own; a number: every joint capped at it)."""
+        nominal = self._nominal_torque
+        t = nominal if torque is None else np.minimum(nominal, float(torque))
+        self.torque = np.array(t, dtype=float)
+        self.m.jnt_actfrcrange[self._jids] = np.stack([-self.torque, self.torque], axis=1)
+
+    def command(self, velocity: np.ndarray | list[float]) -> None:
+        """Joint angular velocity commands (rad/s): the velocity actuators' controls."""
+        if self._delay:
+            now = np.zeros(len(velocity)) if self._queued is None else self._queued
+            self._queued = np.array(velocity, dtype=float)
+            velocity = now
+        self.d.ctrl[self._vel_ids] = velocity
+
+    def contacts(self) -> tuple[float, float, bool]:
+        """Normal force (N) of each foot's ground contacts; whether another body touches ground."""
+        m, d = self.m, self.d
+        left = right = 0.0
+        other = False
+        if d.ncon:
+            kind, foot = self._kind, self._foot_of
+            force = np.zeros(6)
+            for i, (g1, g2) in enumerate(d.contact.geom.tolist()):
+                k1, k2 = kind[g1], kind[g2]
+                if k1 + k2 == 3:
+                    other = True
+                elif k1 == 1 or k2 == 1:
+                    side = foot.get(g2 if k1 == 1 else g1)
+                    if side is not None:
+                        mujoco.mj_contactForce(m, d, i, force)
+                        if side == 0:
+                            left += float(force[0])
+                        else:
+                            right += float(force[0])
+        return left, right, other
+
+    def _index(self, m: mujoco.MjModel) -> None:
+        super()._index(m)
+        feet = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f) for f in self.robot.feet]
+        self._foot_of = {
+            int(g): side
+            for side, b in enumerate(feet)
+            for g in np.flatnonzero((m.geom_bodyid == b) & (m.geom_contype != 0))
+        }
+
+    def motor_torques(self) -> np.ndarray:
+        """The torque (N m) on each joint from its three actuators in the last physics step."""
+        return np.asarray(self.d.qfrc_actuator[6 : self._vend]).copy()
+
+    def _settle(self) -> np.ndarray:
+        """Placed as the server places a player (upright, joints at zero), servoed to the stance."""
+        m, d = self.m, self.d
+        robot = self.robot
+        d.qpos[:7] = [0.0, 0.0, self.ground_z + PLACE_HEIGHT[robot.name], 1, 0, 0, 0]
+        d.qvel[:] = 0.0
+        self.set_joint_angles(np.zeros(robot.n_joints))
+        q0 = robot.stance_pose(robot.start_hip_height)
+        for _ in range(int(round(LEAGUE_SETTLE_SECONDS / (self.time_step * self.substeps)))):
+            q, _ = self.joint_states()
+            self.command(settle_command(q0, q))
+            self.advance()
+        state = np.empty(mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_INTEGRATION))
+        mujoco.mj_getState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+        return state
+
+
+def settle_command(q0: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """The start's servo to the stance: ``clip(20 (q0 - q), -6, 6)`` rad/s (also the server's)."""
+    return np.clip(20.0 * (np.asarray(q0) - np.asarray(q)), -6.0, 6.0)

@@ -1,0 +1,88 @@
+"""``T1Walk-v0``: the Booster T1 of rcssservermj in-process, through the public API."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import nao_walk_env  # noqa: F401 (registers the envs)
+from nao_walk_env.robots import T1
+
+pytest.importorskip("rcsssmj", reason="the league extra: pip install 'nao-walk[league]'")
+
+
+def _ours(caught) -> list[str]:
+    return [
+        str(w.message)
+        for w in caught
+        if any(s in w.filename for s in ("gymnasium", "stable_baselines3", "nao_walk"))
+    ]
+
+
+@pytest.mark.slow
+def test_gymnasium_and_sb3_check_env_at_default_kwargs():
+    from gymnasium.utils.env_checker import check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    e = gym.make("T1Walk-v0")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(e.unwrapped, skip_render_check=True)
+        sb3_check_env(e.unwrapped, warn=True)
+    e.close()
+    assert not _ours(caught)
+
+
+def test_the_t1_env_has_the_t1s_spaces_and_defaults():
+    e = gym.make("T1Walk-v0", trial_seconds=0.2)
+    u = e.unwrapped
+    assert e.observation_space.shape == (T1.n_joints + 10,) and e.action_space.shape == (17,)
+    assert u.engine == "mujoco" and u.torque_limit is None and u.fall_height == T1.fall_height
+    assert "foot" not in u.keywords
+    assert np.array_equal(u.param_bounds[1], T1.param_bounds[1])
+    assert u.sim.torque.max() == 60.0 and u.sim.torque.min() == 7.0  # the joints' own ranges
+    e.close()
+    with pytest.raises(ValueError, match="engine must be"):
+        gym.make("T1Walk-v0", engine="pybullet")
+    with pytest.raises(TypeError, match="foot"):
+        gym.make("T1Walk-v0", foot="2008")
+
+
+def test_a_t1_trial_is_deterministic_and_its_terms_sum_to_the_reward():
+    e = gym.make("T1Walk-v0", trial_seconds=2.0, push_count=1, push_impulse=5.0)
+    a = np.full(17, 0.1, dtype=np.float32)
+    out = []
+    for _ in range(2):
+        obs, _ = e.reset(seed=7)
+        obs2, r, term, _, info = e.step(a)
+        out.append((obs.tobytes(), obs2.tobytes(), r))
+        terms = [v for k, v in info.items() if k.startswith("reward_")]
+        assert term and r == pytest.approx(sum(terms))
+    assert out[0] == out[1]
+    e.close()
+
+
+def test_the_t1_stands_at_the_start_on_both_feet():
+    e = gym.make("T1Walk-v0", trial_seconds=0.2, reset_noise=0.0)
+    e.reset(seed=0)
+    sim = e.unwrapped.sim
+    pos, _, lin, _ = sim.base()
+    left, right, other = sim.contacts()
+    weight = 9.81 * sum(sim.nominal_mass)
+    assert not other and left + right == pytest.approx(weight, rel=0.05)
+    assert pos[2] > T1.fall_height + 0.1 and max(abs(v) for v in lin) < 0.05
+    e.close()
+
+
+def test_rough_floors_and_frames():
+    e = gym.make(
+        "T1Walk-v0", trial_seconds=0.1, terrain="rough", render_mode="rgb_array",
+        render_width=32, render_height=24,
+    )
+    _, info = e.reset(seed=3)
+    assert info["physics"]["terrain_floor"] is not None
+    assert e.render().shape == (24, 32, 3)
+    e.close()
