@@ -229,7 +229,7 @@ T1 = Robot(
     fall_height=round(0.2 / NAO_LEG.length * T1_LEG.length, 3),
     # the Nao's 500 N at the same weight ratio (31.6 kg against 4.6 kg), rounded up
     foot_force_high=3500.0,
-    engines=("mujoco",),
+    engines=("mujoco", "rcssservermj"),
     model="rcsssmj:T1",
 )
 

@@ -33,7 +33,7 @@ Through the server itself: :mod:`nao_walk_env.sim.league_server`.
 | argument | default | unit | meaning |
 |---|---|---|---|
 | ``preset`` | None | | a preset name (:mod:`nao_walk_env.presets`), overridden by given keywords |
-| ``engine`` | "mujoco" | | ``"mujoco"`` only (the T1's model is MJCF) |
+| ``engine`` | "mujoco" | | ``"mujoco"`` (in-process) or ``"rcssservermj"`` (the server itself) |
 | ``trial_seconds`` | 10.0 | s | simulated length of a trial (of an episode) |
 | ``control_dt`` | 0.02 | s | control cycle (the residual env's step; SimSpark: 20 ms) |
 | ``physics_substeps`` | None | 1 | physics steps per cycle; None: the engine's (4; ``ode``: 1) |
@@ -120,8 +120,8 @@ class T1WalkEnv(NaoWalkEnv):
         {
             "engine": {
                 "default": "mujoco",
-                "meaning": '``"mujoco"`` only (the T1\'s model is MJCF)',
-                "check": one_of("mujoco"),
+                "meaning": '``"mujoco"`` (in-process) or ``"rcssservermj"`` (the server itself)',
+                "check": one_of("mujoco", "rcssservermj"),
             },
             "solver_iterations": {
                 "default": 100,

@@ -5,7 +5,9 @@
 ``"mujoco"`` (:class:`~nao_walk_env.sim.mujoco_sim.MuJoCoSim`, the extra
 ``pip install 'nao-walk[mujoco]'``) or ``"ode"``
 (:class:`~nao_walk_env.sim.ode_sim.OdeSim`: ODE as SimSpark configures it, the
-paper's physics; Debian's ``libode-dev`` at install). Each binding imports its engine only
+paper's physics; Debian's ``libode-dev`` at install); ``"rcssservermj"`` (the
+RoboCup 3D league's MuJoCo server itself, for its robots:
+:class:`~nao_walk_env.sim.league_server.ServerSim`). Each binding imports its engine only
 when it is built, so the envs import neither until ``gym.make``.
 """
 
@@ -24,6 +26,7 @@ ENGINES: dict[str, tuple[str, str]] = {
     "pybullet": ("nao_walk_env.sim.pybullet_sim", "PyBulletSim"),
     "mujoco": ("nao_walk_env.sim.mujoco_sim", "MuJoCoSim"),
     "ode": ("nao_walk_env.sim.ode_sim", "OdeSim"),
+    "rcssservermj": ("nao_walk_env.sim.league_server", "ServerSim"),
 }
 DEFAULT_ENGINE = "pybullet"
 #: What the env keywords left at None mean on each engine: SimSpark's one 20 ms step
@@ -33,12 +36,14 @@ ENGINE_DEFAULTS: dict[str, dict[str, Any]] = {
     "pybullet": {"physics_substeps": 4, "friction": 1.0},
     "mujoco": {"physics_substeps": 4, "friction": 1.0},
     "ode": {"physics_substeps": 1, "friction": None},
+    "rcssservermj": {"physics_substeps": 4, "friction": 1.0},
 }
 #: The pip line that installs each engine.
 INSTALL_HINT = {
     "pybullet": "pip install pybullet",
     "mujoco": "pip install 'nao-walk[mujoco]'",
     "ode": "apt-get install libode-dev, then reinstall nao-walk",
+    "rcssservermj": "pip install 'nao-walk[league]'",
 }
 
 
@@ -64,9 +69,11 @@ def binding(engine: str) -> type[Simulation]:
     return getattr(mod, name)
 
 
-#: Bindings of robots whose model comes from a package (``Robot.model`` "<package>:<name>").
-MODEL_BINDINGS: dict[str, tuple[str, str]] = {
-    "rcsssmj": ("nao_walk_env.sim.league_sim", "LeagueSim"),
+#: Bindings of robots whose model comes from a package (``Robot.model`` "<package>:<name>"),
+#: by (package, engine): the league's robots in-process and through the server itself.
+MODEL_BINDINGS: dict[tuple[str, str], tuple[str, str]] = {
+    ("rcsssmj", "mujoco"): ("nao_walk_env.sim.league_sim", "LeagueSim"),
+    ("rcsssmj", "rcssservermj"): ("nao_walk_env.sim.league_server", "ServerSim"),
 }
 
 
@@ -87,5 +94,5 @@ def make_sim(
     source = robot.model.split(":", 1)[0] if ":" in robot.model else None
     if source is None:
         return binding(engine)(**settings)
-    module, name = MODEL_BINDINGS[source]
+    module, name = MODEL_BINDINGS[(source, engine)]
     return getattr(import_module(module), name)(robot=robot, **settings)

@@ -1,0 +1,109 @@
+"""A T1 trial through rcssservermj itself (``engine="rcssservermj"``), against the in-process one.
+
+Tolerance, and why not bit for bit: the server's percepts are truncated (joint
+angles to 0.01 deg, the torso's position to 1 mm), the T1 has no touch sensors
+(contact is the soles' height by forward kinematics there, the contact force
+in-process), and the start is placed by the server with zeroed joints. Measured
+(``T1Walk-v0``, action 0.1 everywhere, reset seed 0): the settled start agrees
+to 0.002 rad per joint and 1 mm of torso height; the torso's path to 3.4 mm
+after 0.1 s, 17 mm after 0.2 s; then the trials part (a 2 s trial's contact
+flags agree on 57 % of the cycles): a chaotic gait amplifies the differences.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import nao_walk_env  # noqa: F401 (registers the envs)
+from nao_walk_env.params import decode
+
+pytest.importorskip("rcsssmj", reason="the league extra: pip install 'nao-walk[league]'")
+
+ACTION = np.full(17, 0.1, dtype=np.float32)
+
+
+def _path(engine: str, seconds: float = 0.2) -> tuple[np.ndarray, np.ndarray, object]:
+    """The start's joint angles and the torso's path each cycle; the env (open)."""
+    env = gym.make("T1Walk-v0", engine=engine, reset_noise=0.0, trial_seconds=seconds)
+    env.reset(seed=0)
+    u = env.unwrapped
+    q0, _ = u.sim.joint_states()
+    u._start_trial(decode(ACTION, *u.param_bounds))
+    path = []
+    while not u.trial.done:
+        u.trial.cycle()
+        path.append(u.trial.pos)
+    return q0, np.array(path), env
+
+
+@pytest.mark.slow
+def test_a_trial_through_the_server_follows_the_in_process_trial():
+    q_in, path_in, env_in = _path("mujoco")
+    env_in.close()
+    q_srv, path_srv, env = _path("rcssservermj")
+    proc = env.unwrapped.sim._proc
+    assert proc.poll() is None
+    # a whole trial through the public API too: the reward's terms sum to it
+    env.reset(seed=1)
+    _, r, term, _, info = env.step(ACTION)
+    assert term and r == pytest.approx(sum(v for k, v in info.items() if k.startswith("reward_")))
+    env.close()
+    assert proc.wait(timeout=30) is not None  # stopped on close
+    assert np.abs(q_srv - q_in).max() < 0.005
+    assert np.abs(path_srv[4] - path_in[4]).max() < 0.01  # 0.1 s
+    assert np.abs(path_srv[9] - path_in[9]).max() < 0.04  # 0.2 s
+
+
+CHILD = """
+import os, signal, sys
+import gymnasium as gym
+import nao_walk_env
+env = gym.make("T1Walk-v0", engine="rcssservermj", reset_noise=0.0, trial_seconds=0.1)
+print(env.unwrapped.sim._proc.pid, flush=True)
+if sys.argv[1] == "kill":
+    os.kill(os.getpid(), signal.SIGKILL)
+raise RuntimeError("a crash")
+"""
+
+
+def _gone(pid: int, seconds: float = 30.0) -> bool:
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return True
+        time.sleep(0.2)
+    return False
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("how", ["exception", "kill"])
+def test_the_server_stops_when_its_process_crashes_or_is_killed(how):
+    out = subprocess.run(
+        [sys.executable, "-c", CHILD, how], capture_output=True, text=True, timeout=120
+    )
+    assert out.returncode != 0
+    pid = int(out.stdout.split()[0])
+    assert _gone(pid), f"rcssservermj {pid} still runs after its agent's process {how}"
+
+
+def test_joint_angles_cannot_be_set_through_the_protocol():
+    from nao_walk_env.sim.league_server import ServerSim
+
+    sim = ServerSim.__new__(ServerSim)
+    sim._percept = {"q": [0.0] * 23}
+    with pytest.raises(ValueError, match="cannot set joint angles"):
+        sim.set_joint_angles(np.full(23, 0.1))
+
+
+def test_what_the_protocol_cannot_do_is_refused_at_make():
+    with pytest.raises(ValueError, match="terrain='flat'"):
+        gym.make("T1Walk-v0", engine="rcssservermj", terrain="rough")
