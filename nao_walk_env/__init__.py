@@ -73,3 +73,14 @@ for _id, _entry in _ENVS.items():
     if _id not in registry:
         steps = RESIDUAL_EPISODE_STEPS if _id.startswith("NaoWalkResidual") else None
         register(id=_id, entry_point=_entry, max_episode_steps=steps)
+
+
+def env_robot(env_id: str):
+    """The robot (:class:`nao_walk_env.robots.Robot`) a registered env id walks."""
+    from importlib import import_module
+
+    from gymnasium.envs.registration import spec
+
+    short = env_id.split(":", 1)[-1]
+    module, name = str(spec(short).entry_point).split(":")
+    return getattr(import_module(module), name).robot

@@ -289,9 +289,10 @@ class WalkTask:
 
     def physical(self, x: Sequence[float]) -> dict[str, float]:
         """Physical parameter values (name -> value) of a candidate."""
+        from nao_walk_env import env_robot
         from nao_walk_env.params import as_dict, decode
 
-        return as_dict(decode(self.action(x)))
+        return as_dict(decode(self.action(x), *env_robot(self.env_id).param_bounds))
 
     def param_names(self) -> list[str]:
         """Names of the 17 parameters in order."""

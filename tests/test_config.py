@@ -44,9 +44,12 @@ ENV_IDS = tuple(nao_walk_env._ENVS)
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_env_signature_equals_the_specs(env_id):
+    from nao_walk_env.base_env import _overridden
+
     cls = _env_class(env_id)
     own = RESIDUAL_SPECS if env_id.startswith("NaoWalkResidual") else ()
-    assert cls.keyword_specs == own + ENV_SPECS
+    # an env of another robot declares the same keywords with its own defaults
+    assert cls.keyword_specs == _overridden(own + ENV_SPECS, cls.spec_overrides)
     params = inspect.signature(cls).parameters
     expected = [(s.name, s.default) for s in (PRESET_SPEC, *cls.keyword_specs)]
     assert [(p.name, p.default) for p in params.values()] == expected

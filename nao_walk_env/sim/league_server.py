@@ -87,6 +87,7 @@ _VEC = {
         ("GYR", "rt", ""),
     )
 }
+_BOX = mujoco.mjtGeom.mjGEOM_BOX
 _TIME = re.compile(r"\(time \(now ([-\d.e]+)\)\)")
 
 
@@ -402,7 +403,7 @@ class _Kinematics:
         self.masses = m.body_mass[np.flatnonzero(m.body_rootid == torso)].tolist()
         feet = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f) for f in robot.feet]
         self.soles = [
-            int(np.flatnonzero((m.geom_bodyid == b) & (m.geom_type == mujoco.mjtGeom.mjGEOM_BOX))[0])
+            int(np.flatnonzero((m.geom_bodyid == b) & (m.geom_type == _BOX))[0])
             for b in feet
         ]
         signs = np.array([[sx, sy, -1.0] for sx in (-1, 1) for sy in (-1, 1)])

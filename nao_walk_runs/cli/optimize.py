@@ -139,9 +139,9 @@ def add_parsers(sub: Any) -> None:
     o.add_argument(
         "--env-id",
         default="NaoWalk-v0",
-        choices=("NaoWalk-v0", "NaoWalk-v1"),
-        help="the env: NaoWalk-v0 (default; the shipped gaits were found on it) or NaoWalk-v1 "
-        "(no self-collision, as SimSpark)",
+        choices=("NaoWalk-v0", "NaoWalk-v1", "T1Walk-v0"),
+        help="the env: NaoWalk-v0 (default; the shipped gaits were found on it), NaoWalk-v1 "
+        "(no self-collision, as SimSpark) or T1Walk-v0 (the league's Booster T1)",
     )
     holdout_args(o)
     o.add_argument("--out", help="new run folder (default runs/NAME-seedS-TIME)")
