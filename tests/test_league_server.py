@@ -16,6 +16,7 @@ import os
 import subprocess
 import sys
 import time
+import types
 
 import gymnasium as gym
 import numpy as np
@@ -99,7 +100,7 @@ def test_joint_angles_cannot_be_set_through_the_protocol():
     from nao_walk_env.sim.league_server import ServerSim
 
     sim = ServerSim.__new__(ServerSim)
-    sim._percept = {"q": [0.0] * 23}
+    sim.agent = types.SimpleNamespace(percept={"q": [0.0] * 23})
     with pytest.raises(ValueError, match="cannot set joint angles"):
         sim.set_joint_angles(np.full(23, 0.1))
 
@@ -107,3 +108,50 @@ def test_joint_angles_cannot_be_set_through_the_protocol():
 def test_what_the_protocol_cannot_do_is_refused_at_make():
     with pytest.raises(ValueError, match="terrain='flat'"):
         gym.make("T1Walk-v0", engine="rcssservermj", terrain="rough")
+
+
+@pytest.mark.slow
+def test_nao_walk_play_walks_a_gait_on_a_running_server(tmp_path):
+    import json
+
+    from nao_walk_env.sim.league_server import _free_port, server_command
+
+    gait = tmp_path / "best.json"
+    gait.write_text(
+        json.dumps({"normalized": [0.1] * 17, "env_id": "nao_walk_env:T1Walk-v0"}),
+        encoding="utf-8",
+    )
+    port = _free_port()
+    server = subprocess.Popen(
+        [server_command(), "--host", "127.0.0.1", "--aport", str(port), "--mport",
+         str(_free_port()), "--sync", "--no-realtime", "--no-render"],
+        cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    try:
+        out = subprocess.run(
+            [sys.executable, "-m", "nao_walk_runs.cli", "play", str(gait), "--port", str(port),
+             "--seconds", "1", "--unum", "3", "--team", "Testers"],
+            capture_output=True, text=True, timeout=180,
+        )  # fmt: skip
+    finally:
+        server.send_signal(2)
+        server.wait(timeout=30)
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    assert result["seconds"] == 1.0 and result["start_m"][0] < 0  # beamed into its own half
+    assert sum(result["touchdowns"]) >= 1
+
+
+def test_nao_walk_play_without_a_server_says_so(tmp_path):
+    import json
+
+    from nao_walk_env.sim.league_server import _free_port
+
+    gait = tmp_path / "best.json"
+    gait.write_text(json.dumps({"normalized": [0.0] * 17, "env_id": "T1Walk-v0"}), "utf-8")
+    out = subprocess.run(
+        [sys.executable, "-m", "nao_walk_runs.cli", "play", str(gait), "--port",
+         str(_free_port())],
+        capture_output=True, text=True, timeout=180,
+    )  # fmt: skip
+    assert out.returncode == 2 and "no rcssservermj at" in out.stderr

@@ -131,13 +131,15 @@ def _exactly(sock: socket.socket, n: int) -> bytes:
     return bytes(buf)
 
 
-def _connect(port: int, proc: subprocess.Popen) -> socket.socket:
-    end = time.monotonic() + START_TIMEOUT
+def _connect(
+    host: str, port: int, proc: subprocess.Popen | None, timeout: float = START_TIMEOUT
+) -> socket.socket:
+    end = time.monotonic() + timeout
     while True:
-        if proc.poll() is not None:
+        if proc is not None and proc.poll() is not None:
             raise RuntimeError(f"rcssservermj exited at start (code {proc.returncode})")
         try:
-            sock = socket.create_connection(("127.0.0.1", port), timeout=CYCLE_TIMEOUT)
+            sock = socket.create_connection((host, port), timeout=CYCLE_TIMEOUT)
             sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             return sock
         except OSError:
@@ -184,6 +186,61 @@ def parse_percept(text: str, robot: Robot) -> dict:
     return {"time": now, "q": q, "qd": qd, **vec}
 
 
+class LeagueAgent:
+    """One player on a running server: the TCP connection, its percepts and commands.
+
+    :param robot: the league robot it plays.
+    :param host, port: the server's agent port.
+    :param team: the team name; :param unum: the player's number.
+    :param proc: the server's process, if this program started it.
+    :param connect_timeout: how long to retry connecting (s).
+    """
+
+    def __init__(
+        self, robot: Robot, host: str, port: int, team: str, unum: int = 1,
+        proc: subprocess.Popen | None = None, connect_timeout: float = START_TIMEOUT,
+    ) -> None:  # fmt: skip
+        self.robot = robot
+        self._proc = proc
+        self._kv = np.asarray(MOTOR_KV[robot.name], dtype=float)
+        self._effectors = EFFECTORS[robot.name]
+        self.sock = _connect(host, port, proc, connect_timeout)
+        send(self.sock, f"(init {robot.name.upper()} {team} {int(unum)})")
+        self.percept = parse_percept(receive(self.sock), robot)
+        self.message = "(syn)"
+
+    def exchange(self, message: str | None = None) -> dict:
+        """Send this cycle's message (the last :meth:`command`'s by default); the next percept."""
+        try:
+            send(self.sock, self.message if message is None else message)
+            self.percept = parse_percept(receive(self.sock), self.robot)
+        except (OSError, ConnectionError) as e:
+            code = None if self._proc is None else self._proc.poll()
+            raise RuntimeError(f"rcssservermj stopped (exit code {code}): {e}") from e
+        return self.percept
+
+    def command(self, velocity: np.ndarray | list[float]) -> None:
+        """This cycle's velocity commands as the server's PD: ``(name 0 u 0 kv 0)`` per joint."""
+        u = np.degrees(np.asarray(velocity, dtype=float))
+        self.message = "".join(
+            f"({e} 0 {v!r} 0 {k!r} 0)"
+            for e, v, k in zip(self._effectors, u.tolist(), self._kv.tolist(), strict=True)
+        )
+
+    def settle(self, seconds: float = LEAGUE_SETTLE_SECONDS, dt: float = 0.02) -> None:
+        """Servo from wherever the joints are to the stance (the in-process start's servo)."""
+        q0 = self.robot.stance_pose(self.robot.start_hip_height)
+        for _ in range(int(round(seconds / dt))):
+            self.command(settle_command(q0, np.array(self.percept["q"])))
+            self.exchange()
+
+    def close(self) -> None:
+        try:
+            self.sock.close()
+        except OSError:
+            pass
+
+
 class ServerSim(Simulation):
     """A league robot walked through a running ``rcssservermj`` (see the module docstring).
 
@@ -219,8 +276,6 @@ class ServerSim(Simulation):
         self.robot, self.team = robot, team
         self.time_step, self.substeps = time_step, substeps
         self.ground_z, self.n_floors, self.floor = 0.0, 0, None
-        self._kv = np.asarray(MOTOR_KV[robot.name], dtype=float)
-        self._effectors = EFFECTORS[robot.name]
         self._kinematics = _Kinematics(robot)
         self.joint_low, self.joint_high = self._kinematics.ranges
         self.torque = self._kinematics.torque.copy()
@@ -244,14 +299,14 @@ class ServerSim(Simulation):
         self._socks: list[socket.socket] = []
         self._finalizer = weakref.finalize(self, _stop, self._proc, self._socks, self._folder)
         try:
-            self._monitor = _connect(self.monitor_port, self._proc)
+            self._monitor = _connect("127.0.0.1", self.monitor_port, self._proc)
             self._socks.append(self._monitor)
             receive(self._monitor)  # the server steps: an agent may join now
             threading.Thread(target=self._drain, daemon=True).start()
-            self._agent = _connect(self.agent_port, self._proc)
-            self._socks.append(self._agent)
-            send(self._agent, f"(init {self.robot.name.upper()} {self.team} 1)")
-            self._percept = parse_percept(receive(self._agent), self.robot)
+            self.agent = LeagueAgent(
+                self.robot, "127.0.0.1", self.agent_port, self.team, 1, self._proc
+            )
+            self._socks.append(self.agent.sock)
         except Exception:
             self.close()
             raise
@@ -264,14 +319,9 @@ class ServerSim(Simulation):
         except (OSError, ConnectionError):
             return
 
-    def _exchange(self, message: str) -> None:
-        """Send this cycle's message, read the percept of the next cycle."""
-        try:
-            send(self._agent, message)
-            self._percept = parse_percept(receive(self._agent), self.robot)
-        except (OSError, ConnectionError) as e:
-            code = self._proc.poll()
-            raise RuntimeError(f"rcssservermj stopped (exit code {code}): {e}") from e
+    @property
+    def _percept(self) -> dict:
+        return self.agent.percept
 
     # -- per reset ---------------------------------------------------------------------
 
@@ -297,12 +347,9 @@ class ServerSim(Simulation):
         x, y = PLACE_XY
         z = PLACE_HEIGHT[self.robot.name]
         send(self._monitor, f"(agent (unum 1)(team {self.team}) (move3d {x} {y} {z} 1 0 0 0))")
-        self._exchange("(syn)")
-        self._exchange("(syn)")  # the placement acts after a step: one more cycle to see it
-        q0 = self.robot.stance_pose(self.robot.start_hip_height)
-        for _ in range(int(round(LEAGUE_SETTLE_SECONDS / (self.time_step * self.substeps)))):
-            self.command(settle_command(q0, np.array(self._percept["q"])))
-            self.advance()
+        self.agent.exchange("(syn)")
+        self.agent.exchange("(syn)")  # the placement acts after a step: one more cycle to see it
+        self.agent.settle(LEAGUE_SETTLE_SECONDS, self.time_step * self.substeps)
         self._pos_prev = self._position()
 
     def set_floor(self, index: int) -> tuple[float, float]:
@@ -344,12 +391,8 @@ class ServerSim(Simulation):
         return pos, (x, y, z, w), lin, ang
 
     def command(self, velocity: np.ndarray | list[float]) -> None:
-        """This cycle's velocity commands as the server's PD: ``(name 0 u 0 kv 0)`` per joint."""
-        u = np.degrees(np.asarray(velocity, dtype=float))
-        self._message = "".join(
-            f"({e} 0 {v!r} 0 {k!r} 0)"
-            for e, v, k in zip(self._effectors, u.tolist(), self._kv.tolist(), strict=True)
-        )
+        """This cycle's velocity commands (:meth:`LeagueAgent.command`)."""
+        self.agent.command(velocity)
 
     def push(self, force: tuple[float, float, float]) -> None:
         raise RuntimeError("engine='rcssservermj' cannot push the robot (no such command)")
@@ -359,7 +402,7 @@ class ServerSim(Simulation):
         if substeps not in (None, self.substeps):
             raise ValueError("engine='rcssservermj' advances whole agent cycles only")
         self._pos_prev = self._position()
-        self._exchange(getattr(self, "_message", "(syn)"))
+        self.agent.exchange()
 
     # -- views and the end --------------------------------------------------------------
 

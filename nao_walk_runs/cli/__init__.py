@@ -5,6 +5,7 @@
 - :mod:`~nao_walk_runs.cli.optimizers`: ``optimizers`` (the plugins and their options);
 - :mod:`~nao_walk_runs.cli.replay`: ``replay`` (a video or the viewer);
 - :mod:`~nao_walk_runs.cli.evaluate`: ``evaluate`` and ``card``;
+- :mod:`~nao_walk_runs.cli.play`: ``play`` (a gait on a running league server);
 - :mod:`~nao_walk_runs.cli.common`: what they share (input parsing, gait loading, errors);
 - ``tally``: :mod:`nao_walk_runs.tally` adds its own parser.
 
@@ -23,7 +24,7 @@ from importlib import metadata
 from typing import Any
 
 from .. import tally
-from . import compare, evaluate, optimize, optimizers, replay
+from . import compare, evaluate, optimize, optimizers, play, replay
 from .common import CliError, Parser
 
 #: What adds each group of subcommands to ``nao-walk``'s subparsers, in the order
@@ -35,6 +36,7 @@ SUBCOMMANDS: tuple[Callable[[Any], Any], ...] = (
     replay.add_parsers,
     evaluate.add_parsers,
     tally.add_parser,
+    play.add_parsers,
 )
 
 #: What ``nao-walk --help`` says first (plain text: argparse prints it as it is).
