@@ -4,7 +4,8 @@
 trial of a 17-parameter gait), ``NaoWalkResidual-v0``/``-v1`` (one step = one
 20 ms control cycle, the action residuals on the CPG; v1: no self-collision,
 as in SimSpark) and ``T1Walk-v0`` (the league's 2026 robot, the Booster T1 of
-rcssservermj, :mod:`nao_walk_env.t1_walk_v0`), by string entry point so the
+rcssservermj, :mod:`nao_walk_env.t1_walk_v0`; ``K1Walk-v0``, its K1), by
+string entry point so the
 physics engine loads on ``gym.make``, and exports the 17-parameter vector's
 names, bounds and encoding, the shipped gaits (:data:`GAITS`,
 :data:`DEFAULT_ACTION`), the residual channels' names and scales, the
@@ -68,6 +69,7 @@ _ENVS = {
     "NaoWalkResidual-v0": "nao_walk_env.nao_walk_residual_v0:NaoWalkResidualEnv",
     "NaoWalkResidual-v1": "nao_walk_env.nao_walk_residual_v1:NaoWalkResidualV1Env",
     "T1Walk-v0": "nao_walk_env.t1_walk_v0:T1WalkEnv",
+    "K1Walk-v0": "nao_walk_env.k1_walk_v0:K1WalkEnv",
 }
 for _id, _entry in _ENVS.items():
     if _id not in registry:

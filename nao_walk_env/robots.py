@@ -75,6 +75,11 @@ class Robot:
     :param foot_force_high: the observations' bound on a foot's normal force (N).
     :param engines: the engines that have this robot's model.
     :param model: the model's source: a shipped stem, or ``"rcsssmj:<robot>"``.
+    :param effectors: the league server's effector names of the joints (its commands).
+    :param place_height: the torso's height when the league server places the robot
+        upright with its joints at zero (m).
+    :param motor_kv: the velocity servo's gain per joint through the league server's
+        PD (N m s/rad, :mod:`nao_walk_env.sim.league_sim`).
     """
 
     name: str
@@ -95,6 +100,9 @@ class Robot:
     foot_force_high: float
     engines: tuple[str, ...]
     model: str
+    effectors: tuple[str, ...] = ()
+    place_height: float | None = None
+    motor_kv: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         n = len(self.joint_names)
@@ -231,10 +239,65 @@ T1 = Robot(
     foot_force_high=3500.0,
     engines=("mujoco", "rcssservermj"),
     model="rcsssmj:T1",
+    effectors=(
+        "he1", "he2", "lae1", "lae2", "lae3", "lae4", "rae1", "rae2", "rae3", "rae4", "te1",
+        "lle1", "lle2", "lle3", "lle4", "lle5", "lle6",
+        "rle1", "rle2", "rle3", "rle4", "rle5", "rle6",
+    ),  # fmt: skip
+    # robot.xml's torso height, where the server places a player
+    place_height=0.6735,
+    # 2 for head, arms and waist, 10 for the legs: the server steps the actuators
+    # explicitly (Euler), so a stiff servo on a light joint oscillates; legs at 15
+    # chatter (joint rates of 3 rad/s at rest), at 6 the stance sags and falls, 10 holds
+    # it (python benchmarks/league_motor_gain.py)
+    motor_kv=(2.0,) * 11 + (10.0,) * 12,
+)
+
+#: K1 leg, read off rcsssmj 0.2.1's robot.xml: hip pitch -> roll 0.026 m down, roll ->
+#: yaw (0.012, -0.0485), yaw -> knee (-0.014, -0.117); knee -> ankle 0.24519; ankle ->
+#: sole 0.038 (the foot box's half height 0.018 under its centre 0.020).
+K1_LEG = LegGeometry((0.012 - 0.014, -(0.026 + 0.0485 + 0.117)), 0.24519, 0.020 + 0.018)
+
+#: The Booster K1 of rcssservermj (22 hinges, 19.7 kg): the seam's second league robot.
+K1 = Robot(
+    name="k1",
+    joint_names=JOINT_NAMES,  # the Nao's perceptor names: head, arms, legs, no waist
+    model_joints=(
+        "AAHead_yaw", "Head_pitch",
+        "ALeft_Shoulder_Pitch", "Left_Shoulder_Roll", "Left_Elbow_Pitch", "Left_Elbow_Yaw",
+        "ARight_Shoulder_Pitch", "Right_Shoulder_Roll", "Right_Elbow_Pitch", "Right_Elbow_Yaw",
+        "Left_Hip_Pitch", "Left_Hip_Roll", "Left_Hip_Yaw",
+        "Left_Knee_Pitch", "Left_Ankle_Pitch", "Left_Ankle_Roll",
+        "Right_Hip_Pitch", "Right_Hip_Roll", "Right_Hip_Yaw",
+        "Right_Knee_Pitch", "Right_Ankle_Pitch", "Right_Ankle_Roll",
+    ),  # fmt: skip
+    n_held=10,
+    held_pose=(0.0, 0.0, 0.0, -1.25, 0.0, 0.0, 0.0, 1.25, 0.0, 0.0),
+    leg_order=(2, 1, 0, 3, 4, 5),  # pitch, roll, yaw, knee, ankle pitch, ankle roll: the T1's
+    leg_sign=(1.0, 1.0, -1.0, -1.0, -1.0, 1.0),
+    leg=K1_LEG,
+    start_hip_height=round(0.25 / NAO_LEG.length * K1_LEG.length, 4),
+    torso_above_hip=0.077,
+    feet=("left_foot_link", "right_foot_link"),
+    yaw_pitch_coupling=0.0,
+    max_joint_speed=12.0,
+    torque_limit=None,
+    fall_height=round(0.2 / NAO_LEG.length * K1_LEG.length, 3),
+    foot_force_high=2500.0,  # the Nao's 500 N at the weight ratio 19.7 / 4.6, rounded up
+    engines=("mujoco", "rcssservermj"),
+    model="rcsssmj:K1",
+    effectors=(
+        "he1", "he2", "lae1", "lae2", "lae3", "lae4", "rae1", "rae2", "rae3", "rae4",
+        "lle1", "lle2", "lle3", "lle4", "lle5", "lle6",
+        "rle1", "rle2", "rle3", "rle4", "rle5", "rle6",
+    ),  # fmt: skip
+    # robot.xml puts the torso 1.0 m up (a drop); placed here on its soles, zero pose
+    place_height=round(0.077 + K1_LEG.length, 4),
+    motor_kv=(2.0,) * 10 + (10.0,) * 12,
 )
 
 #: The robots by their ``robot=`` name.
-ROBOTS: dict[str, Robot] = {r.name: r for r in (NAO, T1)}
+ROBOTS: dict[str, Robot] = {r.name: r for r in (NAO, T1, K1)}
 
 
 def get_robot(name: str | Robot) -> Robot:

@@ -21,7 +21,7 @@ T1's description (:data:`nao_walk_env.robots.T1`): no branch on the robot.
   places a player, servoed to the stance (hip 0.5167 m up) and settled for 4 s (a slow
   pitch sway of the velocity servos dies out: torso speed 0.06 m/s at 2 s, 0.01 at 4 s);
 - ``engine`` is ``"mujoco"`` only; ``torque_limit`` None keeps each joint's
-  range (7-60 N m), a number caps every joint at it; ``fall_height`` 0.413 m
+  range (7-60 N m on the T1), a number caps every joint at it; ``fall_height`` 0.413 m
   (the Nao's 0.2 m at the same share of the leg); no ``foot`` keyword; the
   robot's own bodies collide as in the server (but the pairs its model excludes).
 
@@ -38,7 +38,7 @@ Through the server itself: :mod:`nao_walk_env.sim.league_server`.
 | ``control_dt`` | 0.02 | s | control cycle (the residual env's step; SimSpark: 20 ms) |
 | ``physics_substeps`` | None | 1 | physics steps per cycle; None: the engine's (4; ``ode``: 1) |
 | ``solver_iterations`` | 100 | 1 | the Newton solver's iteration cap (the server's: 100) |
-| ``torque_limit`` | None | N m | None: each joint's range (7-60 N m); a number caps every joint |
+| ``torque_limit`` | None | N m | None: each joint's own range; a number caps every joint |
 | ``friction`` | None | 1 | foot-ground friction; None: the engine's (1.0; ``ode``: infinite) |
 | ``engine_settings`` | None | | the engine's calibration settings (its binding's ``SETTINGS``) |
 | ``stride_update`` | True | | eq. (7) on (the paper's first ablation) |
@@ -107,16 +107,12 @@ from types import MappingProxyType
 
 from nao_walk_env.config import one_of, positive_or_none
 from nao_walk_env.nao_walk_v0 import NaoWalkEnv
-from nao_walk_env.robots import T1
+from nao_walk_env.robots import T1, Robot
 
 
-class T1WalkEnv(NaoWalkEnv):
-    """``NaoWalk-v0`` with the Booster T1 of rcssservermj; see the module docstring."""
-
-    robot = T1
-    self_collision = True
-    version = 0
-    spec_overrides = MappingProxyType(
+def league_overrides(robot: Robot) -> MappingProxyType:
+    """The keyword declarations an env of a league robot changes (its ``spec_overrides``)."""
+    return MappingProxyType(
         {
             "engine": {
                 "default": "mujoco",
@@ -130,15 +126,24 @@ class T1WalkEnv(NaoWalkEnv):
             "torque_limit": {
                 "type": "float or None",
                 "default": None,
-                "meaning": "None: each joint's range (7-60 N m); a number caps every joint",
+                "meaning": "None: each joint's own range; a number caps every joint",
                 "check": positive_or_none,
             },
-            "fall_height": {"default": T1.fall_height},
+            "fall_height": {"default": robot.fall_height},
             "foot": None,
         }
     )
 
+
+class T1WalkEnv(NaoWalkEnv):
+    """``NaoWalk-v0`` with the Booster T1 of rcssservermj; see the module docstring."""
+
+    robot = T1
+    self_collision = True
+    version = 0
+    spec_overrides = league_overrides(T1)
+
     @property
     def param_bounds(self):
-        """The 17 parameters' physical bounds for the T1 (low, high)."""
+        """The 17 parameters' physical bounds for the robot (low, high)."""
         return self._bounds

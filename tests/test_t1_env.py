@@ -86,3 +86,22 @@ def test_rough_floors_and_frames():
     assert info["physics"]["terrain_floor"] is not None
     assert e.render().shape == (24, 32, 3)
     e.close()
+
+
+@pytest.mark.slow
+def test_the_k1_through_the_same_seam_passes_the_checkers_and_stands():
+    from gymnasium.utils.env_checker import check_env
+
+    from nao_walk_env.robots import K1
+
+    e = gym.make("K1Walk-v0")  # default kwargs
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(e.unwrapped, skip_render_check=True)
+    assert not _ours(caught)
+    e.reset(seed=0)
+    sim = e.unwrapped.sim
+    left, right, other = sim.contacts()
+    assert e.observation_space.shape == (K1.n_joints + 10,) and K1.n_joints == 22
+    assert left > 0 and right > 0 and not other and sim.base()[0][2] > K1.fall_height + 0.1
+    e.close()

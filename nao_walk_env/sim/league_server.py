@@ -54,13 +54,7 @@ import numpy as np
 
 from nao_walk_env.robots import T1, Robot
 from nao_walk_env.sim.base import Simulation
-from nao_walk_env.sim.league_sim import (
-    LEAGUE_SETTLE_SECONDS,
-    MOTOR_KV,
-    PLACE_HEIGHT,
-    league_model_file,
-    settle_command,
-)
+from nao_walk_env.sim.league_sim import LEAGUE_SETTLE_SECONDS, league_model_file, settle_command
 
 #: Where the robot is placed on the server's field (m): in the left half, clear of the
 #: ball (centre), the goals (x = +-27.5) and the other team's spawn points.
@@ -70,14 +64,6 @@ PLACE_XY = (-12.0, -5.0)
 TOUCH_HEIGHT = 0.005
 #: Seconds to wait for the server to listen, and for one percept.
 START_TIMEOUT, CYCLE_TIMEOUT = 60.0, 30.0
-#: Effector names of the T1's joints (robot.xml's actuators, without _tau/_pos/_vel).
-EFFECTORS = {
-    "t1": (
-        "he1", "he2", "lae1", "lae2", "lae3", "lae4", "rae1", "rae2", "rae3", "rae4", "te1",
-        "lle1", "lle2", "lle3", "lle4", "lle5", "lle6", "rle1", "rle2", "rle3", "rle4", "rle5",
-        "rle6",
-    )
-}  # fmt: skip
 _HJ = re.compile(r"\(HJ \(n q_(\w+)\)\(ax ([-\d.e]+)\)\(vx ([-\d.e]+)\)\)")
 _VEC = {
     key: re.compile(rf"\({key} \(n \w+\) \({tag} ([-\d.e]+) ([-\d.e]+) ([-\d.e]+){extra}\)\)")
@@ -202,8 +188,8 @@ class LeagueAgent:
     ) -> None:  # fmt: skip
         self.robot = robot
         self._proc = proc
-        self._kv = np.asarray(MOTOR_KV[robot.name], dtype=float)
-        self._effectors = EFFECTORS[robot.name]
+        self._kv = np.asarray(robot.motor_kv, dtype=float)
+        self._effectors = robot.effectors
         self.sock = _connect(host, port, proc, connect_timeout)
         send(self.sock, f"(init {robot.name.upper()} {team} {int(unum)})")
         self.percept = parse_percept(receive(self.sock), robot)
@@ -345,7 +331,7 @@ class ServerSim(Simulation):
     def restore(self) -> None:
         """Place the robot (upright, joints at zero) and servo it to the stance, as in-process."""
         x, y = PLACE_XY
-        z = PLACE_HEIGHT[self.robot.name]
+        z = self.robot.place_height
         send(self._monitor, f"(agent (unum 1)(team {self.team}) (move3d {x} {y} {z} 1 0 0 0))")
         self.agent.exchange("(syn)")
         self.agent.exchange("(syn)")  # the placement acts after a step: one more cycle to see it

@@ -17,7 +17,7 @@ pins ``mujoco==3.5.0``; ``pip install 'nao-walk[league]'``):
   torque range (``actuatorfrcrange``). The paper's controller commands joint
   velocities, as SimSpark's motors take them: here each is sent as
   ``(q_now, u, 0, kv, 0)``, a velocity servo of gain ``kv`` (N m s/rad) per joint
-  (:data:`MOTOR_KV`), exactly what :mod:`nao_walk_env.sim.league_server` sends
+  (``Robot.motor_kv``), exactly what :mod:`nao_walk_env.sim.league_server` sends
   the server;
 - the T1 has no touch sensors: a foot's force is the normal force of its
   contacts with the ground (MuJoCo's ``mj_contactForce``);
@@ -44,14 +44,6 @@ from nao_walk_env.sim.mujoco_sim import MuJoCoSim
 
 #: Seconds of the start: from the server's placement (joints at zero) to the stance, at rest.
 LEAGUE_SETTLE_SECONDS = 4.0
-#: The torso's height above the ground when the server places a player (robot.xml's torso z).
-PLACE_HEIGHT = {"t1": 0.6735}
-#: Velocity-servo gain kd per joint (N m s/rad): 2 for head, arms and waist, 10 for the
-#: legs. The server steps the actuators explicitly (Euler), so a stiff servo on a light
-#: joint oscillates: legs at 15 chatter (joint rates of 3 rad/s at rest) and at 6 the
-#: stance sags and falls; 10 holds the start's stance at rest
-#: (``python benchmarks/league_motor_gain.py``).
-MOTOR_KV = {"t1": (2.0,) * 11 + (10.0,) * 12}
 #: The server's world options (rcsssmj's soccer world.xml).
 AIR_DENSITY, AIR_VISCOSITY = 1.2, 2e-5
 #: Default solver iterations of the server's world (MuJoCo's default).
@@ -83,7 +75,7 @@ class LeagueSim(MuJoCoSim):
     The keywords of :class:`~nao_walk_env.sim.mujoco_sim.MuJoCoSim`, with
     ``robot`` (a league robot, :data:`nao_walk_env.robots.T1`); ``torque_limit``
     None keeps each joint's own range, a number caps every joint at it;
-    ``motor_kv`` is one gain for every joint or None (:data:`MOTOR_KV`).
+    ``motor_kv`` is one gain for every joint or None (the robot's ``motor_kv``).
     """
 
     def __init__(self, *, robot: Robot = T1, **kwargs) -> None:
@@ -119,7 +111,7 @@ class LeagueSim(MuJoCoSim):
         # kp = 0, tau = 0: the position and torque actuators stay idle (the server's command)
         m.actuator_gainprm[self._pos_ids, 0] = 0.0
         m.actuator_biasprm[self._pos_ids, 1] = 0.0
-        self._set_motor_kv(MOTOR_KV[self.robot.name])
+        self._set_motor_kv(self.robot.motor_kv)
 
     def _set_motor_kv(self, kv) -> None:
         """The velocity servo's gain kd (one number or one per joint): ``kd (u - qd)``."""
@@ -182,7 +174,7 @@ class LeagueSim(MuJoCoSim):
         """Placed as the server places a player (upright, joints at zero), servoed to the stance."""
         m, d = self.m, self.d
         robot = self.robot
-        d.qpos[:7] = [0.0, 0.0, self.ground_z + PLACE_HEIGHT[robot.name], 1, 0, 0, 0]
+        d.qpos[:7] = [0.0, 0.0, self.ground_z + robot.place_height, 1, 0, 0, 0]
         d.qvel[:] = 0.0
         self.set_joint_angles(np.zeros(robot.n_joints))
         q0 = robot.stance_pose(robot.start_hip_height)
