@@ -293,7 +293,8 @@ K1 = Robot(
     ),  # fmt: skip
     # robot.xml puts the torso 1.0 m up (a drop); placed here on its soles, zero pose
     place_height=round(0.077 + K1_LEG.length, 4),
-    motor_kv=(2.0,) * 10 + (10.0,) * 12,
+    # its lighter arms chatter at 1 N m s/rad already (elbow rates of 20 rad/s at rest): 0.5
+    motor_kv=(0.5,) * 10 + (10.0,) * 12,
 )
 
 #: The robots by their ``robot=`` name.

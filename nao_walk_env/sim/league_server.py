@@ -234,8 +234,9 @@ class ServerSim(Simulation):
     :param time_step: the server's physics step (s); it must be its 0.005.
     :param substeps: steps per cycle; it must be the server's 4.
     :param team: the team name the agent plays for.
-    :param keywords of the other bindings (``torque_limit``, ``friction``, ``terrain``,
-        ...) are accepted at their in-process defaults only.
+
+    The other bindings' keywords (``torque_limit``, ``friction``, ``terrain``, ...) are
+    accepted at the in-process defaults only.
     """
 
     engine = "rcssservermj"

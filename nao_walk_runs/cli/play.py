@@ -21,12 +21,20 @@ import numpy as np
 from .common import CliError, load_gait
 
 
+#: What ``nao-walk play --help`` says (plain text: argparse and the docs print it as it is).
+DESCRIPTION = (
+    "Join a running rcssservermj as player --unum of --team with the league robot, beam to "
+    "--beam (before kick-off), servo to the stance and walk the gait for --seconds; print how "
+    "far the torso went."
+)
+
+
 def add_parsers(sub: Any) -> None:
     """Add ``play``."""
     p = sub.add_parser(
         "play",
         help="walk a gait on a running rcssservermj as player N of a team",
-        description=__doc__.split("\n\n")[1],
+        description=DESCRIPTION,
     )
     p.add_argument("gait", help="a best.json or run folder of a T1Walk-v0 search")
     p.add_argument("--host", default="127.0.0.1", help="the server's host (127.0.0.1)")
