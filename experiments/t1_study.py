@@ -1,0 +1,275 @@
+"""Issue 29, item 4: a T1 gait from the project's optimizers, judged apart from the choice.
+
+``T1Walk-v0`` (rcssservermj's Booster T1, in-process at the server's physics):
+the paper's ES, CMA-ES and ngopt, :data:`SEEDS` each, :data:`BUDGET` training
+episodes (K = 2 reset seeds per candidate, a fall charged :data:`ENV_KWARGS`'s
+4 m: the Nao recipes' 2 m times the legs' ratio 2.07), every run from its
+optimizer's own start (the ES, CMA-ES: the Nao's ``default-v0`` point of the
+normalized box, i.e. its gait scaled to the T1's leg; ngopt: the box's centre).
+
+- ``search``: the runs (resumable: a run folder is continued);
+- ``validate``: every run's answer walks the ``validation`` set (flat, 20
+  episodes); the shipped gait is chosen there (no fall first, then speed,
+  :func:`nao_walk_runs.selection.choose`, which refuses claim-set evidence);
+- ``claim``: the chosen gait on the claim sets ``claim1``-``claim3`` (20 each,
+  60 episodes) under the card's conditions scaled to the T1
+  (:data:`CONDITIONS`), in-process, and flat through the server itself
+  (``engine="rcssservermj"``, no reset noise: the protocol sets no joint);
+- ``report``: ``docs/results/t1-study/`` (README, ``runs.jsonl``, the claims per
+  episode ``claims.jsonl.gz``).
+
+    python experiments/t1_study.py search --runs /work/runs/t1-study
+    python experiments/t1_study.py validate --runs /work/runs/t1-study
+    python experiments/t1_study.py claim --runs /work/runs/t1-study
+    python experiments/t1_study.py report --runs /work/runs/t1-study
+"""
+
+from __future__ import annotations
+
+import argparse
+import gzip
+import json
+import statistics
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from nao_walk_runs.atomic import atomic_write_bytes, atomic_write_text
+from nao_walk_runs.cli import main as nao_walk
+from nao_walk_runs.conditions import pooled_row, wilson_interval
+from nao_walk_runs.evaluation import evaluate_action, set_seeds
+from nao_walk_runs.selection import choose
+
+ENV_ID = "nao_walk_env:T1Walk-v0"
+OPTIMIZERS = ("paper-es", "cma", "ngopt")
+SEEDS = (0, 1, 2, 3, 4)
+BUDGET = 1600
+K = 2
+ENV_KWARGS: dict[str, Any] = {"fall_penalty": 4.0}
+OUT = Path(__file__).resolve().parents[1] / "docs" / "results" / "t1-study"
+#: The Nao's pushes (0.5 N s) times the T1's mass over the Nao's (31.6 / 4.6 kg): the same
+#: change of the torso's speed.
+T1_PUSH = round(0.5 * 31.614 / 4.607, 2)
+#: The card's conditions, scaled to the T1: name -> (env kwargs, what it is). No torque
+#: draw: the Nao's 7-13 N m for every joint would cap the T1's 60 N m knees.
+CONDITIONS: dict[str, tuple[dict[str, Any], str]] = {
+    "flat": ({}, "flat floor, reset noise 0.01 rad"),
+    "pushes": (
+        {"push_impulse": T1_PUSH, "push_count": 3},
+        f"3 pushes of {T1_PUSH} N s (the Nao's 0.5 N s at the T1's mass)",
+    ),
+    "physics": (
+        {"randomize_friction": [0.6, 1.2], "randomize_mass": [0.9, 1.1]},
+        "friction 0.6-1.2, masses x0.9-1.1 (no torque draw)",
+    ),
+    "long": ({"trial_seconds": 30.0}, "30 s on the flat floor (drift reported)"),
+}
+CLAIM_SETS = ("claim1", "claim2", "claim3")
+EPISODES = 20
+#: The goal: 59/60 claim episodes without a fall at 0.5 m/s or more, flat.
+GOAL = (59, 60, 0.5)
+
+
+def run_dir(runs: Path, opt: str, seed: int) -> Path:
+    return runs / f"{opt}-seed{seed}"
+
+
+def optimize_argv(opt: str, seed: int, out: Path) -> list[str]:
+    """The ``nao-walk optimize`` command line of one run."""
+    return [
+        "optimize", "--env-id", "T1Walk-v0", "--engine", "mujoco", "--optimizer", opt,
+        "--env-kwargs", json.dumps(ENV_KWARGS), "--seeds-per-candidate", str(K),
+        "--budget", str(BUDGET), "--seed", str(seed), "--holdout", "20", "--workers", "2",
+        "--out", str(out), "--no-progress",
+    ]  # fmt: skip
+
+
+def cmd_search(args: argparse.Namespace) -> None:
+    for seed in SEEDS:
+        for opt in OPTIMIZERS:
+            out = run_dir(args.runs, opt, seed)
+            if (out / "summary.md").is_file():
+                continue
+            argv = ["optimize", "--resume", str(out), "--no-progress"]
+            nao_walk(argv if (out / "config.json").is_file() else optimize_argv(opt, seed, out))
+
+
+def _best(out: Path) -> list[float]:
+    return json.loads((out / "best.json").read_text(encoding="utf-8"))["normalized"]
+
+
+def _holdout(out: Path) -> dict[str, Any]:
+    """The run's final held-out evaluation (its own held-out seeds)."""
+    lines = (out / "holdout.jsonl").read_text(encoding="utf-8").splitlines()
+    return json.loads(lines[-1])
+
+
+def walk(x: Sequence[float], kwargs: Mapping[str, Any], label: str | int, n: int) -> dict:
+    """One gait on one evaluation set: its record (summary and per-episode rows)."""
+    rec = evaluate_action(x, dict(kwargs), set_seeds(label, n), env_id=ENV_ID, workers=2)
+    return {"set": label, **rec}
+
+
+def cmd_validate(args: argparse.Namespace) -> None:
+    rows = []
+    for opt in OPTIMIZERS:
+        for seed in SEEDS:
+            out = run_dir(args.runs, opt, seed)
+            x = _best(out)
+            val = walk(x, {}, "validation", EPISODES)
+            rows.append({"optimizer": opt, "seed": seed, "normalized": x,
+                         "holdout": _strip(_holdout(out)), "validation": val})  # fmt: skip
+            print(opt, seed, val["success_rate"], val["speed_mean_mps"], flush=True)
+    atomic_write_text(args.runs / "validation.json", json.dumps(rows))
+
+
+def _strip(rec: Mapping[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in rec.items() if k != "per_episode"}
+
+
+def chosen(rows: Sequence[Mapping[str, Any]]) -> Mapping[str, Any]:
+    """The run whose answer walks the validation set best: no fall first, then speed."""
+    scores = {i: (r["validation"]["success_rate"], r["validation"]["speed_mean_mps"])
+              for i, r in enumerate(rows)}  # fmt: skip
+    seeds = [e["reset_seed"] for r in rows for e in r["validation"]["per_episode"]]
+    i = choose(scores, labels=["validation"], reset_seeds=seeds, what="the T1 gait")
+    return rows[i]
+
+
+def cmd_claim(args: argparse.Namespace) -> None:
+    rows = json.loads((args.runs / "validation.json").read_text(encoding="utf-8"))
+    pick = chosen(rows)
+    x = pick["normalized"]
+    claims: list[dict[str, Any]] = []
+    for cond, (kw, _) in CONDITIONS.items():
+        for s in CLAIM_SETS:
+            claims.append({"condition": cond, "engine": "mujoco", **walk(x, kw, s, EPISODES)})
+    server = {"engine": "rcssservermj", "reset_noise": 0.0}
+    for s in CLAIM_SETS[: args.server_sets]:
+        claims.append({"condition": "flat-no-noise", "engine": "rcssservermj",
+                       **walk(x, server, s, EPISODES)})  # fmt: skip
+        claims.append({"condition": "flat-no-noise", "engine": "mujoco",
+                       **walk(x, {"reset_noise": 0.0}, s, EPISODES)})  # fmt: skip
+    data = "".join(json.dumps(c) + "\n" for c in claims).encode("utf-8")
+    atomic_write_bytes(args.runs / "claims.jsonl.gz", gzip.compress(data, 9, mtime=0))
+    atomic_write_text(args.runs / "chosen.json", json.dumps(
+        {"optimizer": pick["optimizer"], "seed": pick["seed"], "normalized": x,
+         "env_id": ENV_ID, "env_kwargs": {"engine": "mujoco"}}, indent=1))  # fmt: skip
+
+
+def _group(claims: Sequence[Mapping[str, Any]]) -> dict[tuple[str, str], dict[str, Any]]:
+    """(condition, engine) -> the row pooled over its claim sets."""
+    by: dict[tuple[str, str], dict[str, list]] = {}
+    for c in claims:
+        by.setdefault((c["condition"], c["engine"]), {})[c["set"]] = c["per_episode"]
+    return {key: pooled_row(per) for key, per in by.items()}
+
+
+def run_lines(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The runs' table: held-out (their own seeds) and validation, per optimizer and seed."""
+    out = ["| optimizer | seed | held-out: no fall | held-out: m/s | validation: no fall | "
+           "validation: m/s |", "|---|---|---|---|---|---|"]  # fmt: skip
+    for r in rows:
+        h, v = r["holdout"], r["validation"]
+        out.append(
+            f"| {r['optimizer']} | {r['seed']} | {round(20 * h['success_rate'])}/20 | "
+            f"{h['speed_mean_mps']:.3f} | {round(EPISODES * v['success_rate'])}/{EPISODES} | "
+            f"{v['speed_mean_mps']:.3f} |"
+        )
+    return out
+
+
+def per_optimizer_lines(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    """Per optimizer: runs whose answer walks all 20 validation episodes, median no-fall count."""
+    out = ["| optimizer | runs | runs 20/20 on validation | median no-fall (of 20) | "
+           "median speed (m/s) |", "|---|---|---|---|---|"]  # fmt: skip
+    for opt in OPTIMIZERS:
+        mine = [r["validation"] for r in rows if r["optimizer"] == opt]
+        ok = [round(EPISODES * v["success_rate"]) for v in mine]
+        out.append(
+            f"| {opt} | {len(mine)} | {sum(k == EPISODES for k in ok)} | "
+            f"{statistics.median(ok):g} | "
+            f"{statistics.median(v['speed_mean_mps'] for v in mine):.3f} |"
+        )
+    return out
+
+
+def claim_lines(claims: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The chosen gait's claim rows: no falls (Wilson 95 %), speed, drift, per engine."""
+    out = ["| condition | judged on | no fall | 95 % | m/s | mean abs drift (m) |",
+           "|---|---|---|---|---|---|"]  # fmt: skip
+    for (cond, engine), row in _group(claims).items():
+        k, n = row["no_fall"], row["episodes"]
+        lo, hi = wilson_interval(k, n)
+        what = CONDITIONS.get(cond, ({}, "flat, no reset noise (the protocol sets no joint)"))[1]
+        out.append(
+            f"| {cond}: {what} | {engine} | {k}/{n} | {lo:.2f}-{hi:.2f} | "
+            f"{row['speed_mean_mps']:.3f} | {row['abs_drift_mean_m']:.2f} |"
+        )
+    return out
+
+
+def _physical(x: Sequence[float]) -> dict[str, float]:
+    from nao_walk_env.params import as_dict, decode
+    from nao_walk_env.robots import T1
+
+    return {k: round(v, 4) for k, v in as_dict(decode(x, *T1.param_bounds)).items()}
+
+
+def verdict(claims: Sequence[Mapping[str, Any]]) -> str:
+    """Whether the chosen gait meets :data:`GOAL` on the flat claim sets, in-process."""
+    row = _group(claims)[("flat", "mujoco")]
+    k, n = row["no_fall"], row["episodes"]
+    speed = row["speed_mean_mps"]
+    need_k, need_n, need_v = GOAL
+    met = k * need_n >= need_k * n and speed >= need_v
+    return (
+        f"Goal ({need_k}/{need_n} flat claim episodes without a fall at >= {need_v} m/s): "
+        f"{'met' if met else 'not met'}, {k}/{n} at {speed:.3f} m/s (in-process)."
+    )
+
+
+def cmd_report(args: argparse.Namespace) -> None:
+    rows = json.loads((args.runs / "validation.json").read_text(encoding="utf-8"))
+    blob = (args.runs / "claims.jsonl.gz").read_bytes()
+    claims = [json.loads(line) for line in gzip.decompress(blob).decode("utf-8").splitlines()]
+    pick = json.loads((args.runs / "chosen.json").read_text(encoding="utf-8"))
+    args.out.mkdir(parents=True, exist_ok=True)
+    runs = "".join(json.dumps({k: r[k] for k in ("optimizer", "seed", "normalized", "holdout")}
+                              | {"validation": _strip(r["validation"])}) + "\n" for r in rows)
+    atomic_write_text(args.out / "runs.jsonl", runs)
+    atomic_write_bytes(args.out / "claims.jsonl.gz", blob)
+    atomic_write_text(args.out / "chosen.json", json.dumps(pick, indent=1) + "\n")
+    lines = [
+        "# A T1 gait from the project's optimizers (issue 29)", "",
+        "`T1Walk-v0` (rcssservermj's Booster T1, in-process at the server's physics; "
+        "`experiments/t1_study.py`): the paper's ES, CMA-ES and ngopt, "
+        f"{len(SEEDS)} seeds each, {BUDGET} training episodes (K = {K}), a fall charged "
+        f"{ENV_KWARGS['fall_penalty']} m. Chosen on the `validation` set (flat, {EPISODES} "
+        "episodes: no fall first, then speed); claimed on `claim1`-`claim3` "
+        f"({EPISODES} each), which no choice touched. Judging engine in every row.", "",
+        "## The runs (judged on mujoco, in-process)", "", *run_lines(rows), "",
+        *per_optimizer_lines(rows), "",
+        f"## The chosen gait: {pick['optimizer']} seed {pick['seed']}", "",
+        "```json", json.dumps(_physical(pick["normalized"])), "```", "",
+        *claim_lines(claims), "", verdict(claims), "",
+        "Data: `runs.jsonl` (every run's answer, held-out and validation summaries), "
+        "`claims.jsonl.gz` (the claim episodes), `chosen.json` (the gait: "
+        "`nao-walk play chosen.json --port 60000` walks it on a server).", "",
+    ]  # fmt: skip
+    atomic_write_text(args.out / "README.md", "\n".join(lines))
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("command", choices=("search", "validate", "claim", "report"))
+    ap.add_argument("--runs", type=Path, default=Path("runs/t1-study"))
+    ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--server-sets", type=int, default=3, help="claim sets walked via the server")
+    args = ap.parse_args(argv)
+    {"search": cmd_search, "validate": cmd_validate, "claim": cmd_claim,
+     "report": cmd_report}[args.command](args)  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

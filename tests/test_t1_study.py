@@ -1,0 +1,54 @@
+"""experiments/t1_study.py's arithmetic: the choice on the validation set, the goal's verdict."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+from nao_walk_runs.evaluation import set_seeds
+from nao_walk_runs.selection import SelectionError
+
+_spec = importlib.util.spec_from_file_location(
+    "t1_study", Path(__file__).resolve().parents[1] / "experiments" / "t1_study.py"
+)
+study = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(study)
+
+
+def _episodes(label, n, falls, speed):
+    return [
+        {"reset_seed": s, "reward": 1.0, "forward_distance_m": 10 * speed,
+         "mean_forward_speed_mps": speed, "sideways_drift_m": 0.1, "fell": i < falls}
+        for i, s in enumerate(set_seeds(label, n))
+    ]  # fmt: skip
+
+
+def _row(opt, label, falls, speed):
+    eps = _episodes(label, 20, falls, speed)
+    return {"optimizer": opt, "seed": 0, "validation": {
+        "success_rate": 1 - falls / 20, "speed_mean_mps": speed, "per_episode": eps}}  # fmt: skip
+
+
+def test_the_gait_is_chosen_on_validation_no_fall_first_then_speed():
+    rows = [_row("cma", "validation", 1, 0.9), _row("ngopt", "validation", 0, 0.4),
+            _row("paper-es", "validation", 0, 0.5)]  # fmt: skip
+    assert study.chosen(rows)["optimizer"] == "paper-es"
+
+
+def test_a_choice_on_claim_episodes_is_refused():
+    rows = [_row("cma", "claim1", 0, 0.9)]
+    with pytest.raises(SelectionError, match="claim1"):
+        study.chosen(rows)
+
+
+def test_the_verdict_needs_59_of_60_and_the_speed():
+    def claims(falls, speed):
+        per = _episodes("claim1", 60, falls, speed)
+        return [{"condition": "flat", "engine": "mujoco", "set": "claim1", "per_episode": per}]
+
+    assert ": met, 60/60" in study.verdict(claims(0, 0.5))
+    assert "not met, 58/60" in study.verdict(claims(2, 0.9))
+    assert "not met, 60/60 at 0.490" in study.verdict(claims(0, 0.49))
+    assert study.T1_PUSH == pytest.approx(3.43, abs=0.01)
