@@ -49,8 +49,10 @@ def main() -> None:
     print("|---|---|---|---|---|---|")
     for g in args.gains:
         r = measure(args.robot, g)
-        print(f"| {g:g} | {r['torso_z_m']:.3f} | {r['torso_speed_mps']:.3f} | "
-              f"{r['max_joint_rate_rad_s']:.2f} | {r['fell']} | {r['feet_force_n']:.0f} |")  # fmt: skip
+        print(
+            f"| {g:g} | {r['torso_z_m']:.3f} | {r['torso_speed_mps']:.3f} | "
+            f"{r['max_joint_rate_rad_s']:.2f} | {r['fell']} | {r['feet_force_n']:.0f} |"
+        )
 
 
 if __name__ == "__main__":

@@ -20,7 +20,6 @@ import numpy as np
 
 from .common import CliError, load_gait
 
-
 #: What ``nao-walk play --help`` says (plain text: argparse and the docs print it as it is).
 DESCRIPTION = (
     "Join a running rcssservermj as player --unum of --team with the league robot, beam to "
