@@ -105,3 +105,15 @@ def test_the_k1_through_the_same_seam_passes_the_checkers_and_stands():
     assert e.observation_space.shape == (K1.n_joints + 10,) and K1.n_joints == 22
     assert left > 0 and right > 0 and not other and sim.base()[0][2] > K1.fall_height + 0.1
     e.close()
+
+
+def test_make_vec_and_randomized_physics():
+    envs = gym.make_vec("T1Walk-v0", num_envs=2, vectorization_mode="sync", trial_seconds=0.2,
+                        randomize_friction=(0.6, 1.2), randomize_mass=(0.9, 1.1))  # fmt: skip
+    obs, info = envs.reset(seed=[1, 2])
+    assert obs.shape == (2, T1.n_joints + 10)
+    _, rewards, terms, _, infos = envs.step(np.zeros((2, 17), dtype=np.float32))
+    assert terms.all() and np.isfinite(rewards).all()
+    frictions = info["physics"]["friction"]
+    assert frictions[0] != frictions[1] and 0.6 <= min(frictions) <= max(frictions) <= 1.2
+    envs.close()
