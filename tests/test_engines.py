@@ -18,9 +18,10 @@ import pytest
 import nao_walk_env
 from nao_walk_env import DEFAULT_ACTION, GAITS
 from nao_walk_env.joints import JOINT_NAMES
-from nao_walk_env.sim import ENGINES, binding, check_engine
+from nao_walk_env.robots import NAO
+from nao_walk_env.sim import binding, check_engine
 
-ENGINE_NAMES = tuple(ENGINES)
+ENGINE_NAMES = NAO.engines  # the engines that have the Nao's model
 ARM_ROLLS = [JOINT_NAMES.index(n) for n in ("laj2", "raj2")]
 
 

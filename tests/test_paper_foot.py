@@ -13,7 +13,7 @@ import gymnasium as gym
 import pytest
 
 import nao_walk_env
-from nao_walk_env.sim import ENGINES
+from nao_walk_env.robots import NAO
 from nao_walk_env.sim.base import MODEL_STEMS, model_path
 
 
@@ -32,7 +32,7 @@ def test_the_two_eras_feet():
     assert _foot_box(MODEL_STEMS["2008"]) == ([0.16, 0.08, 0.03], 0.0)
 
 
-@pytest.mark.parametrize("engine", tuple(ENGINES))
+@pytest.mark.parametrize("engine", NAO.engines)
 def test_the_env_loads_the_eras_model(engine):
     if engine == "mujoco":
         pytest.importorskip("mujoco")

@@ -78,8 +78,10 @@ def test_the_t1_legs_map_onto_its_own_joints():
 
 
 def test_a_robot_is_refused_on_an_engine_without_its_model():
-    with pytest.raises(ValueError, match="robot='t1' runs on engine='mujoco' only"):
+    with pytest.raises(ValueError, match="robot='t1' has no model for engine='pybullet'"):
         make_sim("pybullet", robot="t1")
+    with pytest.raises(ValueError, match="robot='nao' has no model for engine='rcssservermj'"):
+        make_sim("rcssservermj", robot="nao")
     with pytest.raises(ValueError, match="unknown robot 'k2'"):
         get_robot("k2")
 

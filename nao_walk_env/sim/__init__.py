@@ -88,8 +88,8 @@ def make_sim(
     check_engine(engine)
     if engine not in robot.engines:
         raise ValueError(
-            f"robot={robot.name!r} runs on engine={robot.engines[0]!r} only "
-            f"(its model is for {', '.join(robot.engines)}), got engine={engine!r}"
+            f"robot={robot.name!r} has no model for engine={engine!r}: it runs on "
+            f"{', '.join(repr(e) for e in robot.engines)}"
         )
     source = robot.model.split(":", 1)[0] if ":" in robot.model else None
     if source is None:
