@@ -43,7 +43,7 @@ from nao_walk_runs.selection import choose
 ENV_ID = "nao_walk_env:T1Walk-v0"
 OPTIMIZERS = ("paper-es", "cma", "ngopt")
 SEEDS = (0, 1, 2, 3, 4)
-BUDGET = 1600
+BUDGET = 1200
 K = 2
 ENV_KWARGS: dict[str, Any] = {"fall_penalty": 4.0}
 OUT = Path(__file__).resolve().parents[1] / "docs" / "results" / "t1-study"

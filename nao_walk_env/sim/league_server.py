@@ -49,19 +49,20 @@ import threading
 import time
 import weakref
 
-import mujoco
 import numpy as np
 
 from nao_walk_env.robots import T1, Robot
 from nao_walk_env.sim.base import Simulation
-from nao_walk_env.sim.league_sim import LEAGUE_SETTLE_SECONDS, league_model_file, settle_command
+from nao_walk_env.sim.league_sim import (
+    LEAGUE_SETTLE_SECONDS,
+    TOUCH_HEIGHT,
+    SoleKinematics,
+    settle_command,
+)
 
 #: Where the robot is placed on the server's field (m): in the left half, clear of the
 #: ball (centre), the goals (x = +-27.5) and the other team's spawn points.
 PLACE_XY = (-12.0, -5.0)
-#: A foot touches the ground when its sole's lowest corner is this low (m): the 5 mm
-#: of the soft foot contacts' sink plus the percepts' 1 mm rounding.
-TOUCH_HEIGHT = 0.005
 #: Seconds to wait for the server to listen, and for one percept.
 START_TIMEOUT, CYCLE_TIMEOUT = 60.0, 30.0
 _HJ = re.compile(r"\(HJ \(n q_(\w+)\)\(ax ([-\d.e]+)\)\(vx ([-\d.e]+)\)\)")
@@ -73,7 +74,6 @@ _VEC = {
         ("GYR", "rt", ""),
     )
 }
-_BOX = mujoco.mjtGeom.mjGEOM_BOX
 _TIME = re.compile(r"\(time \(now ([-\d.e]+)\)\)")
 
 
@@ -263,7 +263,7 @@ class ServerSim(Simulation):
         self.robot, self.team = robot, team
         self.time_step, self.substeps = time_step, substeps
         self.ground_z, self.n_floors, self.floor = 0.0, 0, None
-        self._kinematics = _Kinematics(robot)
+        self._kinematics = SoleKinematics(robot)
         self.joint_low, self.joint_high = self._kinematics.ranges
         self.torque = self._kinematics.torque.copy()
         self.nominal_mass = self._kinematics.masses
@@ -417,36 +417,3 @@ def _matrix(w: float, x: float, y: float, z: float) -> np.ndarray:
             [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
         ]
     )
-
-
-class _Kinematics:
-    """The robot's own model, for its ranges and masses and the soles' heights from percepts."""
-
-    def __init__(self, robot: Robot) -> None:
-        m = mujoco.MjModel.from_xml_path(str(league_model_file(robot)))
-        self.m, self.d = m, mujoco.MjData(m)
-        jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in robot.model_joints]
-        self.qadr = [int(m.jnt_qposadr[j]) for j in jids]
-        self.ranges = (m.jnt_range[jids, 0].copy(), m.jnt_range[jids, 1].copy())
-        self.torque = m.jnt_actfrcrange[jids, 1].copy()
-        torso = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "torso")
-        self.masses = m.body_mass[np.flatnonzero(m.body_rootid == torso)].tolist()
-        feet = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f) for f in robot.feet]
-        self.soles = [
-            int(np.flatnonzero((m.geom_bodyid == b) & (m.geom_type == _BOX))[0])
-            for b in feet
-        ]
-        signs = np.array([[sx, sy, -1.0] for sx in (-1, 1) for sy in (-1, 1)])
-        self.corners = [signs * m.geom_size[g] for g in self.soles]  # the box's four lower corners
-
-    def sole_heights(self, pos, quat_wxyz, q) -> tuple[float, float]:
-        """The lowest sole corner of each foot above the ground (m)."""
-        d = self.d
-        d.qpos[:3], d.qpos[3:7] = pos, quat_wxyz
-        d.qpos[self.qadr] = q
-        mujoco.mj_kinematics(self.m, d)
-        out = []
-        for g, corners in zip(self.soles, self.corners, strict=True):
-            world = d.geom_xpos[g] + corners @ d.geom_xmat[g].reshape(3, 3).T
-            out.append(float(world[:, 2].min()))
-        return out[0], out[1]

@@ -19,8 +19,22 @@ pins ``mujoco==3.5.0``; ``pip install 'nao-walk[league]'``):
   ``(q_now, u, 0, kv, 0)``, a velocity servo of gain ``kv`` (N m s/rad) per joint
   (``Robot.motor_kv``), exactly what :mod:`nao_walk_env.sim.league_server` sends
   the server;
-- the T1 has no touch sensors: a foot's force is the normal force of its
-  contacts with the ground (MuJoCo's ``mj_contactForce``);
+- perception as the server's agents have it (setting ``perception="server"``,
+  the default): the controller reads the joints' angles and rates from the
+  model's own ``jointpos``/``jointvel`` sensors (computed before the cycle's
+  last 5 ms step, as the server's percepts are) truncated to 0.01 deg and
+  0.01 deg/s as the ``HJ`` percepts; the T1 has no touch sensors, so a foot
+  touches when the lowest corner of its sole, placed by forward kinematics of
+  the torso's ``pos`` and ``quat`` percepts (truncated to 3 decimals) and those
+  joint angles, is within :data:`TOUCH_HEIGHT` of the ground, the rule of
+  :mod:`nao_walk_env.sim.league_server` (then its force is 1 N). Measured, it
+  matters: a gait searched with exact state (joint angles, contact forces)
+  walked 7.6 m in-process and fell through the server after 3.6-5.8 s; with
+  the server's perception in-process it falls at 2.9 s (``docs/league.md``).
+  ``perception="exact"``: joint state and contact forces as MuJoCo has them.
+  On rough floors a foot's contact is its ground contact force in either mode
+  (the server has no rough floors, and a sole's height above an unknown floor
+  is no touch sensor);
 - the start: the robot placed upright with every joint at zero, as the server
   places a player, then servoed to the stance pose and left to settle
   (:data:`LEAGUE_SETTLE_SECONDS`), so a trial through the server starts from
@@ -40,10 +54,17 @@ import mujoco
 import numpy as np
 
 from nao_walk_env.robots import T1, Robot
+from nao_walk_env.sim.mujoco_sim import SETTINGS as MUJOCO_SETTINGS
 from nao_walk_env.sim.mujoco_sim import MuJoCoSim
 
 #: Seconds of the start: from the server's placement (joints at zero) to the stance, at rest.
 LEAGUE_SETTLE_SECONDS = 4.0
+#: A foot touches the ground when its sole's lowest corner is this low (m): the 5 mm
+#: of the soft foot contacts' sink, about, plus the percepts' 1 mm rounding.
+TOUCH_HEIGHT = 0.005
+#: The calibration settings of :class:`LeagueSim` (``settings=``): the MuJoCo binding's
+#: and ``perception`` (``"server"``: as the server's percepts; ``"exact"``).
+LEAGUE_SETTINGS: dict = {**MUJOCO_SETTINGS, "perception": "server"}
 #: The server's world options (rcsssmj's soccer world.xml).
 AIR_DENSITY, AIR_VISCOSITY = 1.2, 2e-5
 #: Default solver iterations of the server's world (MuJoCo's default).
@@ -78,10 +99,17 @@ class LeagueSim(MuJoCoSim):
     ``motor_kv`` is one gain for every joint or None (the robot's ``motor_kv``).
     """
 
+    setting_defaults = LEAGUE_SETTINGS
+
     def __init__(self, *, robot: Robot = T1, **kwargs) -> None:
         self.robot = robot
         kwargs.setdefault("solver_iterations", LEAGUE_ITERATIONS)
         kwargs.setdefault("torque_limit", None)
+        perception = (kwargs.get("settings") or {}).get("perception", "server")
+        if perception not in ("server", "exact"):
+            raise ValueError(f"perception must be 'server' or 'exact', got {perception!r}")
+        self._server_view = perception == "server"  # read by the start's settling already
+        self._soles = SoleKinematics(robot)
         super().__init__(**kwargs)
 
     def _load_spec(self, model: str) -> mujoco.MjSpec:
@@ -135,7 +163,30 @@ class LeagueSim(MuJoCoSim):
             velocity = now
         self.d.ctrl[self._vel_ids] = velocity
 
+    def joint_lists(self) -> tuple[list[float], list[float]]:
+        """Joint angles (rad) and rates (rad/s): the server's percepts, or MuJoCo's state."""
+        if not self._server_view:
+            return super().joint_lists()
+        data = self.d.sensordata
+        return _percept_angles(data[self._q_sensors]), _percept_angles(data[self._qd_sensors])
+
     def contacts(self) -> tuple[float, float, bool]:
+        """Each foot's force (N) and whether another body touches the ground.
+
+        With the server's perception on flat ground, a foot's force is 1 N when its
+        sole is within :data:`TOUCH_HEIGHT` of the ground by the percepts' kinematics.
+        """
+        left, right, other = self._contact_forces()
+        if self._server_view and not self.n_floors and self.floor is None:
+            data = self.d.sensordata
+            pos = np.trunc(data[self._pos_sensor] * 1000.0) / 1000.0
+            quat = np.trunc(data[self._quat_sensor] * 1000.0) / 1000.0
+            q, _ = self.joint_lists()
+            hl, hr = self._soles.sole_heights(pos, quat, q, self.ground_z)
+            left, right = float(hl <= TOUCH_HEIGHT), float(hr <= TOUCH_HEIGHT)
+        return left, right, other
+
+    def _contact_forces(self) -> tuple[float, float, bool]:
         """Normal force (N) of each foot's ground contacts; whether another body touches ground."""
         m, d = self.m, self.d
         left = right = 0.0
@@ -159,6 +210,15 @@ class LeagueSim(MuJoCoSim):
 
     def _index(self, m: mujoco.MjModel) -> None:
         super()._index(m)
+
+        def adr(name: str) -> int:
+            return int(m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, name)])
+
+        names = self.robot.joint_names
+        self._q_sensors = np.array([adr(f"q_{n}") for n in names])
+        self._qd_sensors = np.array([adr(f"dq_{n}") for n in names])
+        self._pos_sensor = slice(adr("torso_pos"), adr("torso_pos") + 3)
+        self._quat_sensor = slice(adr("torso_quat"), adr("torso_quat") + 4)
         feet = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f) for f in self.robot.feet]
         self._foot_of = {
             int(g): side
@@ -187,6 +247,47 @@ class LeagueSim(MuJoCoSim):
         return state
 
 
+def _percept_angles(radians: np.ndarray) -> list[float]:
+    """Angles or rates as the ``HJ`` percepts carry them: degrees truncated to 0.01, in rad."""
+    return np.radians(np.trunc(np.degrees(radians) * 100.0) / 100.0).tolist()
+
+
 def settle_command(q0: np.ndarray, q: np.ndarray) -> np.ndarray:
     """The start's servo to the stance: ``clip(20 (q0 - q), -6, 6)`` rad/s (also the server's)."""
     return np.clip(20.0 * (np.asarray(q0) - np.asarray(q)), -6.0, 6.0)
+
+
+class SoleKinematics:
+    """The robot's own model, for its ranges and masses and the soles' heights from percepts.
+
+    What an agent of the server can know of its feet: the lowest corner of each
+    sole, placed by forward kinematics of the torso's position and orientation
+    and the joint angles it perceives.
+    """
+
+    def __init__(self, robot: Robot) -> None:
+        m = mujoco.MjModel.from_xml_path(str(league_model_file(robot)))
+        self.m, self.d = m, mujoco.MjData(m)
+        jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in robot.model_joints]
+        self.qadr = [int(m.jnt_qposadr[j]) for j in jids]
+        self.ranges = (m.jnt_range[jids, 0].copy(), m.jnt_range[jids, 1].copy())
+        self.torque = m.jnt_actfrcrange[jids, 1].copy()
+        torso = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "torso")
+        self.masses = m.body_mass[np.flatnonzero(m.body_rootid == torso)].tolist()
+        feet = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f) for f in robot.feet]
+        box = m.geom_type == mujoco.mjtGeom.mjGEOM_BOX
+        self.soles = [int(np.flatnonzero((m.geom_bodyid == b) & box)[0]) for b in feet]
+        signs = np.array([[sx, sy, -1.0] for sx in (-1, 1) for sy in (-1, 1)])
+        self.corners = [signs * m.geom_size[g] for g in self.soles]  # the box's four lower corners
+
+    def sole_heights(self, pos, quat_wxyz, q, ground_z: float = 0.0) -> tuple[float, float]:
+        """The lowest sole corner of each foot above the ground at ``ground_z`` (m)."""
+        d = self.d
+        d.qpos[:3], d.qpos[3:7] = pos, quat_wxyz
+        d.qpos[self.qadr] = q
+        mujoco.mj_kinematics(self.m, d)
+        out = []
+        for g, corners in zip(self.soles, self.corners, strict=True):
+            world = d.geom_xpos[g] + corners @ d.geom_xmat[g].reshape(3, 3).T
+            out.append(float(world[:, 2].min()) - ground_z)
+        return out[0], out[1]

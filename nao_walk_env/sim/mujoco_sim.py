@@ -98,6 +98,8 @@ class MuJoCoSim(Simulation):
     engine = "mujoco"
     #: The robot this binding builds (a subclass builds another).
     robot: Robot = NAO
+    #: The calibration settings this binding takes (``settings=``), with their defaults.
+    setting_defaults: dict = SETTINGS
 
     def __init__(
         self,
@@ -117,7 +119,7 @@ class MuJoCoSim(Simulation):
         model: str = "nao",
         settings: dict | None = None,
     ) -> None:
-        self.settings = merge_settings(SETTINGS, settings, "mujoco")
+        self.settings = merge_settings(self.setting_defaults, settings, "mujoco")
         if self.settings["command_delay"] not in (0, 1):
             raise ValueError(
                 f"mujoco settings: command_delay 0 or 1, got {self.settings['command_delay']!r}"

@@ -68,12 +68,13 @@ def play(best: dict[str, Any], robot: Any, args: argparse.Namespace) -> dict[str
     from nao_walk_env.config import ControllerConfig, controller_keys
     from nao_walk_env.controller import CPGController
     from nao_walk_env.params import decode
-    from nao_walk_env.sim.league_server import TOUCH_HEIGHT, LeagueAgent, _Kinematics
+    from nao_walk_env.sim.league_server import LeagueAgent
+    from nao_walk_env.sim.league_sim import TOUCH_HEIGHT, SoleKinematics
 
     kw = best.get("env_kwargs") or {}
     config = ControllerConfig.from_keywords({k: kw[k] for k in controller_keys() if k in kw})
     params = decode(np.asarray(best["normalized"], dtype=float), *robot.param_bounds)
-    kin = _Kinematics(robot)
+    kin = SoleKinematics(robot)
     try:
         agent = LeagueAgent(robot, args.host, args.port, args.team, args.unum, connect_timeout=5)
     except OSError as e:
