@@ -1,13 +1,14 @@
 """A T1 trial through rcssservermj itself (``engine="rcssservermj"``), against the in-process one.
 
-Tolerance, and why not bit for bit: the server's percepts are truncated (joint
-angles to 0.01 deg, the torso's position to 1 mm), the T1 has no touch sensors
-(contact is the soles' height by forward kinematics there, the contact force
-in-process), and the start is placed by the server with zeroed joints. Measured
-(``T1Walk-v0``, action 0.1 everywhere, reset seed 0): the settled start agrees
-to 0.002 rad per joint and 1 mm of torso height; the torso's path to 3.4 mm
-after 0.1 s, 17 mm after 0.2 s; then the trials part (a 2 s trial's contact
-flags agree on 57 % of the cycles): a chaotic gait amplifies the differences.
+Tolerance, and why not bit for bit: the in-process trial perceives as the
+server's agent does (truncated joint percepts, feet by the kinematics of the
+truncated pose), but its start is its own saved state while the server's is
+placed anew each reset and settled through the truncated percepts (joint
+rates are not zeroed), and the percepts the controller reads are rounded
+differently (degrees in text). Measured (``T1Walk-v0``, action 0.1 everywhere,
+reset seed 0): the settled start agrees to 0.001 rad per joint; the torso's path
+to 3.6 mm after 0.1 s, 2.2 mm after 0.5 s, 7 mm after 1 s, 30 mm after 2 s; the
+feet's contact flags agree on 99 % of the cycles of a 2 s trial.
 """
 
 from __future__ import annotations
@@ -30,25 +31,27 @@ pytest.importorskip("rcsssmj", reason="the league extra: pip install 'nao-walk[l
 ACTION = np.full(17, 0.1, dtype=np.float32)
 
 
-def _path(engine: str, seconds: float = 0.2) -> tuple[np.ndarray, np.ndarray, object]:
-    """The start's joint angles and the torso's path each cycle; the env (open)."""
+def _path(engine: str, seconds: float = 2.0) -> tuple[np.ndarray, np.ndarray, list, object]:
+    """The start's joint angles, the torso's path and the feet's contacts each cycle; the env."""
     env = gym.make("T1Walk-v0", engine=engine, reset_noise=0.0, trial_seconds=seconds)
     env.reset(seed=0)
     u = env.unwrapped
     q0, _ = u.sim.joint_states()
     u._start_trial(decode(ACTION, *u.param_bounds))
-    path = []
+    path, feet = [], []
     while not u.trial.done:
+        _, _, left, right, _ = u.trial.sensors()
+        feet.append((left > 0, right > 0))
         u.trial.cycle()
         path.append(u.trial.pos)
-    return q0, np.array(path), env
+    return q0, np.array(path), feet, env
 
 
 @pytest.mark.slow
 def test_a_trial_through_the_server_follows_the_in_process_trial():
-    q_in, path_in, env_in = _path("mujoco")
+    q_in, path_in, feet_in, env_in = _path("mujoco")
     env_in.close()
-    q_srv, path_srv, env = _path("rcssservermj")
+    q_srv, path_srv, feet_srv, env = _path("rcssservermj")
     proc = env.unwrapped.sim._proc
     assert proc.poll() is None
     # a whole trial through the public API too: the reward's terms sum to it
@@ -59,7 +62,11 @@ def test_a_trial_through_the_server_follows_the_in_process_trial():
     assert proc.wait(timeout=30) is not None  # stopped on close
     assert np.abs(q_srv - q_in).max() < 0.005
     assert np.abs(path_srv[4] - path_in[4]).max() < 0.01  # 0.1 s
-    assert np.abs(path_srv[9] - path_in[9]).max() < 0.04  # 0.2 s
+    assert np.abs(path_srv[49] - path_in[49]).max() < 0.02  # 1 s
+    n = min(len(path_in), len(path_srv))
+    assert n == 100 and np.abs(path_srv[n - 1] - path_in[n - 1]).max() < 0.06  # 2 s
+    agree = np.mean([a == b for a, b in zip(feet_in, feet_srv, strict=False)])
+    assert agree >= 0.95
 
 
 CHILD = """

@@ -66,15 +66,24 @@ def test_a_t1_trial_is_deterministic_and_its_terms_sum_to_the_reward():
 
 
 def test_the_t1_stands_at_the_start_on_both_feet():
-    e = gym.make("T1Walk-v0", trial_seconds=0.2, reset_noise=0.0)
-    e.reset(seed=0)
-    sim = e.unwrapped.sim
-    pos, _, lin, _ = sim.base()
-    left, right, other = sim.contacts()
-    weight = 9.81 * sum(sim.nominal_mass)
-    assert not other and left + right == pytest.approx(weight, rel=0.05)
-    assert pos[2] > T1.fall_height + 0.1 and max(abs(v) for v in lin) < 0.05
-    e.close()
+    # the server's perception: both soles within the touch height; exact: the weight on them
+    for perception in ("server", "exact"):
+        e = gym.make("T1Walk-v0", trial_seconds=0.2, reset_noise=0.0,
+                     engine_settings={"perception": perception})  # fmt: skip
+        e.reset(seed=0)
+        sim = e.unwrapped.sim
+        pos, _, lin, _ = sim.base()
+        left, right, other = sim.contacts()
+        weight = 9.81 * sum(sim.nominal_mass)
+        assert not other
+        if perception == "server":
+            assert (left, right) == (1.0, 1.0)
+        else:
+            assert left + right == pytest.approx(weight, rel=0.05)
+        assert pos[2] > T1.fall_height + 0.1 and max(abs(v) for v in lin) < 0.05
+        e.close()
+    with pytest.raises(ValueError, match="perception must be"):
+        gym.make("T1Walk-v0", engine_settings={"perception": "psychic"})
 
 
 def test_rough_floors_and_frames():

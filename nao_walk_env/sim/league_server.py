@@ -20,14 +20,14 @@ What the protocol allows, and so what differs from the in-process trial
   (``move3d``); the same servo to the stance as in-process follows, through the
   protocol. No command sets joint angles, so ``reset_noise`` must be 0;
 - percepts are truncated (joint angles and rates to 0.01 deg, deg/s; position
-  and quaternion to 3 decimals): the controller reads these, so a trial is not
-  the in-process trial bit for bit (``tests/test_league_server.py`` states the
-  tolerance measured);
-- the T1 has no touch sensors and the server reports no forces: a foot is in
+  and quaternion to 3 decimals), and the T1 has no touch sensors: a foot is in
   contact when the lowest corner of its sole, placed by forward kinematics of
-  the percepts on the robot's own model, is within :data:`TOUCH_HEIGHT` of the
-  ground; its "force" is then 1 N. The fall rule's "another body touches the
-  ground" is not perceived (height and tilt are);
+  the percepts on the robot's own model, is within
+  :data:`~nao_walk_env.sim.league_sim.TOUCH_HEIGHT` of the ground (its "force"
+  is then 1 N). The in-process binding perceives the same way; the trials still
+  part slowly (``tests/test_league_server.py`` states the tolerance measured).
+  The fall rule's "another body touches the ground" is not perceived (height
+  and tilt are);
 - the torso's linear velocity is the difference of two positions a cycle
   apart; its angular velocity the gyro, rotated to the world;
 - no pushes, no per-reset physics (friction, torque, masses), no rough floors
