@@ -209,6 +209,21 @@ def claim_lines(claims: Sequence[Mapping[str, Any]]) -> list[str]:
     return out
 
 
+NAO_CARD = OUT.parent / "claim-cards" / "pybullet-default.json.gz"
+
+
+def nao_lines() -> list[str]:
+    """The Nao's shipped ``default`` on the same claim sets (its committed card, PyBullet)."""
+    card = json.loads(gzip.decompress(NAO_CARD.read_bytes()))["gaits"]["default"]["card"]
+    out = ["| condition (the Nao's) | judged on | no fall | m/s | mean abs drift (m) |",
+           "|---|---|---|---|---|"]  # fmt: skip
+    for cond in ("flat", "pushes", "physics", "long"):
+        r = card[cond]
+        out.append(f"| {cond} | pybullet | {r['no_fall']}/{r['episodes']} | "
+                   f"{r['speed_mean_mps']:.3f} | {r['abs_drift_mean_m']:.2f} |")  # fmt: skip
+    return out
+
+
 def _physical(x: Sequence[float]) -> dict[str, float]:
     from nao_walk_env.params import as_dict, decode
     from nao_walk_env.robots import T1
@@ -253,6 +268,8 @@ def cmd_report(args: argparse.Namespace) -> None:
         f"## The chosen gait: {pick['optimizer']} seed {pick['seed']}", "",
         "```json", json.dumps(_physical(pick["normalized"])), "```", "",
         *claim_lines(claims), "", verdict(claims), "",
+        "Beside it, the Nao's shipped `default` on the same claim sets (pushes of 0.5 N s, "
+        "physics with torque 7-13 N m; `docs/results/claim-cards/`):", "", *nao_lines(), "",
         "Data: `runs.jsonl` (every run's answer, held-out and validation summaries), "
         "`claims.jsonl.gz` (the claim episodes), `chosen.json` (the gait: "
         "`nao-walk play chosen.json --port 60000` walks it on a server).", "",
