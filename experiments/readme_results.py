@@ -341,9 +341,37 @@ def row_es_runtime() -> list[str]:
     ]
 
 
+def row_t1() -> list[str]:
+    """The league's T1: the chosen gait on the flat claim sets, in-process and via the server."""
+    d = RES / "t1-study"
+    pick = json.loads((d / "chosen.json").read_text(encoding="utf-8"))
+    claims = [json.loads(line) for line in gzip.decompress((d / "claims.jsonl.gz").read_bytes())
+              .decode("utf-8").splitlines()]  # fmt: skip
+    runs = [json.loads(line) for line in (d / "runs.jsonl").read_text("utf-8").splitlines()]
+
+    def cell(cond: str, engine: str) -> str:
+        eps = [e for c in claims if (c["condition"], c["engine"]) == (cond, engine)
+               for e in c["per_episode"]]  # fmt: skip
+        k = sum(not e["fell"] for e in eps)
+        v = sum(e["mean_forward_speed_mps"] for e in eps) / len(eps)
+        return f"{k}/{len(eps)} at {v:.2f} m/s"
+
+    seeds = len({r["seed"] for r in runs})
+    opts = sorted({r["optimizer"] for r in runs})
+    return [
+        f"| the league's 2026 robot, rcssservermj's Booster T1: a gait of {', '.join(opts)} "
+        f"(chosen on validation: {pick['optimizer']} seed {pick['seed']}), flat, no fall "
+        "| no ODE model (the league's server is MuJoCo) "
+        f"| in-process MuJoCo at the server's physics: {cell('flat', 'mujoco')}; through "
+        f"rcssservermj itself (no reset noise): {cell('flat-no-noise', 'rcssservermj')} "
+        f"| {seeds} seeds x {len(opts)} optimizers; 60 claim episodes "
+        "| [T1 study](docs/results/t1-study/README.md) |"
+    ]
+
+
 ROWS: tuple[Callable[[], list[str]], ...] = (
     row_default, row_tradeoff, row_fast, row_fast_search, row_ceiling, row_rough, row_policies,
-    row_ppo, row_optimizers, row_mechanisms, row_es_runtime,
+    row_ppo, row_optimizers, row_mechanisms, row_es_runtime, row_t1,
 )  # fmt: skip
 
 

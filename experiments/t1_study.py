@@ -15,6 +15,10 @@ normalized box, i.e. its gait scaled to the T1's leg; ngopt: the box's centre).
   60 episodes) under the card's conditions scaled to the T1
   (:data:`CONDITIONS`), in-process, and flat through the server itself
   (``engine="rcssservermj"``, no reset noise: the protocol sets no joint);
+- ``stride``: the chosen gait with its ``alpha_max`` scaled by :data:`STRIDE_SCALES`,
+  each on the ``validation`` set; the scale is chosen there by the same rule, and
+  ``claim --gait stride`` claims on that gait (the Nao's trade-off of stride for
+  speed, ``experiments/ode_gaits.py``);
 - ``report``: ``docs/results/t1-study/`` (README, ``runs.jsonl``, the claims per
   episode ``claims.jsonl.gz``).
 
@@ -66,6 +70,8 @@ CONDITIONS: dict[str, tuple[dict[str, Any], str]] = {
 }
 CLAIM_SETS = ("claim1", "claim2", "claim3")
 EPISODES = 20
+#: Scales of the chosen gait's stride (``alpha_max``) tried on the validation set.
+STRIDE_SCALES = (1.0, 1.05, 1.1, 1.15, 1.2, 1.25, 1.3)
 #: The goal: 59/60 claim episodes without a fall at 0.5 m/s or more, flat.
 GOAL = (59, 60, 0.5)
 
@@ -99,9 +105,15 @@ def _best(out: Path) -> list[float]:
 
 
 def _holdout(out: Path) -> dict[str, Any]:
-    """The run's final held-out evaluation (its own held-out seeds)."""
+    """The held-out evaluation of the run's recommendation (its own held-out seeds).
+
+    ``holdout.jsonl`` holds the search's answer and then its start on the same seeds;
+    the recommendation (``best.json``) is whichever the run kept.
+    """
+    best = _best(out)
     lines = (out / "holdout.jsonl").read_text(encoding="utf-8").splitlines()
-    return json.loads(lines[-1])
+    recs = [json.loads(line) for line in lines]
+    return [r for r in recs if r.get("normalized") == best][-1]
 
 
 def walk(x: Sequence[float], kwargs: Mapping[str, Any], label: str | int, n: int) -> dict:
@@ -136,8 +148,33 @@ def chosen(rows: Sequence[Mapping[str, Any]]) -> Mapping[str, Any]:
     return rows[i]
 
 
-def cmd_claim(args: argparse.Namespace) -> None:
+def scaled_stride(x: Sequence[float], scale: float) -> list[float]:
+    """The normalized gait ``x`` with its ``alpha_max`` times ``scale`` (T1 bounds)."""
+    from nao_walk_env.params import PARAM_INDEX, decode, encode
+    from nao_walk_env.robots import T1
+
+    lo, hi = T1.param_bounds
+    p = decode(x, lo, hi).copy()
+    p[PARAM_INDEX["alpha_max"]] *= scale
+    return [float(v) for v in encode(p, lo, hi)]
+
+
+def cmd_stride(args: argparse.Namespace) -> None:
     rows = json.loads((args.runs / "validation.json").read_text(encoding="utf-8"))
+    pick = chosen(rows)
+    out = []
+    for scale in STRIDE_SCALES:
+        x = scaled_stride(pick["normalized"], scale)
+        val = walk(x, {}, "validation", EPISODES)
+        out.append({"optimizer": pick["optimizer"], "seed": pick["seed"], "stride_scale": scale,
+                    "normalized": x, "validation": val})  # fmt: skip
+        print(scale, val["success_rate"], val["speed_mean_mps"], flush=True)
+    atomic_write_text(args.runs / "stride.json", json.dumps(out))
+
+
+def cmd_claim(args: argparse.Namespace) -> None:
+    name = "stride.json" if args.gait == "stride" else "validation.json"
+    rows = json.loads((args.runs / name).read_text(encoding="utf-8"))
     pick = chosen(rows)
     x = pick["normalized"]
     claims: list[dict[str, Any]] = []
@@ -151,10 +188,12 @@ def cmd_claim(args: argparse.Namespace) -> None:
         claims.append({"condition": "flat-no-noise", "engine": "mujoco",
                        **walk(x, {"reset_noise": 0.0}, s, EPISODES)})  # fmt: skip
     data = "".join(json.dumps(c) + "\n" for c in claims).encode("utf-8")
-    atomic_write_bytes(args.runs / "claims.jsonl.gz", gzip.compress(data, 9, mtime=0))
-    atomic_write_text(args.runs / "chosen.json", json.dumps(
-        {"optimizer": pick["optimizer"], "seed": pick["seed"], "normalized": x,
-         "env_id": ENV_ID, "env_kwargs": {"engine": "mujoco"}}, indent=1))  # fmt: skip
+    tag = "-stride" if args.gait == "stride" else ""
+    atomic_write_bytes(args.runs / f"claims{tag}.jsonl.gz", gzip.compress(data, 9, mtime=0))
+    gait = {"optimizer": pick["optimizer"], "seed": pick["seed"], "normalized": x,
+            "stride_scale": pick.get("stride_scale", 1.0), "env_id": ENV_ID,
+            "env_kwargs": {"engine": "mujoco"}}  # fmt: skip
+    atomic_write_text(args.runs / f"chosen{tag}.json", json.dumps(gait, indent=1))
 
 
 def _group(claims: Sequence[Mapping[str, Any]]) -> dict[tuple[str, str], dict[str, Any]]:
@@ -244,6 +283,42 @@ def verdict(claims: Sequence[Mapping[str, Any]]) -> str:
     )
 
 
+def _claims(path: Path) -> list[dict[str, Any]]:
+    return [json.loads(line) for line in gzip.decompress(path.read_bytes()).decode().splitlines()]
+
+
+def stride_lines(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The stride scales of the chosen gait on the validation set."""
+    out = ["| stride scale | validation: no fall | validation: m/s |", "|---|---|---|"]
+    for r in rows:
+        v = r["validation"]
+        out.append(f"| x{r['stride_scale']:g} | {round(EPISODES * v['success_rate'])}/{EPISODES} "
+                   f"| {v['speed_mean_mps']:.3f} |")  # fmt: skip
+    return out
+
+
+def stride_section(args: argparse.Namespace) -> list[str]:
+    """The stride-scaled gait: its scale chosen on validation, its claims."""
+    rows = json.loads((args.runs / "stride.json").read_text(encoding="utf-8"))
+    pick = json.loads((args.runs / "chosen-stride.json").read_text(encoding="utf-8"))
+    claims = _claims(args.runs / "claims-stride.jsonl.gz")
+    atomic_write_bytes(args.out / "claims-stride.jsonl.gz",
+                       (args.runs / "claims-stride.jsonl.gz").read_bytes())  # fmt: skip
+    atomic_write_text(args.out / "stride.jsonl", "".join(
+        json.dumps({**r, "validation": _strip(r["validation"])}) + "\n" for r in rows))
+    atomic_write_text(args.out / "chosen-stride.json", json.dumps(pick, indent=1) + "\n")
+    return [
+        f"## A faster variant: the stride x{pick['stride_scale']:g}, chosen on validation", "",
+        "The chosen gait's stride (`alpha_max`) scaled, each scale on the `validation` set "
+        "(`experiments/t1_study.py stride`); the scale chosen by the same rule (no fall, "
+        "then speed), then claimed on `claim1`-`claim3`:", "", *stride_lines(rows), "",
+        *claim_lines(claims), "", verdict(claims), "",
+        "Its gait: `chosen-stride.json`; its claim episodes: `claims-stride.jsonl.gz`. Twenty "
+        "validation episodes did not tell 20/20 (Wilson 95 % from 0.84) from the 53/60 the "
+        "claim sets show: a choice this close to the edge needs a larger validation set.", "",
+    ]  # fmt: skip
+
+
 def cmd_report(args: argparse.Namespace) -> None:
     rows = json.loads((args.runs / "validation.json").read_text(encoding="utf-8"))
     blob = (args.runs / "claims.jsonl.gz").read_bytes()
@@ -267,24 +342,29 @@ def cmd_report(args: argparse.Namespace) -> None:
         *per_optimizer_lines(rows), "",
         f"## The chosen gait: {pick['optimizer']} seed {pick['seed']}", "",
         "```json", json.dumps(_physical(pick["normalized"])), "```", "",
-        *claim_lines(claims), "", verdict(claims), "",
-        "Beside it, the Nao's shipped `default` on the same claim sets (pushes of 0.5 N s, "
+        *claim_lines(claims), "", verdict(claims), "", *stride_section(args),
+        "Beside them, the Nao's shipped `default` on the same claim sets (pushes of 0.5 N s, "
         "physics with torque 7-13 N m; `docs/results/claim-cards/`):", "", *nao_lines(), "",
         "Data: `runs.jsonl` (every run's answer, held-out and validation summaries), "
-        "`claims.jsonl.gz` (the claim episodes), `chosen.json` (the gait: "
-        "`nao-walk play chosen.json --port 60000` walks it on a server).", "",
+        "`claims.jsonl.gz` (the chosen run's claim episodes), `chosen.json` (its gait). "
+        "The commands that made them: `python experiments/t1_study.py search|validate|stride|"
+        "claim [--gait stride]|report --runs RUNS`; the one that plays the chosen gait on a "
+        "running server as player 3 of a team: `nao-walk play "
+        "docs/results/t1-study/chosen.json --port 60000 --team MyTeam --unum 3`.", "",
     ]  # fmt: skip
     atomic_write_text(args.out / "README.md", "\n".join(lines))
 
 
 def main(argv: Sequence[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("command", choices=("search", "validate", "claim", "report"))
+    ap.add_argument("command", choices=("search", "validate", "stride", "claim", "report"))
+    ap.add_argument("--gait", choices=("run", "stride"), default="run",
+                    help="claim: the chosen run's answer, or its stride-scaled gait")
     ap.add_argument("--runs", type=Path, default=Path("runs/t1-study"))
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--server-sets", type=int, default=3, help="claim sets walked via the server")
     args = ap.parse_args(argv)
-    {"search": cmd_search, "validate": cmd_validate, "claim": cmd_claim,
+    {"search": cmd_search, "validate": cmd_validate, "stride": cmd_stride, "claim": cmd_claim,
      "report": cmd_report}[args.command](args)  # fmt: skip
 
 
