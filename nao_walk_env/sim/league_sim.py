@@ -176,18 +176,21 @@ class LeagueSim(MuJoCoSim):
         With the server's perception on flat ground, a foot's force is 1 N when its
         sole is within :data:`TOUCH_HEIGHT` of the ground by the percepts' kinematics.
         """
-        left, right, other = self._contact_forces()
-        if self._server_view and not self.n_floors and self.floor is None:
+        kinematic = self._server_view and not self.n_floors and self.floor is None
+        # the contact forces only where they are the feet's reading (every cycle: no waste)
+        left, right, other = self._contact_forces(forces=not kinematic)
+        if kinematic:
             data = self.d.sensordata
             pos = np.trunc(data[self._pos_sensor] * 1000.0) / 1000.0
             quat = np.trunc(data[self._quat_sensor] * 1000.0) / 1000.0
-            q, _ = self.joint_lists()
+            q = _percept_angles(data[self._q_sensors])
             hl, hr = self._soles.sole_heights(pos, quat, q, self.ground_z)
             left, right = float(hl <= TOUCH_HEIGHT), float(hr <= TOUCH_HEIGHT)
         return left, right, other
 
-    def _contact_forces(self) -> tuple[float, float, bool]:
-        """Normal force (N) of each foot's ground contacts; whether another body touches ground."""
+    def _contact_forces(self, forces: bool = True) -> tuple[float, float, bool]:
+        """Normal force (N) of each foot's ground contacts (0 if not ``forces``); whether
+        another body touches ground."""
         m, d = self.m, self.d
         left = right = 0.0
         other = False
@@ -198,7 +201,7 @@ class LeagueSim(MuJoCoSim):
                 k1, k2 = kind[g1], kind[g2]
                 if k1 + k2 == 3:
                     other = True
-                elif k1 == 1 or k2 == 1:
+                elif forces and (k1 == 1 or k2 == 1):
                     side = foot.get(g2 if k1 == 1 else g1)
                     if side is not None:
                         mujoco.mj_contactForce(m, d, i, force)
