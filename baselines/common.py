@@ -329,6 +329,11 @@ class SB3Run:
         :param callback: an SB3 callback, or None.
         :param resumed: the model continues a run (its step count is kept).
         """
+        from stable_baselines3.common.logger import Logger
+
+        # SB3's default logger makes a folder under the temp dir at every learn(), even at
+        # verbose=0; the run folder already records everything, so log nowhere
+        model.set_logger(Logger(folder=None, output_formats=[]))
         try:
             model.learn(
                 total_timesteps=total_timesteps, callback=callback, reset_num_timesteps=not resumed

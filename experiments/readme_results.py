@@ -342,11 +342,14 @@ def row_es_runtime() -> list[str]:
 
 
 def row_t1() -> list[str]:
-    """The league's T1: the chosen gait on the flat claim sets, in-process and via the server."""
+    """The league's T1: the shipped gait on the flat claim sets, in-process and via the server.
+
+    The shipped gait is the study's second stride attempt (``chosen-stride60.json``).
+    """
     d = RES / "t1-study"
-    pick = json.loads((d / "chosen.json").read_text(encoding="utf-8"))
-    claims = [json.loads(line) for line in gzip.decompress((d / "claims.jsonl.gz").read_bytes())
-              .decode("utf-8").splitlines()]  # fmt: skip
+    pick = json.loads((d / "chosen-stride60.json").read_text(encoding="utf-8"))
+    blob = (d / "claims-stride60.jsonl.gz").read_bytes()
+    claims = [json.loads(line) for line in gzip.decompress(blob).decode("utf-8").splitlines()]
     runs = [json.loads(line) for line in (d / "runs.jsonl").read_text("utf-8").splitlines()]
 
     def cell(cond: str, engine: str) -> str:
@@ -360,7 +363,8 @@ def row_t1() -> list[str]:
     opts = sorted({r["optimizer"] for r in runs})
     return [
         f"| the league's 2026 robot, rcssservermj's Booster T1: a gait of {', '.join(opts)} "
-        f"(chosen on validation: {pick['optimizer']} seed {pick['seed']}), flat, no fall "
+        f"(chosen on validation: {pick['optimizer']} seed {pick['seed']}, its stride "
+        f"x{pick['stride_scale']:g} chosen on 60 validation episodes), flat, no fall "
         "| no ODE model (the league's server is MuJoCo) "
         f"| in-process MuJoCo at the server's physics: {cell('flat', 'mujoco')}; through "
         f"rcssservermj itself (no reset noise): {cell('flat-no-noise', 'rcssservermj')} "

@@ -25,7 +25,13 @@ normalized box, i.e. its gait scaled to the T1's leg; ngopt: the box's centre).
     python experiments/t1_study.py search --runs /work/runs/t1-study
     python experiments/t1_study.py validate --runs /work/runs/t1-study
     python experiments/t1_study.py claim --runs /work/runs/t1-study
+    python experiments/t1_study.py stride60 --runs /work/runs/t1-study
+    python experiments/t1_study.py claim --gait stride60 --runs /work/runs/t1-study
     python experiments/t1_study.py report --runs /work/runs/t1-study
+
+``stride60`` is the second stride attempt (:data:`STRIDE60_SCALES`, 60 validation
+episodes a scale, the rule of :func:`chosen_stride60`), claimed on the claim sets'
+episodes :data:`FRESH`, which the first attempt's claims had not walked.
 """
 
 from __future__ import annotations
@@ -43,6 +49,7 @@ from nao_walk_runs.cli import main as nao_walk
 from nao_walk_runs.conditions import pooled_row, wilson_interval
 from nao_walk_runs.evaluation import evaluate_action, set_seeds
 from nao_walk_runs.selection import choose
+from nao_walk_runs.task import named_seed
 
 ENV_ID = "nao_walk_env:T1Walk-v0"
 OPTIMIZERS = ("paper-es", "cma", "ngopt")
@@ -74,6 +81,30 @@ EPISODES = 20
 STRIDE_SCALES = (1.0, 1.05, 1.1, 1.15, 1.2, 1.25, 1.3)
 #: The goal: 59/60 claim episodes without a fall at 0.5 m/s or more, flat.
 GOAL = (59, 60, 0.5)
+#: The second stride attempt (``stride60``), stated before it ran: finer scales, each on
+#: 60 validation episodes; chosen: the smallest scale with no fall in 60 whose speed is
+#: the goal's plus :data:`SPEED_MARGIN`; claimed on episodes :data:`FRESH` of the claim
+#: sets, which no gait had walked (the first attempt's claims used episodes 0-19).
+STRIDE60_SCALES = (1.0, 1.025, 1.05, 1.075, 1.1, 1.125, 1.15)
+STRIDE60_EPISODES = 60
+SPEED_MARGIN = 0.01
+FRESH = range(20, 40)
+
+
+#: The studies: env id -> its optimizers, budget and report folder. ``T1Walk-v1`` (the
+#: league's one-cycle command delay, where every ``T1Walk-v0`` gait falls) is searched
+#: by CMA-ES alone, the one optimizer whose ``T1Walk-v0`` runs walked the validation set,
+#: at 2,000 episodes a run (three first runs of 1,000 reached 0.06-0.27 m/s: two cores
+#: buy one optimizer at the larger budget, not three at the smaller). Its runs' answers
+#: are the searches' own (``answer``): the run's keep-start rule (no
+#: fewer falls *and* no lower speed) kept the start, which falls in every episode here
+#: (at 0.39 m/s until it falls), over an answer that never fell (at 0.06 m/s).
+STUDIES: dict[str, dict[str, Any]] = {
+    "T1Walk-v0": {"optimizers": OPTIMIZERS, "budget": BUDGET, "out": OUT},
+    "T1Walk-v1": {"optimizers": ("cma",), "budget": 2000,
+                  "out": OUT.parent / "t1-study-v1", "answer": "search"},
+}
+STUDY = STUDIES["T1Walk-v0"]
 
 
 def run_dir(runs: Path, opt: str, seed: int) -> Path:
@@ -83,16 +114,16 @@ def run_dir(runs: Path, opt: str, seed: int) -> Path:
 def optimize_argv(opt: str, seed: int, out: Path) -> list[str]:
     """The ``nao-walk optimize`` command line of one run."""
     return [
-        "optimize", "--env-id", "T1Walk-v0", "--engine", "mujoco", "--optimizer", opt,
+        "optimize", "--env-id", ENV_ID.split(":")[-1], "--engine", "mujoco", "--optimizer", opt,
         "--env-kwargs", json.dumps(ENV_KWARGS), "--seeds-per-candidate", str(K),
-        "--budget", str(BUDGET), "--seed", str(seed), "--holdout", "20", "--workers", "2",
+        "--budget", str(STUDY["budget"]), "--seed", str(seed), "--holdout", "20", "--workers", "2",
         "--out", str(out), "--no-progress",
     ]  # fmt: skip
 
 
 def cmd_search(args: argparse.Namespace) -> None:
-    for seed in SEEDS:
-        for opt in OPTIMIZERS:
+    for opt in STUDY["optimizers"]:  # optimizer by optimizer: CMA-ES's runs first
+        for seed in SEEDS:
             out = run_dir(args.runs, opt, seed)
             if (out / "summary.md").is_file():
                 continue
@@ -101,6 +132,12 @@ def cmd_search(args: argparse.Namespace) -> None:
 
 
 def _best(out: Path) -> list[float]:
+    """The run's answer: its recommendation (``best.json``), or for a study whose
+    ``answer`` is ``"search"`` the search's own final recommendation (start never kept)."""
+    if STUDY.get("answer") == "search":
+        lines = (out / "holdout.jsonl").read_text(encoding="utf-8").splitlines()
+        recs = [json.loads(line) for line in lines]
+        return [r for r in recs if r.get("final") and r.get("of") is None][-1]["normalized"]
     return json.loads((out / "best.json").read_text(encoding="utf-8"))["normalized"]
 
 
@@ -116,15 +153,25 @@ def _holdout(out: Path) -> dict[str, Any]:
     return [r for r in recs if r.get("normalized") == best][-1]
 
 
-def walk(x: Sequence[float], kwargs: Mapping[str, Any], label: str | int, n: int) -> dict:
-    """One gait on one evaluation set: its record (summary and per-episode rows)."""
-    rec = evaluate_action(x, dict(kwargs), set_seeds(label, n), env_id=ENV_ID, workers=2)
+def walk(
+    x: Sequence[float], kwargs: Mapping[str, Any], label: str | int, n: int,
+    episodes: Sequence[int] | None = None,
+) -> dict:
+    """One gait on one evaluation set: its record (summary and per-episode rows).
+
+    ``episodes``: which episodes of the named set ``label`` (default: its first ``n``).
+    """
+    if episodes is None:
+        seeds = set_seeds(label, n)
+    else:
+        seeds = [named_seed(str(label), j) for j in episodes]
+    rec = evaluate_action(x, dict(kwargs), seeds, env_id=ENV_ID, workers=2)
     return {"set": label, **rec}
 
 
 def cmd_validate(args: argparse.Namespace) -> None:
     rows = []
-    for opt in OPTIMIZERS:
+    for opt in STUDY["optimizers"]:
         for seed in SEEDS:
             out = run_dir(args.runs, opt, seed)
             x = _best(out)
@@ -159,36 +206,64 @@ def scaled_stride(x: Sequence[float], scale: float) -> list[float]:
     return [float(v) for v in encode(p, lo, hi)]
 
 
+def chosen_stride60(rows: Sequence[Mapping[str, Any]]) -> Mapping[str, Any]:
+    """The second attempt's scale: no fall in 60, then the smallest reaching goal + margin.
+
+    With no scale reaching it, the fastest without a fall.
+    """
+    target = GOAL[2] + SPEED_MARGIN
+
+    def key(v: Mapping[str, Any]) -> tuple:
+        ok, speed = v["success_rate"] == 1.0, v["speed_mean_mps"]
+        return (ok, ok and speed >= target, -v["scale"] if speed >= target else speed)
+
+    scores = {i: {**r["validation"], "scale": r["stride_scale"]} for i, r in enumerate(rows)}
+    seeds = [e["reset_seed"] for r in rows for e in r["validation"]["per_episode"]]
+    return rows[choose(scores, key, labels=["validation"], reset_seeds=seeds,
+                       what="the stride scale")]  # fmt: skip
+
+
 def cmd_stride(args: argparse.Namespace) -> None:
     rows = json.loads((args.runs / "validation.json").read_text(encoding="utf-8"))
     pick = chosen(rows)
-    out = []
-    for scale in STRIDE_SCALES:
+    second = args.command == "stride60"
+    scales, n = (STRIDE60_SCALES, STRIDE60_EPISODES) if second else (STRIDE_SCALES, EPISODES)
+    path = args.runs / ("stride60.json" if second else "stride.json")
+    out = json.loads(path.read_text(encoding="utf-8")) if path.is_file() else []
+    for scale in scales[len(out):]:  # resumable: one scale a line
         x = scaled_stride(pick["normalized"], scale)
-        val = walk(x, {}, "validation", EPISODES)
+        val = walk(x, {}, "validation", n)
         out.append({"optimizer": pick["optimizer"], "seed": pick["seed"], "stride_scale": scale,
                     "normalized": x, "validation": val})  # fmt: skip
         print(scale, val["success_rate"], val["speed_mean_mps"], flush=True)
-    atomic_write_text(args.runs / "stride.json", json.dumps(out))
+        atomic_write_text(path, json.dumps(out))
+
+
+#: ``claim --gait G``: (the rows it is chosen from, the rule, the claim episodes, file tag).
+GAITS = {
+    "run": ("validation.json", chosen, range(EPISODES), ""),
+    "stride": ("stride.json", chosen, range(EPISODES), "-stride"),
+    "stride60": ("stride60.json", chosen_stride60, FRESH, "-stride60"),
+}
 
 
 def cmd_claim(args: argparse.Namespace) -> None:
-    name = "stride.json" if args.gait == "stride" else "validation.json"
+    name, rule, episodes, tag = GAITS[args.gait]
     rows = json.loads((args.runs / name).read_text(encoding="utf-8"))
-    pick = chosen(rows)
+    pick = rule(rows)
     x = pick["normalized"]
     claims: list[dict[str, Any]] = []
     for cond, (kw, _) in CONDITIONS.items():
         for s in CLAIM_SETS:
-            claims.append({"condition": cond, "engine": "mujoco", **walk(x, kw, s, EPISODES)})
+            rec = walk(x, kw, s, EPISODES, episodes)
+            claims.append({"condition": cond, "engine": "mujoco", **rec})
     server = {"engine": "rcssservermj", "reset_noise": 0.0}
     for s in CLAIM_SETS[: args.server_sets]:
         claims.append({"condition": "flat-no-noise", "engine": "rcssservermj",
-                       **walk(x, server, s, EPISODES)})  # fmt: skip
+                       **walk(x, server, s, EPISODES, episodes)})  # fmt: skip
         claims.append({"condition": "flat-no-noise", "engine": "mujoco",
-                       **walk(x, {"reset_noise": 0.0}, s, EPISODES)})  # fmt: skip
+                       **walk(x, {"reset_noise": 0.0}, s, EPISODES, episodes)})  # fmt: skip
     data = "".join(json.dumps(c) + "\n" for c in claims).encode("utf-8")
-    tag = "-stride" if args.gait == "stride" else ""
     atomic_write_bytes(args.runs / f"claims{tag}.jsonl.gz", gzip.compress(data, 9, mtime=0))
     gait = {"optimizer": pick["optimizer"], "seed": pick["seed"], "normalized": x,
             "stride_scale": pick.get("stride_scale", 1.0), "env_id": ENV_ID,
@@ -222,7 +297,7 @@ def per_optimizer_lines(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     """Per optimizer: runs whose answer walks all 20 validation episodes, median no-fall count."""
     out = ["| optimizer | runs | runs 20/20 on validation | median no-fall (of 20) | "
            "median speed (m/s) |", "|---|---|---|---|---|"]  # fmt: skip
-    for opt in OPTIMIZERS:
+    for opt in STUDY["optimizers"]:
         mine = [r["validation"] for r in rows if r["optimizer"] == opt]
         ok = [round(EPISODES * v["success_rate"]) for v in mine]
         out.append(
@@ -287,12 +362,12 @@ def _claims(path: Path) -> list[dict[str, Any]]:
     return [json.loads(line) for line in gzip.decompress(path.read_bytes()).decode().splitlines()]
 
 
-def stride_lines(rows: Sequence[Mapping[str, Any]]) -> list[str]:
-    """The stride scales of the chosen gait on the validation set."""
+def stride_lines(rows: Sequence[Mapping[str, Any]], n: int = EPISODES) -> list[str]:
+    """The stride scales of the chosen gait on the validation set (``n`` episodes each)."""
     out = ["| stride scale | validation: no fall | validation: m/s |", "|---|---|---|"]
     for r in rows:
         v = r["validation"]
-        out.append(f"| x{r['stride_scale']:g} | {round(EPISODES * v['success_rate'])}/{EPISODES} "
+        out.append(f"| x{r['stride_scale']:g} | {round(n * v['success_rate'])}/{n} "
                    f"| {v['speed_mean_mps']:.3f} |")  # fmt: skip
     return out
 
@@ -319,7 +394,109 @@ def stride_section(args: argparse.Namespace) -> list[str]:
     ]  # fmt: skip
 
 
+def stride60_section(args: argparse.Namespace) -> list[str]:
+    """The second stride attempt: 60 validation episodes a scale, claims on fresh episodes."""
+    rows = json.loads((args.runs / "stride60.json").read_text(encoding="utf-8"))
+    pick = json.loads((args.runs / "chosen-stride60.json").read_text(encoding="utf-8"))
+    claims = _claims(args.runs / "claims-stride60.jsonl.gz")
+    atomic_write_bytes(args.out / "claims-stride60.jsonl.gz",
+                       (args.runs / "claims-stride60.jsonl.gz").read_bytes())  # fmt: skip
+    atomic_write_text(args.out / "stride60.jsonl", "".join(
+        json.dumps({**r, "validation": _strip(r["validation"])}) + "\n" for r in rows))
+    atomic_write_text(args.out / "chosen-stride60.json", json.dumps(pick, indent=1) + "\n")
+    target = GOAL[2] + SPEED_MARGIN
+    return [
+        f"## The second stride attempt: x{pick['stride_scale']:g}, chosen on 60 validation "
+        "episodes", "",
+        "Its rule was written before it ran (`experiments/t1_study.py stride60`): scales "
+        f"{', '.join(f'x{v:g}' for v in STRIDE60_SCALES)} of the chosen gait's stride, each "
+        f"on {STRIDE60_EPISODES} `validation` episodes; chosen: the smallest scale with no "
+        f"fall whose speed is at least {target:g} m/s (the goal plus {SPEED_MARGIN:g} m/s). "
+        f"It is claimed on episodes {FRESH.start}-{FRESH.stop - 1} of `claim1`-`claim3`, "
+        "which no gait had walked: the first attempt's claims (above) used episodes "
+        f"0-{EPISODES - 1}, and this attempt was made because that one fell short, so its "
+        "claims had to be on seeds it never saw. The margin and the finer scales were set "
+        "knowing the first attempt's 20-episode validation table; nothing of the claim sets "
+        "went into them beyond that the x1.2 fell short.", "",
+        *stride_lines(rows, STRIDE60_EPISODES), "", *claim_lines(claims), "", verdict(claims),
+        "", "Its gait: `chosen-stride60.json`; the scales' validation summaries: "
+        "`stride60.jsonl`; its claim episodes: `claims-stride60.jsonl.gz`. Play it on a "
+        "running server: `nao-walk play docs/results/t1-study/chosen-stride60.json --port "
+        "60000 --team MyTeam --unum 3`.", "",
+    ]  # fmt: skip
+
+
+def cmd_transfer(args: argparse.Namespace) -> None:
+    """``T1Walk-v0``'s gaits (its runs' answers, its shipped gait) on this study's env."""
+    v0 = STUDIES["T1Walk-v0"]["out"]
+    rows = [json.loads(line) for line in (v0 / "runs.jsonl").read_text("utf-8").splitlines()]
+    shipped = json.loads((v0 / "chosen-stride60.json").read_text(encoding="utf-8"))
+    gaits = [(f"{r['optimizer']} seed {r['seed']}", r["normalized"]) for r in rows]
+    gaits.append((f"shipped (stride x{shipped['stride_scale']:g})", shipped["normalized"]))
+    out = []
+    for name, x in gaits:
+        val = walk(x, {}, "validation", EPISODES)
+        out.append({"gait": name, "normalized": x, "validation": _strip(val)})
+        print(name, val["success_rate"], val["speed_mean_mps"], flush=True)
+    atomic_write_text(args.runs / "transfer.json", json.dumps(out))
+
+
+def transfer_lines(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    """``T1Walk-v0``'s gaits on the validation set of this study's env."""
+    out = ["| `T1Walk-v0` gait | validation: no fall | m/s until the end or the fall |",
+           "|---|---|---|"]  # fmt: skip
+    for r in rows:
+        v = r["validation"]
+        out.append(f"| {r['gait']} | {round(EPISODES * v['success_rate'])}/{EPISODES} | "
+                   f"{v['speed_mean_mps']:.3f} |")  # fmt: skip
+    return out
+
+
+def cmd_report_v1(args: argparse.Namespace) -> None:
+    """The ``T1Walk-v1`` study's page: the v0 gaits' transfer, the runs, the claims."""
+    rows = json.loads((args.runs / "validation.json").read_text(encoding="utf-8"))
+    transfer = json.loads((args.runs / "transfer.json").read_text(encoding="utf-8"))
+    blob = (args.runs / "claims.jsonl.gz").read_bytes()
+    claims = _claims(args.runs / "claims.jsonl.gz")
+    pick = json.loads((args.runs / "chosen.json").read_text(encoding="utf-8"))
+    args.out.mkdir(parents=True, exist_ok=True)
+    runs = "".join(json.dumps({k: r[k] for k in ("optimizer", "seed", "normalized", "holdout")}
+                              | {"validation": _strip(r["validation"])}) + "\n" for r in rows)
+    atomic_write_text(args.out / "runs.jsonl", runs)
+    atomic_write_text(args.out / "transfer.json", json.dumps(transfer, indent=1) + "\n")
+    atomic_write_bytes(args.out / "claims.jsonl.gz", blob)
+    atomic_write_text(args.out / "chosen.json", json.dumps(pick, indent=1) + "\n")
+    lines = [
+        "# The T1 with the league's timing: `T1Walk-v1` (issue 29)", "",
+        "rcssservermj plays games in its parallel loop: a command acts one 20 ms cycle "
+        "after the percept it answers (`--sequential`, which `T1Walk-v0` and its server "
+        "trials use, has no such delay). `T1Walk-v1` delays every command by one cycle "
+        "in-process (`command_delay` 1) and runs the parallel loop through the server. "
+        "Judging engine in every row.", "",
+        "## `T1Walk-v0`'s gaits under the delay (MuJoCo in-process)", "",
+        *transfer_lines(transfer), "",
+        f"## The search: CMA-ES, {len(SEEDS)} seeds x {STUDY['budget']:,} episodes", "",
+        f"K = {K}, a fall charged {ENV_KWARGS['fall_penalty']} m, from `T1Walk-v0`'s start "
+        "(the Nao's `default-v0` scaled). A run's answer is its search's final "
+        "recommendation: the run's keep-start rule kept that start, which falls in every "
+        "episode, over answers that never fell. Chosen on the `validation` set (no fall "
+        f"first, then speed); claimed on `claim1`-`claim3` ({EPISODES} each).", "",
+        *run_lines(rows), "",
+        f"## The chosen gait: {pick['optimizer']} seed {pick['seed']}", "",
+        "```json", json.dumps(_physical(pick["normalized"])), "```", "",
+        *claim_lines(claims), "", verdict(claims), "",
+        "Data: `transfer.json`, `runs.jsonl`, `claims.jsonl.gz` (per episode), `chosen.json`. "
+        "Commands: `python experiments/t1_study.py search|transfer|validate|claim|report "
+        "--env-id T1Walk-v1 --runs RUNS`. Play the gait on a server in its default loop "
+        "(`rcssservermj --sync --no-realtime`, or real time as in a game): `nao-walk play "
+        "docs/results/t1-study-v1/chosen.json --port 60000 --team MyTeam --unum 3`.", "",
+    ]  # fmt: skip
+    atomic_write_text(args.out / "README.md", "\n".join(lines))
+
+
 def cmd_report(args: argparse.Namespace) -> None:
+    if STUDY.get("answer") == "search":
+        return cmd_report_v1(args)
     rows = json.loads((args.runs / "validation.json").read_text(encoding="utf-8"))
     blob = (args.runs / "claims.jsonl.gz").read_bytes()
     claims = [json.loads(line) for line in gzip.decompress(blob).decode("utf-8").splitlines()]
@@ -338,33 +515,44 @@ def cmd_report(args: argparse.Namespace) -> None:
         f"{ENV_KWARGS['fall_penalty']} m. Chosen on the `validation` set (flat, {EPISODES} "
         "episodes: no fall first, then speed); claimed on `claim1`-`claim3` "
         f"({EPISODES} each), which no choice touched. Judging engine in every row.", "",
+        "**The shipped gait** is the second stride attempt's (below, `chosen-stride60.json`): "
+        + verdict(_claims(args.runs / "claims-stride60.jsonl.gz")), "",
         "## The runs (judged on mujoco, in-process)", "", *run_lines(rows), "",
         *per_optimizer_lines(rows), "",
         f"## The chosen gait: {pick['optimizer']} seed {pick['seed']}", "",
         "```json", json.dumps(_physical(pick["normalized"])), "```", "",
         *claim_lines(claims), "", verdict(claims), "", *stride_section(args),
+        *stride60_section(args),
         "Beside them, the Nao's shipped `default` on the same claim sets (pushes of 0.5 N s, "
         "physics with torque 7-13 N m; `docs/results/claim-cards/`):", "", *nao_lines(), "",
         "Data: `runs.jsonl` (every run's answer, held-out and validation summaries), "
         "`claims.jsonl.gz` (the chosen run's claim episodes), `chosen.json` (its gait). "
         "The commands that made them: `python experiments/t1_study.py search|validate|stride|"
-        "claim [--gait stride]|report --runs RUNS`; the one that plays the chosen gait on a "
-        "running server as player 3 of a team: `nao-walk play "
-        "docs/results/t1-study/chosen.json --port 60000 --team MyTeam --unum 3`.", "",
+        "stride60|claim [--gait stride|stride60]|report --runs RUNS`; the one that plays the "
+        "shipped gait (the second stride attempt's) on a running server as player 3 of a "
+        "team: `nao-walk play docs/results/t1-study/chosen-stride60.json --port 60000 "
+        "--team MyTeam --unum 3`.", "",
     ]  # fmt: skip
     atomic_write_text(args.out / "README.md", "\n".join(lines))
 
 
 def main(argv: Sequence[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("command", choices=("search", "validate", "stride", "claim", "report"))
-    ap.add_argument("--gait", choices=("run", "stride"), default="run",
-                    help="claim: the chosen run's answer, or its stride-scaled gait")
+    ap.add_argument("command",
+                    choices=("search", "transfer", "validate", "stride", "stride60", "claim",
+                             "report"))
+    ap.add_argument("--gait", choices=tuple(GAITS), default="run",
+                    help="claim: the chosen run's answer, or a stride-scaled gait")
+    ap.add_argument("--env-id", choices=tuple(STUDIES), default="T1Walk-v0")
     ap.add_argument("--runs", type=Path, default=Path("runs/t1-study"))
-    ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--out", type=Path, default=None, help="default: the study's report folder")
     ap.add_argument("--server-sets", type=int, default=3, help="claim sets walked via the server")
     args = ap.parse_args(argv)
-    {"search": cmd_search, "validate": cmd_validate, "stride": cmd_stride, "claim": cmd_claim,
+    global ENV_ID, STUDY
+    ENV_ID, STUDY = f"nao_walk_env:{args.env_id}", STUDIES[args.env_id]
+    args.out = args.out or STUDY["out"]
+    {"search": cmd_search, "transfer": cmd_transfer, "validate": cmd_validate,
+     "stride": cmd_stride, "stride60": cmd_stride, "claim": cmd_claim,
      "report": cmd_report}[args.command](args)  # fmt: skip
 
 

@@ -69,6 +69,7 @@ _ENVS = {
     "NaoWalkResidual-v0": "nao_walk_env.nao_walk_residual_v0:NaoWalkResidualEnv",
     "NaoWalkResidual-v1": "nao_walk_env.nao_walk_residual_v1:NaoWalkResidualV1Env",
     "T1Walk-v0": "nao_walk_env.t1_walk_v0:T1WalkEnv",
+    "T1Walk-v1": "nao_walk_env.t1_walk_v1:T1WalkV1Env",
     "K1Walk-v0": "nao_walk_env.k1_walk_v0:K1WalkEnv",
 }
 for _id, _entry in _ENVS.items():

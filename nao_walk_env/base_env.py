@@ -126,6 +126,9 @@ class NaoWalkBase(gym.Env):
     #: Keywords whose declaration this env changes: name -> the :class:`Spec` fields
     #: replaced (a robot's defaults), or None: the env has no such keyword.
     spec_overrides: ClassVar[Mapping[str, Mapping[str, Any] | None]] = MappingProxyType({})
+    #: The engine settings this env version fixes under ``engine_settings`` (which
+    #: overrides them): e.g. ``T1Walk-v1``'s ``command_delay`` 1, the league's loop.
+    engine_defaults: ClassVar[Mapping[str, Any]] = MappingProxyType({})
     #: Every keyword of the env (without ``preset``), in the Arguments table's order.
     keyword_specs: ClassVar[tuple[Spec, ...]] = env_specs(controller_config_class)
     __signature__: ClassVar[inspect.Signature] = signature(keyword_specs)
@@ -176,7 +179,7 @@ class NaoWalkBase(gym.Env):
             gui=self.render_mode == "human",
             # the Nao's model file by its foot era; another robot's model is its own
             model=MODEL_STEMS[self.foot] if "foot" in kw else self.robot.model,
-            settings=self.engine_settings,
+            settings=self._engine_settings(),
         )
         self.trial = Trial(
             self.sim,
@@ -195,6 +198,12 @@ class NaoWalkBase(gym.Env):
         self._frames: list[np.ndarray] = []
         self._physics: dict[str, Any] = {}
         self._build_spaces()
+
+    def _engine_settings(self) -> dict[str, Any] | None:
+        """The binding's settings: :attr:`engine_defaults`, then ``engine_settings`` over them."""
+        if not self.engine_defaults:
+            return self.engine_settings
+        return {**self.engine_defaults, **(self.engine_settings or {})}
 
     def _configure(self) -> None:
         """Set up the env's own keywords (:attr:`own_specs`) before the simulation (subclasses)."""

@@ -100,7 +100,8 @@ def _optimizer_names() -> list[str]:
 ASK_TELL = Driver(
     kind="optimize",
     summary="optimizer plugins, ask/tell",
-    env_ids=("nao_walk_env:NaoWalk-v0", "nao_walk_env:NaoWalk-v1", "nao_walk_env:T1Walk-v0"),
+    env_ids=("nao_walk_env:NaoWalk-v0", "nao_walk_env:NaoWalk-v1", "nao_walk_env:T1Walk-v0",
+             "nao_walk_env:T1Walk-v1"),
     names=_optimizer_names,
     prepare=_ask_tell_prepare,
     run=_ask_tell_run,

@@ -31,10 +31,12 @@ SHARED = ("format", "budget", "seed", "env_id", "env_kwargs", "seeds_per_candida
 
 @pytest.mark.parametrize("k", [1, 2])
 @pytest.mark.parametrize("algo", ["ppo", "sac", "ars"])
-def test_sb3_run_folder_on_budget(tmp_path, algo, k, capsys):
+def test_sb3_run_folder_on_budget(tmp_path, algo, k, capsys, monkeypatch):
     import gymnasium as gym
     import torch
 
+    # where SB3's default logger would make its folder: the run must leave nothing there
+    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path / "sb3-default-logger"))
     out = tmp_path / algo
     rc = main(
         ["--algo", algo, "--budget", str(BUDGET), "--seed", "3", "--seeds-per-candidate", str(k),
@@ -43,6 +45,7 @@ def test_sb3_run_folder_on_budget(tmp_path, algo, k, capsys):
     )  # fmt: skip
     assert rc == 0, capsys.readouterr().err
     assert "held-out: " in capsys.readouterr().out
+    assert not (tmp_path / "sb3-default-logger").exists()
     recs = read_trials(out)
     # exactly the budget in episodes, even for PPO's rollouts and ARS's updates
     assert [r["trial"] for r in recs] == list(range(BUDGET // k))

@@ -20,6 +20,7 @@ import subprocess
 import sys
 import time
 import types
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -33,9 +34,11 @@ pytest.importorskip("rcsssmj", reason="the league extra: pip install 'nao-walk[l
 ACTION = np.full(17, 0.1, dtype=np.float32)
 
 
-def _path(engine: str, seconds: float = 1.0) -> tuple[np.ndarray, np.ndarray, list, object]:
+def _path(
+    engine: str, seconds: float = 1.0, env_id: str = "T1Walk-v0"
+) -> tuple[np.ndarray, np.ndarray, list, object]:
     """The start's joint angles, the torso's path and the feet's contacts each cycle; the env."""
-    env = gym.make("T1Walk-v0", engine=engine, reset_noise=0.0, trial_seconds=seconds)
+    env = gym.make(env_id, engine=engine, reset_noise=0.0, trial_seconds=seconds)
     env.reset(seed=0)
     u = env.unwrapped
     q0, _ = u.sim.joint_states()
@@ -50,12 +53,15 @@ def _path(engine: str, seconds: float = 1.0) -> tuple[np.ndarray, np.ndarray, li
 
 
 @pytest.mark.slow
-def test_a_trial_through_the_server_follows_the_in_process_trial():
-    q_in, path_in, feet_in, env_in = _path("mujoco")
+@pytest.mark.parametrize("env_id", ["T1Walk-v0", "T1Walk-v1"])
+def test_a_trial_through_the_server_follows_the_in_process_trial(env_id):
+    """v0: the server's sequential loop, no delay; v1: its parallel loop, one cycle late."""
+    q_in, path_in, feet_in, env_in = _path("mujoco", env_id=env_id)
     env_in.close()
-    q_srv, path_srv, feet_srv, env = _path("rcssservermj")
+    q_srv, path_srv, feet_srv, env = _path("rcssservermj", env_id=env_id)
     proc = env.unwrapped.sim._proc
     assert proc.poll() is None
+    assert ("--sequential" in proc.args) == (env_id == "T1Walk-v0")
     # a whole trial through the public API too: the reward's terms sum to it
     env.reset(seed=1)
     _, r, term, _, info = env.step(ACTION)
@@ -117,27 +123,25 @@ def test_what_the_protocol_cannot_do_is_refused_at_make():
         gym.make("T1Walk-v0", engine="rcssservermj", terrain="rough")
 
 
+SHIPPED = Path(__file__).resolve().parents[1] / "docs/results/t1-study/chosen-stride60.json"
+
+
 @pytest.mark.slow
-def test_nao_walk_play_walks_a_gait_on_a_running_server(tmp_path):
+def test_nao_walk_play_walks_the_shipped_gait_on_a_running_server(tmp_path):
     import json
 
     from nao_walk_env.sim.league_server import _free_port, server_command
 
-    gait = tmp_path / "best.json"
-    gait.write_text(
-        json.dumps({"normalized": [0.1] * 17, "env_id": "nao_walk_env:T1Walk-v0"}),
-        encoding="utf-8",
-    )
     port = _free_port()
     server = subprocess.Popen(
         [server_command(), "--host", "127.0.0.1", "--aport", str(port), "--mport",
-         str(_free_port()), "--sync", "--no-realtime", "--no-render"],
+         str(_free_port()), "--sync", "--no-realtime", "--no-render", "--sequential"],
         cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )  # fmt: skip
     try:
         out = subprocess.run(
-            [sys.executable, "-m", "nao_walk_runs.cli", "play", str(gait), "--port", str(port),
-             "--seconds", "1", "--unum", "3", "--team", "Testers"],
+            [sys.executable, "-m", "nao_walk_runs.cli", "play", str(SHIPPED), "--port",
+             str(port), "--seconds", "4", "--unum", "3", "--team", "Testers"],
             capture_output=True, text=True, timeout=180,
         )  # fmt: skip
     finally:
@@ -145,8 +149,12 @@ def test_nao_walk_play_walks_a_gait_on_a_running_server(tmp_path):
         server.wait(timeout=30)
     assert out.returncode == 0, out.stderr
     result = json.loads(out.stdout.strip().splitlines()[-1])
-    assert result["seconds"] == 1.0 and result["start_m"][0] < 0  # beamed into its own half
-    assert sum(result["touchdowns"]) >= 1
+    assert result["seconds"] == 4.0 and result["start_m"][0] < 0  # beamed into its own half
+    # it walks (a T1Walk-v0 gait: the sequential loop's timing): the study's 0.52 m/s over
+    # 10 s (start included); here 4 s, no fall
+    assert not result["fell"] and result["distance_m"] > 1.2, result
+    assert result["end_m"][0] > result["start_m"][0] + 1.2
+    assert min(result["touchdowns"]) >= 4
 
 
 def test_nao_walk_play_without_a_server_says_so(tmp_path):

@@ -23,11 +23,12 @@ def _ours(caught) -> list[str]:
 
 
 @pytest.mark.slow
-def test_gymnasium_and_sb3_check_env_at_default_kwargs():
+@pytest.mark.parametrize("env_id", ["T1Walk-v0", "T1Walk-v1"])
+def test_gymnasium_and_sb3_check_env_at_default_kwargs(env_id):
     from gymnasium.utils.env_checker import check_env
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-    e = gym.make("T1Walk-v0")
+    e = gym.make(env_id)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(e.unwrapped, skip_render_check=True)
@@ -126,3 +127,29 @@ def test_make_vec_and_randomized_physics():
     frictions = info["physics"]["friction"]
     assert frictions[0] != frictions[1] and 0.6 <= min(frictions) <= max(frictions) <= 1.2
     envs.close()
+
+
+def _trial(env_id: str, **kw) -> tuple:
+    e = gym.make(env_id, trial_seconds=1.0, **kw)
+    obs0, _ = e.reset(seed=3)
+    obs, r, term, trunc, info = e.step(np.full(17, 0.1, dtype=np.float32))
+    e.close()
+    return obs0.tobytes(), obs.tobytes(), r, info["fell"], info["forward_distance_m"]
+
+
+def test_v1_is_v0_with_commands_one_cycle_late_bit_for_bit():
+    v1 = _trial("T1Walk-v1")
+    assert v1 == _trial("T1Walk-v0", engine_settings={"command_delay": 1})
+    # the delay changes the trial; an explicit setting overrides the version's
+    v0 = _trial("T1Walk-v0")
+    assert v1[1:] != v0[1:]
+    assert _trial("T1Walk-v1", engine_settings={"command_delay": 0}) == v0
+    assert gym.make("T1Walk-v1").unwrapped.sim._delay == 1
+
+
+def test_the_server_backend_takes_only_a_command_delay_of_0_or_1():
+    from nao_walk_env.sim.league_server import ServerSim
+
+    for bad in ({"command_delay": 2}, {"command_delay": True}, {"motor_kv": 3.0}):
+        with pytest.raises(ValueError, match="command_delay"):
+            ServerSim(settings=bad)

@@ -52,3 +52,29 @@ def test_the_verdict_needs_59_of_60_and_the_speed():
     assert "not met, 58/60" in study.verdict(claims(2, 0.9))
     assert "not met, 60/60 at 0.490" in study.verdict(claims(0, 0.49))
     assert study.T1_PUSH == pytest.approx(3.43, abs=0.01)
+
+
+def _scale(scale, falls, speed, label="validation"):
+    n = study.STRIDE60_EPISODES
+    return {"stride_scale": scale, "validation": {
+        "success_rate": 1 - falls / n, "speed_mean_mps": speed,
+        "per_episode": _episodes(label, n, falls, speed)}}  # fmt: skip
+
+
+def test_the_second_stride_attempt_takes_the_smallest_scale_past_the_margin_without_a_fall():
+    rows = [_scale(1.0, 0, 0.49), _scale(1.05, 0, 0.509), _scale(1.075, 0, 0.519),
+            _scale(1.1, 0, 0.529), _scale(1.125, 1, 0.537)]  # fmt: skip
+    assert study.chosen_stride60(rows)["stride_scale"] == 1.075
+    # none past the margin: the fastest without a fall
+    assert study.chosen_stride60(rows[:2])["stride_scale"] == 1.05
+    # a fall rules a scale out whatever its speed
+    assert study.chosen_stride60([_scale(1.0, 0, 0.40), _scale(1.2, 1, 0.6)])["stride_scale"] == 1.0
+    with pytest.raises(SelectionError, match="claim2"):
+        study.chosen_stride60([_scale(1.0, 0, 0.52, "claim2")])
+
+
+def test_the_second_attempt_claims_on_claim_episodes_no_gait_had_walked():
+    first = {s for c in study.CLAIM_SETS for s in set_seeds(c, study.EPISODES)}
+    fresh = {study.named_seed(c, j) for c in study.CLAIM_SETS for j in study.FRESH}
+    assert len(fresh) == 60 and not first & fresh
+    assert study.GAITS["stride60"][2] == study.FRESH

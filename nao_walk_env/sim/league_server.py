@@ -1,10 +1,13 @@
-"""The league's server itself as an engine: ``engine="rcssservermj"`` (``T1Walk-v0``).
+"""The league's server itself as an engine: ``engine="rcssservermj"`` (``T1Walk-v0``, ``-v1``).
 
 :class:`ServerSim` starts ``rcssservermj`` (the installed ``rcsssmj`` package's
-command) on 127.0.0.1 at free ports, in sequential sync mode without real time
-or rendering (``--sequential --no-realtime --no-render``: the server waits for
-the agent's one message per 20 ms cycle, and a command acts in the cycle it is
-sent in, as in the in-process trial), connects as player 1 of a team over TCP
+command) on 127.0.0.1 at free ports, in sync mode without real time or
+rendering (``--sync --no-realtime --no-render``: the server waits for the
+agent's one message per 20 ms cycle). Its loop follows the setting
+``command_delay`` (as the in-process binding's): 0, ``--sequential`` (a command
+acts in the cycle it is sent in; ``T1Walk-v0``); 1, the server's default
+parallel loop, which games are played in (a command acts one cycle after the
+percept it answers; ``T1Walk-v1``). It connects as player 1 of a team over TCP
 (4-byte big-endian length prefix, ``(init T1 <team> 1)``) and, through the
 monitor port, places the robot. A trial then runs through the protocol: the
 percepts (``HJ`` joint angles and rates, ``GYR``, ground-truth ``pos`` and
@@ -255,11 +258,20 @@ class ServerSim(Simulation):
         settings: dict | None = None,
         **ignored,
     ) -> None:
+        settings = dict(settings or {})
+        delay = settings.pop("command_delay", 0)
         if (time_step, substeps) != (0.005, 4) or terrain != "flat" or gui or settings:
             raise ValueError(
                 "engine='rcssservermj' runs the server's physics on its field: 5 ms x 4 "
-                "substeps, terrain='flat', no GUI (watch with the league's monitor), no settings"
+                "substeps, terrain='flat', no GUI (watch with the league's monitor), no "
+                "settings but command_delay"
             )
+        if delay not in (0, 1) or isinstance(delay, bool):
+            raise ValueError(
+                f"engine='rcssservermj': command_delay 0 (--sequential) or 1 (the server's "
+                f"parallel loop), got {delay!r}"
+            )
+        self.command_delay = int(delay)
         self.robot, self.team = robot, team
         self.time_step, self.substeps = time_step, substeps
         self.ground_z, self.n_floors, self.floor = 0.0, 0, None
@@ -277,8 +289,8 @@ class ServerSim(Simulation):
         self._folder = tempfile.mkdtemp(prefix="rcssservermj-")  # its console.log goes here
         self.agent_port, self.monitor_port = _free_port(), _free_port()
         cmd = [server_command(), "--host", "127.0.0.1", "--aport", str(self.agent_port),
-               "--mport", str(self.monitor_port), "--sequential", "--sync", "--no-realtime",
-               "--no-render"]  # fmt: skip
+               "--mport", str(self.monitor_port), "--sync", "--no-realtime",
+               "--no-render"] + ([] if self.command_delay else ["--sequential"])  # fmt: skip
         log = open(os.path.join(self._folder, "server.log"), "w")  # noqa: SIM115 (the process's)
         self._proc = subprocess.Popen(
             cmd, cwd=self._folder, stdout=log, stderr=subprocess.STDOUT, preexec_fn=_die_with_parent
@@ -336,6 +348,8 @@ class ServerSim(Simulation):
         send(self._monitor, f"(agent (unum 1)(team {self.team}) (move3d {x} {y} {z} 1 0 0 0))")
         self.agent.exchange("(syn)")
         self.agent.exchange("(syn)")  # the placement acts after a step: one more cycle to see it
+        if self.command_delay:
+            self.agent.exchange("(syn)")  # the parallel loop's percepts precede its step
         self.agent.settle(LEAGUE_SETTLE_SECONDS, self.time_step * self.substeps)
         self._pos_prev = self._position()
 

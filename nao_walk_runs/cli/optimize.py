@@ -139,9 +139,10 @@ def add_parsers(sub: Any) -> None:
     o.add_argument(
         "--env-id",
         default="NaoWalk-v0",
-        choices=("NaoWalk-v0", "NaoWalk-v1", "T1Walk-v0"),
+        choices=("NaoWalk-v0", "NaoWalk-v1", "T1Walk-v0", "T1Walk-v1"),
         help="the env: NaoWalk-v0 (default; the shipped gaits were found on it), NaoWalk-v1 "
-        "(no self-collision, as SimSpark) or T1Walk-v0 (the league's Booster T1)",
+        "(no self-collision, as SimSpark), T1Walk-v0 (the league's Booster T1) or T1Walk-v1 "
+        "(the T1 with the league's one-cycle command delay)",
     )
     holdout_args(o)
     o.add_argument("--out", help="new run folder (default runs/NAME-seedS-TIME)")

@@ -64,7 +64,7 @@ def cmd_play(args: argparse.Namespace) -> int:
 
 
 def play(best: dict[str, Any], robot: Any, args: argparse.Namespace) -> dict[str, Any]:
-    """Join, beam, settle and walk; the torso's start and end and the touchdowns."""
+    """Join, beam, settle and walk; the torso's start, end and lowest, and the touchdowns."""
     from nao_walk_env.config import ControllerConfig, controller_keys
     from nao_walk_env.controller import CPGController
     from nao_walk_env.params import decode
@@ -85,8 +85,10 @@ def play(best: dict[str, Any], robot: Any, args: argparse.Namespace) -> dict[str
         agent.settle()
         ctrl = CPGController(params, 0.02, *kin.ranges, config, robot=robot)
         start = list(agent.percept["pos"])
+        lowest = start[2]
         for _ in range(int(round(args.seconds / 0.02))):
             p = agent.percept
+            lowest = min(lowest, p["pos"][2])
             left, right = kin.sole_heights(p["pos"], p["quat"], p["q"])
             u = ctrl.step_list(p["q"], p["qd"], (left <= TOUCH_HEIGHT, right <= TOUCH_HEIGHT))
             agent.command(u)
@@ -100,4 +102,7 @@ def play(best: dict[str, Any], robot: Any, args: argparse.Namespace) -> dict[str
         "distance_m": math.dist(start[:2], end[:2]),
         "touchdowns": ctrl.touchdowns,
         "seconds": args.seconds,
+        # the fall rule's height part (the server perceives no other body on the ground)
+        "lowest_torso_m": lowest,
+        "fell": lowest < robot.fall_height,
     }
