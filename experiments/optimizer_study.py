@@ -946,7 +946,8 @@ def keep_section(study: dict, table: list[dict], decisions: dict[int, dict]) -> 
         "",
         f"`{KEEP_ENTRY}` starts from the gait shipped then and keeps it when its "
         "recommendation is not at least as good (`nao_walk_runs.driver.keeps_recommendation`: "
-        "no fewer episodes without a fall and no lower mean speed). The runs decided on their "
+        "more episodes without a fall, or as many and no lower mean speed). The runs decided on "
+        "their "
         "final held-out seeds, the seeds they were then judged on; here the rule decides "
         f'again on `{VALIDATION_SET}` (`named_seeds("{VALIDATION_SET}", {VALIDATION_EPISODES})`'
         f", {NAMES[VALIDATION_ENGINE]}, the search engine; evidence checked by "

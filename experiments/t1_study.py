@@ -47,6 +47,7 @@ from typing import Any
 from nao_walk_runs.atomic import atomic_write_bytes, atomic_write_text
 from nao_walk_runs.cli import main as nao_walk
 from nao_walk_runs.conditions import pooled_row, wilson_interval
+from nao_walk_runs.driver import keeps_recommendation
 from nao_walk_runs.evaluation import evaluate_action, set_seeds
 from nao_walk_runs.selection import choose
 from nao_walk_runs.task import named_seed
@@ -95,14 +96,10 @@ FRESH = range(20, 40)
 #: league's one-cycle command delay, where every ``T1Walk-v0`` gait falls) is searched
 #: by CMA-ES alone, the one optimizer whose ``T1Walk-v0`` runs walked the validation set,
 #: at 2,000 episodes a run (three first runs of 1,000 reached 0.06-0.27 m/s: two cores
-#: buy one optimizer at the larger budget, not three at the smaller). Its runs' answers
-#: are the searches' own (``answer``): the run's keep-start rule (no
-#: fewer falls *and* no lower speed) kept the start, which falls in every episode here
-#: (at 0.39 m/s until it falls), over an answer that never fell (at 0.06 m/s).
+#: buy one optimizer at the larger budget, not three at the smaller).
 STUDIES: dict[str, dict[str, Any]] = {
     "T1Walk-v0": {"optimizers": OPTIMIZERS, "budget": BUDGET, "out": OUT},
-    "T1Walk-v1": {"optimizers": ("cma",), "budget": 2000,
-                  "out": OUT.parent / "t1-study-v1", "answer": "search"},
+    "T1Walk-v1": {"optimizers": ("cma",), "budget": 2000, "out": OUT.parent / "t1-study-v1"},
 }
 STUDY = STUDIES["T1Walk-v0"]
 
@@ -132,13 +129,18 @@ def cmd_search(args: argparse.Namespace) -> None:
 
 
 def _best(out: Path) -> list[float]:
-    """The run's answer: its recommendation (``best.json``), or for a study whose
-    ``answer`` is ``"search"`` the search's own final recommendation (start never kept)."""
-    if STUDY.get("answer") == "search":
-        lines = (out / "holdout.jsonl").read_text(encoding="utf-8").splitlines()
-        recs = [json.loads(line) for line in lines]
-        return [r for r in recs if r.get("final") and r.get("of") is None][-1]["normalized"]
-    return json.loads((out / "best.json").read_text(encoding="utf-8"))["normalized"]
+    """The run's answer: its final recommendation, or its start where the run's rule
+    keeps that (:func:`~nao_walk_runs.driver.keeps_recommendation`, applied here to the
+    run's held-out records: runs made before the rule put falls first have a
+    ``best.json`` that kept a start falling in every episode over answers that did not).
+    """
+    lines = (out / "holdout.jsonl").read_text(encoding="utf-8").splitlines()
+    recs = [json.loads(line) for line in lines]
+    final = [r for r in recs if r.get("final") and r.get("of") is None][-1]
+    starts = [r for r in recs if r.get("of") == "start"]
+    if starts and not keeps_recommendation(final, starts[-1]):
+        return starts[-1]["normalized"]
+    return final["normalized"]
 
 
 def _holdout(out: Path) -> dict[str, Any]:
@@ -477,9 +479,9 @@ def cmd_report_v1(args: argparse.Namespace) -> None:
         *transfer_lines(transfer), "",
         f"## The search: CMA-ES, {len(SEEDS)} seeds x {STUDY['budget']:,} episodes", "",
         f"K = {K}, a fall charged {ENV_KWARGS['fall_penalty']} m, from `T1Walk-v0`'s start "
-        "(the Nao's `default-v0` scaled). A run's answer is its search's final "
-        "recommendation: the run's keep-start rule kept that start, which falls in every "
-        "episode, over answers that never fell. Chosen on the `validation` set (no fall "
+        "(the Nao's `default-v0` scaled), which falls in every episode here. A run's answer "
+        "is its final recommendation unless the keep-start rule (falls first, then speed) "
+        "keeps the start. Chosen on the `validation` set (no fall "
         f"first, then speed); claimed on `claim1`-`claim3` ({EPISODES} each).", "",
         *run_lines(rows), "",
         f"## The chosen gait: {pick['optimizer']} seed {pick['seed']}", "",
@@ -495,7 +497,7 @@ def cmd_report_v1(args: argparse.Namespace) -> None:
 
 
 def cmd_report(args: argparse.Namespace) -> None:
-    if STUDY.get("answer") == "search":
+    if args.env_id == "T1Walk-v1":
         return cmd_report_v1(args)
     rows = json.loads((args.runs / "validation.json").read_text(encoding="utf-8"))
     blob = (args.runs / "claims.jsonl.gz").read_bytes()
@@ -512,7 +514,9 @@ def cmd_report(args: argparse.Namespace) -> None:
         "`T1Walk-v0` (rcssservermj's Booster T1, in-process at the server's physics; "
         "`experiments/t1_study.py`): the paper's ES, CMA-ES and ngopt, "
         f"{len(SEEDS)} seeds each, {BUDGET} training episodes (K = {K}), a fall charged "
-        f"{ENV_KWARGS['fall_penalty']} m. Chosen on the `validation` set (flat, {EPISODES} "
+        f"{ENV_KWARGS['fall_penalty']} m. A run's answer: its final recommendation unless "
+        "the keep-start rule (falls first, then speed) keeps its start. Chosen on the "
+        f"`validation` set (flat, {EPISODES} "
         "episodes: no fall first, then speed); claimed on `claim1`-`claim3` "
         f"({EPISODES} each), which no choice touched. Judging engine in every row.", "",
         "**The shipped gait** is the second stride attempt's (below, `chosen-stride60.json`): "

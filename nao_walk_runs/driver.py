@@ -11,8 +11,8 @@ evaluated on ``holdout`` held-out seeds: those figures are the run's result.
 
 At the end, a run that starts from a point (its ``x0``; see :func:`has_start`)
 also walks the start on the same held-out seeds, and keeps the start as its
-result unless the recommendation is at least as good on both figures
-(:func:`keeps_recommendation`): a search never ships a worse gait than it
+result unless the recommendation is at least as good: episodes without a fall
+first, then mean speed (:func:`keeps_recommendation`): a search never ships a worse gait than it
 started from.
 
 Resume replays ``trials.jsonl`` through a fresh optimizer, reuses every
@@ -73,17 +73,24 @@ def has_start(cfg: Mapping[str, Any], opt: Optimizer) -> bool:
 
 
 def keeps_recommendation(rec: Mapping[str, Any], start: Mapping[str, Any]) -> bool:
-    """The rule: the recommendation is kept iff it is at least as good as the start on
-    both held-out figures, the episodes without a fall (not fewer) AND the mean forward
-    speed (not lower), on the same seeds. A tie keeps the recommendation; a non-finite
-    speed of the recommendation loses.
+    """The rule: the recommendation is kept iff it is at least as good as the start on the
+    same held-out seeds, episodes without a fall first, then mean forward speed (the
+    order every choice of the project uses, :mod:`nao_walk_runs.selection`): more
+    episodes without a fall win; as many, and no lower speed, win. A tie keeps the
+    recommendation; a non-finite speed of the recommendation loses a tie on falls.
+
+    Speeds are compared only at equal falls: the mean speed of an episode that fell is
+    its speed until the fall, which a start that falls every time can win (the T1 under
+    the league's command delay: 0/20 at 0.39 m/s until the falls, against 18/20 at 0.24).
 
     :param rec: the recommendation's final held-out evaluation.
     :param start: the start's, on the same seeds.
     """
     ok_r = int(rec["episodes"]) - int(rec["falls"])
     ok_s = int(start["episodes"]) - int(start["falls"])
-    return bool(ok_r >= ok_s and float(rec["speed_mean_mps"]) >= float(start["speed_mean_mps"]))
+    if ok_r != ok_s:
+        return ok_r > ok_s
+    return bool(float(rec["speed_mean_mps"]) >= float(start["speed_mean_mps"]))
 
 
 def min_candidates(opt: Optimizer) -> int:

@@ -27,7 +27,7 @@ A run folder holds:
 - ``best.json``: the run's result: the latest recommendation with its
   held-out figures, and (for reference only) the best single trial. At the
   end of a run with a start, the start instead when the recommendation is not
-  at least as good on both the episodes without a fall and the mean speed
+  at least as good (more episodes without a fall, or as many and no lower speed)
   (``"kept_start": true``, the recommendation under ``recommendation``;
   otherwise ``"kept_start": false``, the start under ``start``).
 - ``status.json``: complete or not, episodes spent, wall time over sessions.

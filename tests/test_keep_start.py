@@ -43,13 +43,21 @@ def _figures(h):
     return {k: v for k, v in h.items() if k not in ("normalized", "physical")}
 
 
-def test_the_rule_needs_both_figures_at_least_as_good():
+def test_the_rule_is_falls_first_then_speed():
     start = {"episodes": 20, "falls": 1, "speed_mean_mps": 0.40}
     assert keeps_recommendation({"episodes": 20, "falls": 1, "speed_mean_mps": 0.40}, start)
     assert keeps_recommendation({"episodes": 20, "falls": 0, "speed_mean_mps": 0.41}, start)
     assert not keeps_recommendation({"episodes": 20, "falls": 2, "speed_mean_mps": 0.60}, start)
-    assert not keeps_recommendation({"episodes": 20, "falls": 0, "speed_mean_mps": 0.39}, start)
-    assert not keeps_recommendation({"episodes": 20, "falls": 0, "speed_mean_mps": math.nan}, start)
+    assert not keeps_recommendation({"episodes": 20, "falls": 1, "speed_mean_mps": 0.39}, start)
+    assert not keeps_recommendation({"episodes": 20, "falls": 1, "speed_mean_mps": math.nan}, start)
+    # fewer falls win whatever the speed: a fall's speed is its speed until the fall
+    assert keeps_recommendation({"episodes": 20, "falls": 0, "speed_mean_mps": 0.39}, start)
+    t1_start = {"episodes": 20, "falls": 20, "speed_mean_mps": 0.389}
+    assert keeps_recommendation({"episodes": 20, "falls": 2, "speed_mean_mps": 0.241}, t1_start)
+    # a start that never falls (the Nao studies'): the rule is the speed at 20/20
+    nao_start = {"episodes": 20, "falls": 0, "speed_mean_mps": 0.319}
+    assert not keeps_recommendation({"episodes": 20, "falls": 1, "speed_mean_mps": 0.9}, nao_start)
+    assert keeps_recommendation({"episodes": 20, "falls": 0, "speed_mean_mps": 0.32}, nao_start)
 
 
 def test_a_search_that_does_not_beat_its_start_keeps_it(tmp_path):
