@@ -352,8 +352,12 @@ def row_t1() -> list[str]:
     claims = [json.loads(line) for line in gzip.decompress(blob).decode("utf-8").splitlines()]
     runs = [json.loads(line) for line in (d / "runs.jsonl").read_text("utf-8").splitlines()]
 
-    def cell(cond: str, engine: str) -> str:
-        eps = [e for c in claims if (c["condition"], c["engine"]) == (cond, engine)
+    v1 = RES / "t1-study-v1"
+    blob = (v1 / "claims.jsonl.gz").read_bytes()
+    claims_v1 = [json.loads(line) for line in gzip.decompress(blob).decode("utf-8").splitlines()]
+
+    def cell(cond: str, engine: str, rows: list = claims) -> str:
+        eps = [e for c in rows if (c["condition"], c["engine"]) == (cond, engine)
                for e in c["per_episode"]]  # fmt: skip
         k = sum(not e["fell"] for e in eps)
         v = sum(e["mean_forward_speed_mps"] for e in eps) / len(eps)
@@ -367,9 +371,14 @@ def row_t1() -> list[str]:
         f"x{pick['stride_scale']:g} chosen on 60 validation episodes), flat, no fall "
         "| no ODE model (the league's server is MuJoCo) "
         f"| in-process MuJoCo at the server's physics: {cell('flat', 'mujoco')}; through "
-        f"rcssservermj itself (no reset noise): {cell('flat-no-noise', 'rcssservermj')} "
-        f"| {seeds} seeds x {len(opts)} optimizers; 60 claim episodes "
-        "| [T1 study](docs/results/t1-study/README.md) |"
+        f"rcssservermj itself (`--sequential`, no reset noise): "
+        f"{cell('flat-no-noise', 'rcssservermj')}; "
+        "with the game loop's 20 ms command delay (`T1Walk-v1`, CMA-ES): "
+        f"{cell('flat', 'mujoco', claims_v1)}, through the server "
+        f"{cell('flat-no-noise', 'rcssservermj', claims_v1)} "
+        f"| {seeds} seeds x {len(opts)} optimizers (v1: 5 + 3 refining CMA-ES runs); "
+        "60 claim episodes each "
+        "| [T1 study](docs/results/t1-study/README.md), [v1](docs/results/t1-study-v1/README.md) |"
     ]
 
 

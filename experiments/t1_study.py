@@ -99,8 +99,13 @@ FRESH = range(20, 40)
 #: buy one optimizer at the larger budget, not three at the smaller).
 STUDIES: dict[str, dict[str, Any]] = {
     "T1Walk-v0": {"optimizers": OPTIMIZERS, "budget": BUDGET, "out": OUT},
-    "T1Walk-v1": {"optimizers": ("cma",), "budget": 2000, "out": OUT.parent / "t1-study-v1"},
+    "T1Walk-v1": {"optimizers": ("cma",), "budget": 2000, "out": OUT.parent / "t1-study-v1",
+                  "refine": {"seeds": (0, 1, 2), "sigma0": 0.1}},
 }
+#: ``refine`` (a second stage, ``T1Walk-v1``): CMA-ES again from the first stage's answer
+#: chosen on validation (``sigma0`` smaller, the same budget); its runs join the first
+#: stage's on the validation set, and one choice among all of them is claimed.
+REFINE = "cma-refine"
 STUDY = STUDIES["T1Walk-v0"]
 
 
@@ -108,13 +113,13 @@ def run_dir(runs: Path, opt: str, seed: int) -> Path:
     return runs / f"{opt}-seed{seed}"
 
 
-def optimize_argv(opt: str, seed: int, out: Path) -> list[str]:
-    """The ``nao-walk optimize`` command line of one run."""
+def optimize_argv(opt: str, seed: int, out: Path, *extra: str) -> list[str]:
+    """The ``nao-walk optimize`` command line of one run (``extra``: more arguments)."""
     return [
         "optimize", "--env-id", ENV_ID.split(":")[-1], "--engine", "mujoco", "--optimizer", opt,
         "--env-kwargs", json.dumps(ENV_KWARGS), "--seeds-per-candidate", str(K),
         "--budget", str(STUDY["budget"]), "--seed", str(seed), "--holdout", "20", "--workers", "2",
-        "--out", str(out), "--no-progress",
+        "--out", str(out), "--no-progress", *extra,
     ]  # fmt: skip
 
 
@@ -126,6 +131,26 @@ def cmd_search(args: argparse.Namespace) -> None:
                 continue
             argv = ["optimize", "--resume", str(out), "--no-progress"]
             nao_walk(argv if (out / "config.json").is_file() else optimize_argv(opt, seed, out))
+
+
+def cmd_refine(args: argparse.Namespace) -> None:
+    """The second stage: CMA-ES from the first stage's answer chosen on validation."""
+    cfg = STUDY["refine"]
+    rows = json.loads((args.runs / "validation.json").read_text(encoding="utf-8"))
+    pick = chosen([r for r in rows if r["optimizer"] != REFINE])
+    start = args.runs / "refine-start.json"
+    gait = {"normalized": pick["normalized"], "env_id": ENV_ID,
+            "from": f"{pick['optimizer']} seed {pick['seed']}"}  # fmt: skip
+    if not start.is_file():
+        atomic_write_text(start, json.dumps(gait, indent=1))
+    for seed in cfg["seeds"]:
+        out = run_dir(args.runs, REFINE, seed)
+        if (out / "summary.md").is_file():
+            continue
+        opts = json.dumps({"sigma0": cfg["sigma0"]})
+        argv = optimize_argv("cma", seed, out, "--x0", str(start), "--options", opts)
+        resume = ["optimize", "--resume", str(out), "--no-progress"]
+        nao_walk(resume if (out / "config.json").is_file() else argv)
 
 
 def _best(out: Path) -> list[float]:
@@ -171,16 +196,25 @@ def walk(
     return {"set": label, **rec}
 
 
+def _runs(args: argparse.Namespace) -> list[tuple[str, int]]:
+    """(optimizer, seed) of the study's runs: the first stage's, then any refine runs."""
+    runs = [(opt, seed) for opt in STUDY["optimizers"] for seed in SEEDS]
+    refine = STUDY.get("refine")
+    if refine and all((run_dir(args.runs, REFINE, s) / "summary.md").is_file()
+                      for s in refine["seeds"]):  # fmt: skip
+        runs += [(REFINE, s) for s in refine["seeds"]]
+    return runs
+
+
 def cmd_validate(args: argparse.Namespace) -> None:
     rows = []
-    for opt in STUDY["optimizers"]:
-        for seed in SEEDS:
-            out = run_dir(args.runs, opt, seed)
-            x = _best(out)
-            val = walk(x, {}, "validation", EPISODES)
-            rows.append({"optimizer": opt, "seed": seed, "normalized": x,
-                         "holdout": _strip(_holdout(out)), "validation": val})  # fmt: skip
-            print(opt, seed, val["success_rate"], val["speed_mean_mps"], flush=True)
+    for opt, seed in _runs(args):
+        out = run_dir(args.runs, opt, seed)
+        x = _best(out)
+        val = walk(x, {}, "validation", EPISODES)
+        rows.append({"optimizer": opt, "seed": seed, "normalized": x,
+                     "holdout": _strip(_holdout(out)), "validation": val})  # fmt: skip
+        print(opt, seed, val["success_rate"], val["speed_mean_mps"], flush=True)
     atomic_write_text(args.runs / "validation.json", json.dumps(rows))
 
 
@@ -454,6 +488,22 @@ def transfer_lines(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     return out
 
 
+def refine_lines(args: argparse.Namespace) -> list[str]:
+    """The second stage's paragraph, if it ran."""
+    path = args.runs / "refine-start.json"
+    if not path.is_file():
+        return []
+    cfg, start = STUDY["refine"], json.loads(path.read_text(encoding="utf-8"))
+    atomic_write_text(args.out / "refine-start.json", json.dumps(start, indent=1) + "\n")
+    return [
+        f"A second stage (`refine`, rows `{REFINE}`): CMA-ES from the first stage's answer "
+        f"chosen on validation ({start['from']}, `refine-start.json`), sigma0 "
+        f"{cfg['sigma0']}, {len(cfg['seeds'])} seeds x {STUDY['budget']:,} episodes; its "
+        "runs join the first stage's on the validation set, and one choice among them all "
+        "is claimed.", "",
+    ]
+
+
 def cmd_report_v1(args: argparse.Namespace) -> None:
     """The ``T1Walk-v1`` study's page: the v0 gaits' transfer, the runs, the claims."""
     rows = json.loads((args.runs / "validation.json").read_text(encoding="utf-8"))
@@ -483,12 +533,13 @@ def cmd_report_v1(args: argparse.Namespace) -> None:
         "is its final recommendation unless the keep-start rule (falls first, then speed) "
         "keeps the start. Chosen on the `validation` set (no fall "
         f"first, then speed); claimed on `claim1`-`claim3` ({EPISODES} each).", "",
-        *run_lines(rows), "",
+        *refine_lines(args), *run_lines(rows), "",
         f"## The chosen gait: {pick['optimizer']} seed {pick['seed']}", "",
         "```json", json.dumps(_physical(pick["normalized"])), "```", "",
         *claim_lines(claims), "", verdict(claims), "",
         "Data: `transfer.json`, `runs.jsonl`, `claims.jsonl.gz` (per episode), `chosen.json`. "
-        "Commands: `python experiments/t1_study.py search|transfer|validate|claim|report "
+        "Commands: `python experiments/t1_study.py search|transfer|validate|refine|validate|"
+        "claim|report "
         "--env-id T1Walk-v1 --runs RUNS`. Play the gait on a server in its default loop "
         "(`rcssservermj --sync --no-realtime`, or real time as in a game): `nao-walk play "
         "docs/results/t1-study-v1/chosen.json --port 60000 --team MyTeam --unum 3`.", "",
@@ -543,8 +594,8 @@ def cmd_report(args: argparse.Namespace) -> None:
 def main(argv: Sequence[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("command",
-                    choices=("search", "transfer", "validate", "stride", "stride60", "claim",
-                             "report"))
+                    choices=("search", "transfer", "refine", "validate", "stride", "stride60",
+                             "claim", "report"))
     ap.add_argument("--gait", choices=tuple(GAITS), default="run",
                     help="claim: the chosen run's answer, or a stride-scaled gait")
     ap.add_argument("--env-id", choices=tuple(STUDIES), default="T1Walk-v0")
@@ -555,7 +606,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     global ENV_ID, STUDY
     ENV_ID, STUDY = f"nao_walk_env:{args.env_id}", STUDIES[args.env_id]
     args.out = args.out or STUDY["out"]
-    {"search": cmd_search, "transfer": cmd_transfer, "validate": cmd_validate,
+    {"search": cmd_search, "transfer": cmd_transfer, "refine": cmd_refine,
+     "validate": cmd_validate,
      "stride": cmd_stride, "stride60": cmd_stride, "claim": cmd_claim,
      "report": cmd_report}[args.command](args)  # fmt: skip
 

@@ -16,7 +16,9 @@ Here the in-process binding delays every command by one cycle
 server's parallel loop. Measured: every gait of ``T1Walk-v0``'s study falls
 here within its 10 s (`docs/results/t1-study/`); the paper's PD gains near
 the T1's upper bound (55-57 /s) with a 20 ms delay make the joint loop
-unstable (p gain x delay above 1).
+unstable (p gain x delay above 1). Its own study (CMA-ES; `docs/results/t1-study-v1/`)
+walks 57/60 flat claim episodes at 0.367 m/s in-process, 60/60 at 0.373 m/s
+through the server's parallel loop.
 
 ## Arguments
 

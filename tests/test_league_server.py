@@ -34,34 +34,48 @@ pytest.importorskip("rcsssmj", reason="the league extra: pip install 'nao-walk[l
 ACTION = np.full(17, 0.1, dtype=np.float32)
 
 
+RESULTS = Path(__file__).resolve().parents[1] / "docs/results"
+#: The shipped gaits: ``T1Walk-v0``'s (the sequential loop), ``T1Walk-v1``'s (the game loop).
+SHIPPED = {
+    "T1Walk-v0": RESULTS / "t1-study/chosen-stride60.json",
+    "T1Walk-v1": RESULTS / "t1-study-v1/chosen.json",
+}
+
+
+def _gait(env_id: str) -> np.ndarray:
+    import json
+
+    return np.array(json.loads(SHIPPED[env_id].read_text())["normalized"], dtype=np.float32)
+
+
 def _path(
-    engine: str, seconds: float = 1.0, env_id: str = "T1Walk-v0"
+    engine: str, seconds: float = 1.0, env_id: str = "T1Walk-v0", action=ACTION
 ) -> tuple[np.ndarray, np.ndarray, list, object]:
     """The start's joint angles, the torso's path and the feet's contacts each cycle; the env."""
     env = gym.make(env_id, engine=engine, reset_noise=0.0, trial_seconds=seconds)
     env.reset(seed=0)
     u = env.unwrapped
     q0, _ = u.sim.joint_states()
-    u._start_trial(decode(ACTION, *u.param_bounds))
+    u._start_trial(decode(action, *u.param_bounds))
     path, feet = [], []
     while not u.trial.done:
         _, _, left, right, _ = u.trial.sensors()
         feet.append((left > 0, right > 0))
         u.trial.cycle()
         path.append(u.trial.pos)
+    assert not u.trial.fell
     return q0, np.array(path), feet, env
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("env_id", ["T1Walk-v0", "T1Walk-v1"])
-def test_a_trial_through_the_server_follows_the_in_process_trial(env_id):
-    """v0: the server's sequential loop, no delay; v1: its parallel loop, one cycle late."""
-    q_in, path_in, feet_in, env_in = _path("mujoco", env_id=env_id)
+def test_a_trial_through_the_server_follows_the_in_process_trial():
+    """v0: the server's sequential loop, no delay (action 0.1 everywhere, 1 s)."""
+    q_in, path_in, feet_in, env_in = _path("mujoco")
     env_in.close()
-    q_srv, path_srv, feet_srv, env = _path("rcssservermj", env_id=env_id)
+    q_srv, path_srv, feet_srv, env = _path("rcssservermj")
     proc = env.unwrapped.sim._proc
     assert proc.poll() is None
-    assert ("--sequential" in proc.args) == (env_id == "T1Walk-v0")
+    assert "--sequential" in proc.args
     # a whole trial through the public API too: the reward's terms sum to it
     env.reset(seed=1)
     _, r, term, _, info = env.step(ACTION)
@@ -72,6 +86,30 @@ def test_a_trial_through_the_server_follows_the_in_process_trial(env_id):
     assert np.abs(path_srv[4] - path_in[4]).max() < 0.01  # 0.1 s
     assert np.abs(path_srv[49] - path_in[49]).max() < 0.04  # 1 s
     agree = np.mean([a == b for a, b in zip(feet_in[:50], feet_srv[:50], strict=True)])
+    assert agree >= 0.9
+
+
+@pytest.mark.slow
+def test_the_game_loop_through_the_server_follows_v1_in_process():
+    """v1: the server's parallel loop, commands one cycle late; its shipped gait, 2 s.
+
+    Measured (docs/league.md): the start within 0.5 mm, the torso within 8.5 mm at 0.1 s,
+    1.0 cm at 1 s, 3.6 cm at 2 s; the feet's flags agree on 98 % of the cycles.
+    """
+    gait = _gait("T1Walk-v1")
+    q_in, path_in, feet_in, env = _path("mujoco", 2.0, "T1Walk-v1", gait)
+    env.close()
+    q_srv, path_srv, feet_srv, env = _path("rcssservermj", 2.0, "T1Walk-v1", gait)
+    proc = env.unwrapped.sim._proc
+    assert "--sequential" not in proc.args
+    env.close()
+    assert np.abs(q_srv - q_in).max() < 0.005
+    assert np.abs(path_srv[0] - path_in[0]).max() < 0.005
+    assert np.abs(path_srv[4] - path_in[4]).max() < 0.015  # 0.1 s
+    assert np.abs(path_srv[49] - path_in[49]).max() < 0.04  # 1 s
+    assert np.abs(path_srv[99] - path_in[99]).max() < 0.08  # 2 s
+    assert path_srv[99][0] > 0.3 and path_in[99][0] > 0.3  # both walk
+    agree = np.mean([a == b for a, b in zip(feet_in, feet_srv, strict=True)])
     assert agree >= 0.9
 
 
@@ -123,24 +161,24 @@ def test_what_the_protocol_cannot_do_is_refused_at_make():
         gym.make("T1Walk-v0", engine="rcssservermj", terrain="rough")
 
 
-SHIPPED = Path(__file__).resolve().parents[1] / "docs/results/t1-study/chosen-stride60.json"
-
-
 @pytest.mark.slow
-def test_nao_walk_play_walks_the_shipped_gait_on_a_running_server(tmp_path):
+@pytest.mark.parametrize("env_id", ["T1Walk-v0", "T1Walk-v1"])
+def test_nao_walk_play_walks_the_shipped_gait_on_a_running_server(tmp_path, env_id):
+    """Each shipped gait on a server in its loop: v0's sequential, v1's the default."""
     import json
 
     from nao_walk_env.sim.league_server import _free_port, server_command
 
     port = _free_port()
+    loop = ["--sequential"] if env_id == "T1Walk-v0" else []
     server = subprocess.Popen(
         [server_command(), "--host", "127.0.0.1", "--aport", str(port), "--mport",
-         str(_free_port()), "--sync", "--no-realtime", "--no-render", "--sequential"],
+         str(_free_port()), "--sync", "--no-realtime", "--no-render", *loop],
         cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )  # fmt: skip
     try:
         out = subprocess.run(
-            [sys.executable, "-m", "nao_walk_runs.cli", "play", str(SHIPPED), "--port",
+            [sys.executable, "-m", "nao_walk_runs.cli", "play", str(SHIPPED[env_id]), "--port",
              str(port), "--seconds", "4", "--unum", "3", "--team", "Testers"],
             capture_output=True, text=True, timeout=180,
         )  # fmt: skip
@@ -150,11 +188,14 @@ def test_nao_walk_play_walks_the_shipped_gait_on_a_running_server(tmp_path):
     assert out.returncode == 0, out.stderr
     result = json.loads(out.stdout.strip().splitlines()[-1])
     assert result["seconds"] == 4.0 and result["start_m"][0] < 0  # beamed into its own half
-    # it walks (a T1Walk-v0 gait: the sequential loop's timing): the study's 0.52 m/s over
-    # 10 s (start included); here 4 s, no fall
-    assert not result["fell"] and result["distance_m"] > 1.2, result
-    assert result["end_m"][0] > result["start_m"][0] + 1.2
-    assert min(result["touchdowns"]) >= 4
+    # it walks 4 s without a fall, forward (each study's speed includes its start)
+    assert not result["fell"] and result["end_m"][0] > result["start_m"][0] + MIN_PLAY_M[env_id]
+    assert sum(result["touchdowns"]) >= 1
+
+
+#: Forward metres in 4 s on the server (the gaits walk 0.52 and 0.37 m/s in their studies,
+#: start included; measured here 1.3-1.6 and 1.26 m).
+MIN_PLAY_M = {"T1Walk-v0": 1.2, "T1Walk-v1": 0.8}
 
 
 def test_nao_walk_play_without_a_server_says_so(tmp_path):

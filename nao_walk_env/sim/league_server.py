@@ -66,6 +66,8 @@ from nao_walk_env.sim.league_sim import (
 #: Where the robot is placed on the server's field (m): in the left half, clear of the
 #: ball (centre), the goals (x = +-27.5) and the other team's spawn points.
 PLACE_XY = (-12.0, -5.0)
+#: Cycles a placement may take to show in the percepts.
+PLACE_CYCLES = 10
 #: Seconds to wait for the server to listen, and for one percept.
 START_TIMEOUT, CYCLE_TIMEOUT = 60.0, 30.0
 _HJ = re.compile(r"\(HJ \(n q_(\w+)\)\(ax ([-\d.e]+)\)\(vx ([-\d.e]+)\)\)")
@@ -345,11 +347,19 @@ class ServerSim(Simulation):
         """Place the robot (upright, joints at zero) and servo it to the stance, as in-process."""
         x, y = PLACE_XY
         z = self.robot.place_height
+        # the server holds a joint's last command until another comes: the last trial's
+        # would drive the placed robot's joints, so every joint is stopped first
+        self.agent.command(np.zeros(self.robot.n_joints))
+        self.agent.exchange()
         send(self._monitor, f"(agent (unum 1)(team {self.team}) (move3d {x} {y} {z} 1 0 0 0))")
-        self.agent.exchange("(syn)")
-        self.agent.exchange("(syn)")  # the placement acts after a step: one more cycle to see it
-        if self.command_delay:
-            self.agent.exchange("(syn)")  # the parallel loop's percepts precede its step
+        # the monitor's message reaches the loop a cycle early or late: step until the
+        # percepts show the placement (the upright torso near its place), then settle
+        for _ in range(PLACE_CYCLES):
+            p = self.agent.exchange()["pos"]
+            if abs(p[0] - x) < 0.01 and abs(p[1] - y) < 0.01 and p[2] > z - 0.01:
+                break
+        else:
+            raise RuntimeError(f"rcssservermj did not place the robot in {PLACE_CYCLES} cycles")
         self.agent.settle(LEAGUE_SETTLE_SECONDS, self.time_step * self.substeps)
         self._pos_prev = self._position()
 
