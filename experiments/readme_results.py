@@ -355,6 +355,8 @@ def row_t1() -> list[str]:
     v1 = RES / "t1-study-v1"
     blob = (v1 / "claims.jsonl.gz").read_bytes()
     claims_v1 = [json.loads(line) for line in gzip.decompress(blob).decode("utf-8").splitlines()]
+    blob = (v1 / "claims-steady.jsonl.gz").read_bytes()
+    steady = [json.loads(line) for line in gzip.decompress(blob).decode("utf-8").splitlines()]
 
     def cell(cond: str, engine: str, rows: list = claims) -> str:
         eps = [e for c in rows if (c["condition"], c["engine"]) == (cond, engine)
@@ -375,8 +377,9 @@ def row_t1() -> list[str]:
         f"{cell('flat-no-noise', 'rcssservermj')}; "
         "with the game loop's 20 ms command delay (`T1Walk-v1`, CMA-ES): "
         f"{cell('flat', 'mujoco', claims_v1)}, through the server "
-        f"{cell('flat-no-noise', 'rcssservermj', claims_v1)} "
-        f"| {seeds} seeds x {len(opts)} optimizers (v1: 5 + 3 refining CMA-ES runs); "
+        f"{cell('flat-no-noise', 'rcssservermj', claims_v1)}; its steady variant "
+        f"{cell('flat', 'mujoco', steady)} (30 s: {cell('long', 'mujoco', steady)}) "
+        f"| {seeds} seeds x {len(opts)} optimizers (v1: CMA-ES, 5 + 3 + 2 runs in three stages); "
         "60 claim episodes each "
         "| [T1 study](docs/results/t1-study/README.md), [v1](docs/results/t1-study-v1/README.md) |"
     ]

@@ -100,12 +100,19 @@ FRESH = range(20, 40)
 STUDIES: dict[str, dict[str, Any]] = {
     "T1Walk-v0": {"optimizers": OPTIMIZERS, "budget": BUDGET, "out": OUT},
     "T1Walk-v1": {"optimizers": ("cma",), "budget": 2000, "out": OUT.parent / "t1-study-v1",
-                  "refine": {"seeds": (0, 1, 2), "sigma0": 0.1}},
+                  "refine": {"seeds": (0, 1, 2), "sigma0": 0.1},
+                  "steady": {"seeds": (0, 1), "sigma0": 0.1, "budget": 800,
+                             "env_kwargs": {"trial_seconds": 20.0}}},
 }
+#: ``steady`` (a third stage, ``T1Walk-v1``): from the choice among the first two stages,
+#: trained on 20 s trials (that choice fell in every 30 s claim episode); its runs join
+#: the others on the (10 s) validation set; its choice is claimed on :data:`FRESH`.
 #: ``refine`` (a second stage, ``T1Walk-v1``): CMA-ES again from the first stage's answer
 #: chosen on validation (``sigma0`` smaller, the same budget); its runs join the first
 #: stage's on the validation set, and one choice among all of them is claimed.
 REFINE = "cma-refine"
+#: The later stages, in order: command -> the label of its runs.
+STAGES = {"refine": REFINE, "steady": "cma-steady"}
 STUDY = STUDIES["T1Walk-v0"]
 
 
@@ -134,22 +141,29 @@ def cmd_search(args: argparse.Namespace) -> None:
 
 
 def cmd_refine(args: argparse.Namespace) -> None:
-    """The second stage: CMA-ES from the first stage's answer chosen on validation."""
-    cfg = STUDY["refine"]
+    """A later stage (``refine``, ``steady``): CMA-ES from the validation choice among the
+    runs of the stages before it."""
+    name = args.command
+    cfg, label = STUDY[name], STAGES[name]
+    before = [STAGES[k] for k in list(STAGES)[: list(STAGES).index(name)]]
     rows = json.loads((args.runs / "validation.json").read_text(encoding="utf-8"))
-    pick = chosen([r for r in rows if r["optimizer"] != REFINE])
-    start = args.runs / "refine-start.json"
+    pick = chosen([r for r in rows if r["optimizer"] in (*STUDY["optimizers"], *before)])
+    start = args.runs / f"{name}-start.json"
     gait = {"normalized": pick["normalized"], "env_id": ENV_ID,
             "from": f"{pick['optimizer']} seed {pick['seed']}"}  # fmt: skip
     if not start.is_file():
         atomic_write_text(start, json.dumps(gait, indent=1))
+    extra = ["--x0", str(start), "--options", json.dumps({"sigma0": cfg["sigma0"]})]
+    if "budget" in cfg:
+        extra += ["--budget", str(cfg["budget"])]
+    if "env_kwargs" in cfg:
+        extra += ["--env-kwargs", json.dumps({**ENV_KWARGS, **cfg["env_kwargs"]})]
     for seed in cfg["seeds"]:
-        out = run_dir(args.runs, REFINE, seed)
+        out = run_dir(args.runs, label, seed)
         if (out / "summary.md").is_file():
             continue
-        opts = json.dumps({"sigma0": cfg["sigma0"]})
-        argv = optimize_argv("cma", seed, out, "--x0", str(start), "--options", opts)
         resume = ["optimize", "--resume", str(out), "--no-progress"]
+        argv = optimize_argv("cma", seed, out, *extra)
         nao_walk(resume if (out / "config.json").is_file() else argv)
 
 
@@ -199,10 +213,10 @@ def walk(
 def _runs(args: argparse.Namespace) -> list[tuple[str, int]]:
     """(optimizer, seed) of the study's runs: the first stage's, then any refine runs."""
     runs = [(opt, seed) for opt in STUDY["optimizers"] for seed in SEEDS]
-    refine = STUDY.get("refine")
-    if refine and all((run_dir(args.runs, REFINE, s) / "summary.md").is_file()
-                      for s in refine["seeds"]):  # fmt: skip
-        runs += [(REFINE, s) for s in refine["seeds"]]
+    for name, label in STAGES.items():
+        seeds = STUDY.get(name, {}).get("seeds", ())
+        if seeds and all((run_dir(args.runs, label, s) / "summary.md").is_file() for s in seeds):
+            runs += [(label, s) for s in seeds]
     return runs
 
 
@@ -280,6 +294,10 @@ GAITS = {
     "run": ("validation.json", chosen, range(EPISODES), ""),
     "stride": ("stride.json", chosen, range(EPISODES), "-stride"),
     "stride60": ("stride60.json", chosen_stride60, FRESH, "-stride60"),
+    # T1Walk-v1's third stage: the choice among every stage's runs, on fresh claim episodes
+    "steady": ("validation.json", chosen, FRESH, "-steady"),
+    # ... or the steadiest of the later stages' answers on 30 s validation trials
+    "steady-long": ("steady-long.json", lambda rows: chosen_long(rows), FRESH, "-steady"),
 }
 
 
@@ -504,6 +522,81 @@ def refine_lines(args: argparse.Namespace) -> list[str]:
     ]
 
 
+def cmd_steady_long(args: argparse.Namespace) -> None:
+    """The refine and steady runs' answers on 30 s trials of the validation set (no choice)."""
+    rows = json.loads((args.runs / "validation.json").read_text(encoding="utf-8"))
+    out = []
+    for r in rows:
+        if r["optimizer"] in STAGES.values():
+            val = walk(r["normalized"], CONDITIONS["long"][0], "validation", EPISODES)
+            out.append({"optimizer": r["optimizer"], "seed": r["seed"], "normalized":
+                        r["normalized"], "long": val, "validation": r["validation"]})
+            print(r["optimizer"], r["seed"], val["success_rate"], flush=True)
+    atomic_write_text(args.runs / "steady-long.json", json.dumps(out))
+
+
+def _long_lines(args: argparse.Namespace) -> list[str]:
+    path = args.runs / "steady-long.json"
+    if not path.is_file():
+        return []
+    rows = json.loads(path.read_text(encoding="utf-8"))
+    slim = [{**r, "long": _strip(r["long"]), "validation": _strip(r["validation"])} for r in rows]
+    atomic_write_text(args.out / "steady-long.json", json.dumps(slim, indent=1) + "\n")
+    out = ["On 30 s trials of the validation set (reported, not chosen on; "
+           "`steady-long.json`):", "", "| run | 30 s: no fall | m/s |", "|---|---|---|"]
+    for r in rows:
+        v = r["long"]
+        k = round(EPISODES * v["success_rate"])
+        out.append(f"| {r['optimizer']} seed {r['seed']} | {k}/{EPISODES} | "
+                   f"{v['speed_mean_mps']:.3f} |")  # fmt: skip
+    return [*out, ""]
+
+
+def chosen_long(rows: Sequence[Mapping[str, Any]]) -> Mapping[str, Any]:
+    """A steady gait: the most 30 s validation episodes without a fall, then 10 s speed."""
+    scores = {i: (r["long"]["success_rate"], r["validation"]["speed_mean_mps"])
+              for i, r in enumerate(rows)}  # fmt: skip
+    seeds = [e["reset_seed"] for r in rows for k in ("long", "validation")
+             for e in r[k]["per_episode"]]  # fmt: skip
+    return rows[choose(scores, labels=["validation"], reset_seeds=seeds, what="a steady gait")]
+
+
+def steady_lines(args: argparse.Namespace, rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The third stage's paragraph and, if its choice was claimed, its claims."""
+    path = args.runs / "steady-start.json"
+    if not path.is_file():
+        return []
+    cfg, start = STUDY["steady"], json.loads(path.read_text(encoding="utf-8"))
+    atomic_write_text(args.out / "steady-start.json", json.dumps(start, indent=1) + "\n")
+    pick = chosen(rows)
+    out = [
+        f"## A third stage: trained on {cfg['env_kwargs']['trial_seconds']:g} s trials", "",
+        f"The gait above fell in every 30 s claim episode. `steady` (rows `{STAGES['steady']}`):"
+        f" CMA-ES from it ({start['from']}, `steady-start.json`), sigma0 {cfg['sigma0']}, "
+        f"{len(cfg['seeds'])} seeds x {cfg['budget']:,} episodes of "
+        f"{cfg['env_kwargs']['trial_seconds']:g} s; its runs join the table above on the "
+        f"(10 s) validation set. The choice among all of them: {pick['optimizer']} seed "
+        f"{pick['seed']}.", "",
+    ]  # fmt: skip
+    out += _long_lines(args)
+    claims_path = args.runs / "claims-steady.jsonl.gz"
+    if not claims_path.is_file():
+        return [*out, "That choice is the gait claimed above: no new claim.", ""]
+    claims = _claims(claims_path)
+    steady = json.loads((args.runs / "chosen-steady.json").read_text(encoding="utf-8"))
+    atomic_write_bytes(args.out / "claims-steady.jsonl.gz", claims_path.read_bytes())
+    atomic_write_text(args.out / "chosen-steady.json", json.dumps(steady, indent=1) + "\n")
+    return [
+        *out, "That choice is the gait claimed above. A steady gait instead, chosen on the "
+        "validation set's 30 s trials (most without a fall, then the 10 s speed; a rule "
+        "set after the 30 s claims above had failed): "
+        f"{steady['optimizer']} seed {steady['seed']}. Claimed on episodes "
+        f"{FRESH.start}-{FRESH.stop - 1} of `claim1`-`claim3`, which no gait had walked "
+        "(`claims-steady.jsonl.gz`, `chosen-steady.json`):", "",
+        *claim_lines(claims), "", verdict(claims), "",
+    ]  # fmt: skip
+
+
 def cmd_report_v1(args: argparse.Namespace) -> None:
     """The ``T1Walk-v1`` study's page: the v0 gaits' transfer, the runs, the claims."""
     rows = json.loads((args.runs / "validation.json").read_text(encoding="utf-8"))
@@ -536,10 +629,10 @@ def cmd_report_v1(args: argparse.Namespace) -> None:
         *refine_lines(args), *run_lines(rows), "",
         f"## The chosen gait: {pick['optimizer']} seed {pick['seed']}", "",
         "```json", json.dumps(_physical(pick["normalized"])), "```", "",
-        *claim_lines(claims), "", verdict(claims), "",
+        *claim_lines(claims), "", verdict(claims), "", *steady_lines(args, rows),
         "Data: `transfer.json`, `runs.jsonl`, `claims.jsonl.gz` (per episode), `chosen.json`. "
         "Commands: `python experiments/t1_study.py search|transfer|validate|refine|validate|"
-        "claim|report "
+        "claim|steady|validate|steady-long|claim --gait steady-long|report "
         "--env-id T1Walk-v1 --runs RUNS`. Play the gait on a server in its default loop "
         "(`rcssservermj --sync --no-realtime`, or real time as in a game): `nao-walk play "
         "docs/results/t1-study-v1/chosen.json --port 60000 --team MyTeam --unum 3`.", "",
@@ -594,7 +687,9 @@ def cmd_report(args: argparse.Namespace) -> None:
 def main(argv: Sequence[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("command",
-                    choices=("search", "transfer", "refine", "validate", "stride", "stride60",
+                    choices=("search", "transfer", "refine", "steady", "steady-long",
+                             "validate", "stride",
+                             "stride60",
                              "claim", "report"))
     ap.add_argument("--gait", choices=tuple(GAITS), default="run",
                     help="claim: the chosen run's answer, or a stride-scaled gait")
@@ -606,7 +701,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     global ENV_ID, STUDY
     ENV_ID, STUDY = f"nao_walk_env:{args.env_id}", STUDIES[args.env_id]
     args.out = args.out or STUDY["out"]
-    {"search": cmd_search, "transfer": cmd_transfer, "refine": cmd_refine,
+    {"search": cmd_search, "transfer": cmd_transfer, "refine": cmd_refine, "steady": cmd_refine,
+     "steady-long": cmd_steady_long,
      "validate": cmd_validate,
      "stride": cmd_stride, "stride60": cmd_stride, "claim": cmd_claim,
      "report": cmd_report}[args.command](args)  # fmt: skip

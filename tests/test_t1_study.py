@@ -78,3 +78,17 @@ def test_the_second_attempt_claims_on_claim_episodes_no_gait_had_walked():
     fresh = {study.named_seed(c, j) for c in study.CLAIM_SETS for j in study.FRESH}
     assert len(fresh) == 60 and not first & fresh
     assert study.GAITS["stride60"][2] == study.FRESH
+
+
+def test_the_steady_gait_is_chosen_on_30_s_validation_trials_then_speed():
+    def row(long_falls, speed, label="validation"):
+        longs = {"success_rate": 1 - long_falls / 20,
+                 "per_episode": _episodes(label, 20, long_falls, 0.3)}  # fmt: skip
+        return {"long": longs, "validation": {"speed_mean_mps": speed,
+                "per_episode": _episodes("validation", 20, 0, speed)}}  # fmt: skip
+
+    rows = [row(20, 0.38), row(0, 0.27), row(8, 0.32), row(0, 0.25)]
+    assert study.chosen_long(rows) is rows[1]
+    with pytest.raises(SelectionError, match="claim3"):
+        study.chosen_long([row(0, 0.3, "claim3")])
+    assert study.GAITS["steady-long"][2] == study.FRESH
