@@ -33,6 +33,13 @@ def load(rel: str) -> Any:
     return json.loads(path.read_text())
 
 
+def records(rel: str) -> list[dict[str, Any]]:
+    """The records of a committed ``.jsonl`` or ``.jsonl.gz`` file, one a line."""
+    path = RES / rel
+    text = gzip.decompress(path.read_bytes()).decode() if path.suffix == ".gz" else path.read_text()
+    return [json.loads(line) for line in text.splitlines() if line.strip()]
+
+
 def sets(rel: str) -> list[dict[str, Any]]:
     """The evaluation sets of a committed ``.jsonl`` or ``.jsonl.gz`` file."""
     from nao_walk_runs.tally import read_sets
@@ -346,17 +353,11 @@ def row_t1() -> list[str]:
 
     The shipped gait is the study's second stride attempt (``chosen-stride60.json``).
     """
-    d = RES / "t1-study"
-    pick = json.loads((d / "chosen-stride60.json").read_text(encoding="utf-8"))
-    blob = (d / "claims-stride60.jsonl.gz").read_bytes()
-    claims = [json.loads(line) for line in gzip.decompress(blob).decode("utf-8").splitlines()]
-    runs = [json.loads(line) for line in (d / "runs.jsonl").read_text("utf-8").splitlines()]
-
-    v1 = RES / "t1-study-v1"
-    blob = (v1 / "claims.jsonl.gz").read_bytes()
-    claims_v1 = [json.loads(line) for line in gzip.decompress(blob).decode("utf-8").splitlines()]
-    blob = (v1 / "claims-steady.jsonl.gz").read_bytes()
-    steady = [json.loads(line) for line in gzip.decompress(blob).decode("utf-8").splitlines()]
+    pick = load("t1-study/chosen-stride60.json")
+    claims = records("t1-study/claims-stride60.jsonl.gz")
+    runs = records("t1-study/runs.jsonl")
+    claims_v1 = records("t1-study-v1/claims.jsonl.gz")
+    steady = records("t1-study-v1/claims-steady.jsonl.gz")
 
     def cell(cond: str, engine: str, rows: list = claims) -> str:
         eps = [e for c in rows if (c["condition"], c["engine"]) == (cond, engine)

@@ -289,6 +289,15 @@ def cmd_stride(args: argparse.Namespace) -> None:
         atomic_write_text(path, json.dumps(out))
 
 
+def chosen_long(rows: Sequence[Mapping[str, Any]]) -> Mapping[str, Any]:
+    """A steady gait: the most 30 s validation episodes without a fall, then 10 s speed."""
+    scores = {i: (r["long"]["success_rate"], r["validation"]["speed_mean_mps"])
+              for i, r in enumerate(rows)}  # fmt: skip
+    seeds = [e["reset_seed"] for r in rows for k in ("long", "validation")
+             for e in r[k]["per_episode"]]  # fmt: skip
+    return rows[choose(scores, labels=["validation"], reset_seeds=seeds, what="a steady gait")]
+
+
 #: ``claim --gait G``: (the rows it is chosen from, the rule, the claim episodes, file tag).
 GAITS = {
     "run": ("validation.json", chosen, range(EPISODES), ""),
@@ -297,7 +306,7 @@ GAITS = {
     # T1Walk-v1's third stage: the choice among every stage's runs, on fresh claim episodes
     "steady": ("validation.json", chosen, FRESH, "-steady"),
     # ... or the steadiest of the later stages' answers on 30 s validation trials
-    "steady-long": ("steady-long.json", lambda rows: chosen_long(rows), FRESH, "-steady"),
+    "steady-long": ("steady-long.json", chosen_long, FRESH, "-steady"),
 }
 
 
@@ -426,16 +435,22 @@ def stride_lines(rows: Sequence[Mapping[str, Any]], n: int = EPISODES) -> list[s
     return out
 
 
+def _publish_stride(args: argparse.Namespace, name: str) -> tuple[list, dict, list]:
+    """A stride attempt's scales, chosen gait and claims (``name``: ``stride``, ``stride60``),
+    copied to the report folder: ``<name>.jsonl``, ``chosen-<name>.json``, its claims."""
+    rows = json.loads((args.runs / f"{name}.json").read_text(encoding="utf-8"))
+    pick = json.loads((args.runs / f"chosen-{name}.json").read_text(encoding="utf-8"))
+    blob = (args.runs / f"claims-{name}.jsonl.gz").read_bytes()
+    atomic_write_bytes(args.out / f"claims-{name}.jsonl.gz", blob)
+    atomic_write_text(args.out / f"{name}.jsonl", "".join(
+        json.dumps({**r, "validation": _strip(r["validation"])}) + "\n" for r in rows))
+    atomic_write_text(args.out / f"chosen-{name}.json", json.dumps(pick, indent=1) + "\n")
+    return rows, pick, _claims(args.runs / f"claims-{name}.jsonl.gz")
+
+
 def stride_section(args: argparse.Namespace) -> list[str]:
     """The stride-scaled gait: its scale chosen on validation, its claims."""
-    rows = json.loads((args.runs / "stride.json").read_text(encoding="utf-8"))
-    pick = json.loads((args.runs / "chosen-stride.json").read_text(encoding="utf-8"))
-    claims = _claims(args.runs / "claims-stride.jsonl.gz")
-    atomic_write_bytes(args.out / "claims-stride.jsonl.gz",
-                       (args.runs / "claims-stride.jsonl.gz").read_bytes())  # fmt: skip
-    atomic_write_text(args.out / "stride.jsonl", "".join(
-        json.dumps({**r, "validation": _strip(r["validation"])}) + "\n" for r in rows))
-    atomic_write_text(args.out / "chosen-stride.json", json.dumps(pick, indent=1) + "\n")
+    rows, pick, claims = _publish_stride(args, "stride")
     return [
         f"## A faster variant: the stride x{pick['stride_scale']:g}, chosen on validation", "",
         "The chosen gait's stride (`alpha_max`) scaled, each scale on the `validation` set "
@@ -450,14 +465,7 @@ def stride_section(args: argparse.Namespace) -> list[str]:
 
 def stride60_section(args: argparse.Namespace) -> list[str]:
     """The second stride attempt: 60 validation episodes a scale, claims on fresh episodes."""
-    rows = json.loads((args.runs / "stride60.json").read_text(encoding="utf-8"))
-    pick = json.loads((args.runs / "chosen-stride60.json").read_text(encoding="utf-8"))
-    claims = _claims(args.runs / "claims-stride60.jsonl.gz")
-    atomic_write_bytes(args.out / "claims-stride60.jsonl.gz",
-                       (args.runs / "claims-stride60.jsonl.gz").read_bytes())  # fmt: skip
-    atomic_write_text(args.out / "stride60.jsonl", "".join(
-        json.dumps({**r, "validation": _strip(r["validation"])}) + "\n" for r in rows))
-    atomic_write_text(args.out / "chosen-stride60.json", json.dumps(pick, indent=1) + "\n")
+    rows, pick, claims = _publish_stride(args, "stride60")
     target = GOAL[2] + SPEED_MARGIN
     return [
         f"## The second stride attempt: x{pick['stride_scale']:g}, chosen on 60 validation "
@@ -552,15 +560,6 @@ def _long_lines(args: argparse.Namespace) -> list[str]:
     return [*out, ""]
 
 
-def chosen_long(rows: Sequence[Mapping[str, Any]]) -> Mapping[str, Any]:
-    """A steady gait: the most 30 s validation episodes without a fall, then 10 s speed."""
-    scores = {i: (r["long"]["success_rate"], r["validation"]["speed_mean_mps"])
-              for i, r in enumerate(rows)}  # fmt: skip
-    seeds = [e["reset_seed"] for r in rows for k in ("long", "validation")
-             for e in r[k]["per_episode"]]  # fmt: skip
-    return rows[choose(scores, labels=["validation"], reset_seeds=seeds, what="a steady gait")]
-
-
 def steady_lines(args: argparse.Namespace, rows: Sequence[Mapping[str, Any]]) -> list[str]:
     """The third stage's paragraph and, if its choice was claimed, its claims."""
     path = args.runs / "steady-start.json"
@@ -602,7 +601,7 @@ def cmd_report_v1(args: argparse.Namespace) -> None:
     rows = json.loads((args.runs / "validation.json").read_text(encoding="utf-8"))
     transfer = json.loads((args.runs / "transfer.json").read_text(encoding="utf-8"))
     blob = (args.runs / "claims.jsonl.gz").read_bytes()
-    claims = _claims(args.runs / "claims.jsonl.gz")
+    claims = [json.loads(line) for line in gzip.decompress(blob).decode().splitlines()]
     pick = json.loads((args.runs / "chosen.json").read_text(encoding="utf-8"))
     args.out.mkdir(parents=True, exist_ok=True)
     runs = "".join(json.dumps({k: r[k] for k in ("optimizer", "seed", "normalized", "holdout")}
