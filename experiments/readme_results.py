@@ -364,7 +364,7 @@ def row_t1() -> list[str]:
                for e in c["per_episode"]]  # fmt: skip
         k = sum(not e["fell"] for e in eps)
         v = sum(e["mean_forward_speed_mps"] for e in eps) / len(eps)
-        return f"{k}/{len(eps)} at {v:.2f} m/s"
+        return f"{k}/{len(eps)} {_wilson(k, len(eps))} at {v:.2f} m/s"
 
     seeds = len({r["seed"] for r in runs})
     opts = sorted({r["optimizer"] for r in runs})

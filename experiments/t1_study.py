@@ -373,15 +373,17 @@ def per_optimizer_lines(rows: Sequence[Mapping[str, Any]]) -> list[str]:
 
 def claim_lines(claims: Sequence[Mapping[str, Any]]) -> list[str]:
     """The chosen gait's claim rows: no falls (Wilson 95 %), speed, drift, per engine."""
-    out = ["| condition | judged on | no fall | 95 % | m/s | mean abs drift (m) |",
-           "|---|---|---|---|---|---|"]  # fmt: skip
+    out = ["| condition | judged on | no fall | 95 % | m/s | 95 % | mean abs drift (m) |",
+           "|---|---|---|---|---|---|---|"]  # fmt: skip
     for (cond, engine), row in _group(claims).items():
         k, n = row["no_fall"], row["episodes"]
         lo, hi = wilson_interval(k, n)
+        v_lo, v_hi = row["speed_ci95"]
         what = CONDITIONS.get(cond, ({}, "flat, no reset noise (the protocol sets no joint)"))[1]
         out.append(
             f"| {cond}: {what} | {engine} | {k}/{n} | {lo:.2f}-{hi:.2f} | "
-            f"{row['speed_mean_mps']:.3f} | {row['abs_drift_mean_m']:.2f} |"
+            f"{row['speed_mean_mps']:.3f} | {v_lo:.3f}-{v_hi:.3f} | "
+            f"{row['abs_drift_mean_m']:.2f} |"
         )
     return out
 
@@ -412,12 +414,20 @@ def verdict(claims: Sequence[Mapping[str, Any]]) -> str:
     """Whether the chosen gait meets :data:`GOAL` on the flat claim sets, in-process."""
     row = _group(claims)[("flat", "mujoco")]
     k, n = row["no_fall"], row["episodes"]
-    speed = row["speed_mean_mps"]
+    speed, (v_lo, v_hi) = row["speed_mean_mps"], row["speed_ci95"]
+    lo, hi = wilson_interval(k, n)
     need_k, need_n, need_v = GOAL
-    met = k * need_n >= need_k * n and speed >= need_v
+    # the count as the issue states it, and the speed's 95 % interval above the target
+    met = k * need_n >= need_k * n and v_lo >= need_v
+    rate = (
+        "" if lo >= need_k / need_n else
+        f"; the no-fall rate's 95 % interval ({lo:.2f}-{hi:.2f}) does not by itself clear "
+        f"{need_k}/{need_n}: {n} episodes cannot show so high a rate"
+    )  # fmt: skip
     return (
         f"Goal ({need_k}/{need_n} flat claim episodes without a fall at >= {need_v} m/s): "
-        f"{'met' if met else 'not met'}, {k}/{n} at {speed:.3f} m/s (in-process)."
+        f"{'met' if met else 'not met'}, {k}/{n} at {speed:.3f} m/s (95 % {v_lo:.3f}-"
+        f"{v_hi:.3f}; in-process){rate}."
     )
 
 
