@@ -356,8 +356,7 @@ def row_t1() -> list[str]:
     pick = load("t1-study/chosen-stride60.json")
     claims = records("t1-study/claims-stride60.jsonl.gz")
     runs = records("t1-study/runs.jsonl")
-    claims_v1 = records("t1-study-v1/claims.jsonl.gz")
-    steady = records("t1-study-v1/claims-steady.jsonl.gz")
+    claims_v2 = records("t1-study-v2/claims.jsonl.gz")
 
     def cell(cond: str, engine: str, rows: list = claims) -> str:
         eps = [e for c in rows if (c["condition"], c["engine"]) == (cond, engine)
@@ -376,13 +375,13 @@ def row_t1() -> list[str]:
         f"| in-process MuJoCo at the server's physics: {cell('flat', 'mujoco')}; through "
         f"rcssservermj itself (`--sequential`, no reset noise): "
         f"{cell('flat-no-noise', 'rcssservermj')}; "
-        "with the game loop's 20 ms command delay (`T1Walk-v1`, CMA-ES): "
-        f"{cell('flat', 'mujoco', claims_v1)}, through the server "
-        f"{cell('flat-no-noise', 'rcssservermj', claims_v1)}; its steady variant "
-        f"{cell('flat', 'mujoco', steady)} (30 s: {cell('long', 'mujoco', steady)}) "
-        f"| {seeds} seeds x {len(opts)} optimizers (v1: CMA-ES, 5 + 3 + 2 runs in three stages); "
+        "in the game loop (commands 20 ms late, the PD in the server's motors: `T1Walk-v2`, "
+        f"CMA-ES from that gait): {cell('flat', 'mujoco', claims_v2)}, through the server's "
+        f"parallel loop {cell('flat-no-noise', 'rcssservermj', claims_v2)} (30 s: "
+        f"{cell('long', 'mujoco', claims_v2)}) "
+        f"| {seeds} seeds x {len(opts)} optimizers (v2: 21 answers of 4 stages); "
         "60 claim episodes each "
-        "| [T1 study](docs/results/t1-study/README.md), [v1](docs/results/t1-study-v1/README.md) |"
+        "| [T1 study](docs/results/t1-study/README.md), [v2](docs/results/t1-study-v2/README.md) |"
     ]
 
 

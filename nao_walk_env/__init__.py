@@ -70,6 +70,7 @@ _ENVS = {
     "NaoWalkResidual-v1": "nao_walk_env.nao_walk_residual_v1:NaoWalkResidualV1Env",
     "T1Walk-v0": "nao_walk_env.t1_walk_v0:T1WalkEnv",
     "T1Walk-v1": "nao_walk_env.t1_walk_v1:T1WalkV1Env",
+    "T1Walk-v2": "nao_walk_env.t1_walk_v2:T1WalkV2Env",
     "K1Walk-v0": "nao_walk_env.k1_walk_v0:K1WalkEnv",
 }
 for _id, _entry in _ENVS.items():
@@ -78,12 +79,17 @@ for _id, _entry in _ENVS.items():
         register(id=_id, entry_point=_entry, max_episode_steps=steps)
 
 
-def env_robot(env_id: str):
-    """The robot (:class:`nao_walk_env.robots.Robot`) a registered env id walks."""
+def env_class(env_id: str) -> type:
+    """The class a registered env id (``"T1Walk-v2"`` or ``"nao_walk_env:T1Walk-v2"``) makes."""
     from importlib import import_module
 
     from gymnasium.envs.registration import spec
 
     short = env_id.split(":", 1)[-1]
     module, name = str(spec(short).entry_point).split(":")
-    return getattr(import_module(module), name).robot
+    return getattr(import_module(module), name)
+
+
+def env_robot(env_id: str):
+    """The robot (:class:`nao_walk_env.robots.Robot`) a registered env id walks."""
+    return env_class(env_id).robot

@@ -400,6 +400,9 @@ class ControllerConfig(_Keywords):
         0.0, "rad/rad", "support-ankle correction per rad of torso tilt (*)", non_negative
     )
     reflex: StrideReflexConfig = nested(StrideReflexConfig)
+    target_lookahead: float = setting(
+        0.0, "cycles", "targets extrapolated this far ahead, for late commands (*)", non_negative
+    )
 
     def __post_init__(self) -> None:
         _check_fields(self)
@@ -700,7 +703,8 @@ FOOTNOTES: dict[str, str] = {
         "Controller extensions beyond the paper, off by default (then the paper's "
         "controller, bit for bit): :mod:`nao_walk_env.stance_profile`, "
         ":mod:`nao_walk_env.heading`, :mod:`nao_walk_env.ankle`, "
-        ":mod:`nao_walk_env.stride_reflex` (:class:`~nao_walk_env.config.ControllerConfig`). "
+        ":mod:`nao_walk_env.stride_reflex`, :mod:`nao_walk_env.lookahead` "
+        "(:class:`~nao_walk_env.config.ControllerConfig`). "
         "With the reflex on, the trial's summary in ``info`` also holds "
         "``reflex_fired``, ``reflex_time_s`` (when it fired; 0.0 if it did not) and "
         "``reflex_peak_energy`` (the largest yaw-rate energy of the trial, "

@@ -39,6 +39,7 @@ from nao_walk_env.heading import (
 )
 from nao_walk_env.joints import ANKLE_PITCH, ANKLE_ROLL, leg_angles
 from nao_walk_env.joints import JOINT_NAMES as JOINT_NAMES  # re-exported
+from nao_walk_env.lookahead import extrapolate
 from nao_walk_env.params import PARAM_INDEX
 from nao_walk_env.pd import leg_gains, pd_velocity_list
 from nao_walk_env.robots import NAO, Robot
@@ -153,6 +154,7 @@ class CPGController:
         gain = config.heading_gain
         self.heading = HeadingFeedback(gain, self.dt) if gain > 0.0 else None
         self.ankle_gain = config.ankle_gain
+        self.lookahead = config.target_lookahead
         self.reflex = StrideReflex(config.reflex, self.dt) if config.reflex.on else None
         #: whether :meth:`step` needs the torso IMU (``torso``)
         self.uses_torso = (
@@ -185,7 +187,8 @@ class CPGController:
         self.touchdowns = [0, 0]
         self.touchdown_order: list[str] = []  # "L"/"R" in the order the feet landed
         self.other_contacts = [0, 0]
-        self.q_target_prev: list[float] | None = None
+        self.q_target_prev: list[float] | None = None  # the targets the PD last got
+        self._raw_prev: list[float] | None = None  # the last targets before the lookahead
         if self.heading is not None:
             self.heading.reset()
         if self.reflex is not None:
@@ -314,6 +317,50 @@ class CPGController:
         torso: tuple[tuple, tuple, tuple] | None = None,
     ) -> list[float]:
         """:meth:`step` on floats, the commands as a list (the per-cycle path of the trial)."""
+        q_target, prev = self._next_targets(q, qd, contact, residual, torso)
+        p_gain, d_gain = self._gains
+        return self._pd(q_target, prev, q, qd, p_gain, d_gain, self.dt, self.max_speed)
+
+    def step_targets(
+        self,
+        q: Sequence[float],
+        qd: Sequence[float],
+        contact: tuple[bool, bool],
+        residual: list[float] | None = None,
+        torso: tuple[tuple, tuple, tuple] | None = None,
+    ) -> tuple[list[float], list[float]]:
+        """One control cycle for a motor that runs the PD itself: the targets, not the commands.
+
+        The arguments are :meth:`step_list`'s. For motors that take a PD command
+        (the league server's ``(q, dq, kp, kd, tau)``; ``motor="pd"`` of
+        :class:`~nao_walk_env.sim.league_sim.LeagueSim`), which close the loop
+        at every physics step with this controller's gains
+        (:func:`nao_walk_env.pd.motor_pd_gains`).
+
+        :return: ``(q_target, qd_target)``: the joint angle targets (rad) and
+            their rate (rad/s; the change since the last cycle's over ``dt``, 0
+            in the first cycle), the ``dq*/dt`` of :func:`nao_walk_env.pd.pd_velocity`.
+        """
+        q_target, prev = self._next_targets(q, qd, contact, residual, torso)
+        if prev is None:
+            return q_target, [0.0] * len(q_target)
+        dt = self.dt
+        return q_target, [(t - t0) / dt for t, t0 in zip(q_target, prev, strict=True)]
+
+    def _next_targets(
+        self,
+        q: Sequence[float],
+        qd: Sequence[float],
+        contact: tuple[bool, bool],
+        residual: list[float] | None,
+        torso: tuple[tuple, tuple, tuple] | None,
+    ) -> tuple[list[float], list[float] | None]:
+        """Advance the generator one cycle; this cycle's targets and the last cycle's.
+
+        With ``target_lookahead`` L > 0 the targets are extrapolated L cycles
+        ahead along their last change, ``q* + L (q* - q*_prev)``, for commands
+        that act late (:mod:`nao_walk_env.lookahead`).
+        """
         if self.uses_torso:
             if torso is None:
                 raise ValueError("heading/ankle/reflex feedback needs the torso IMU (torso=...)")
@@ -353,9 +400,11 @@ class CPGController:
                 else:
                     self.other_contacts[leg] += 1  # a scuff in swing or a bounce in support
         q_target = self.target_list(residual)
+        if self.lookahead:
+            raw_prev, self._raw_prev = self._raw_prev, q_target
+            q_target = extrapolate(q_target, raw_prev, self.lookahead)
         prev, self.q_target_prev = self.q_target_prev, q_target
-        p_gain, d_gain = self._gains
-        return self._pd(q_target, prev, q, qd, p_gain, d_gain, self.dt, self.max_speed)
+        return q_target, prev
 
 
 def _as_list(residual: Sequence[float] | np.ndarray | None) -> list[float] | None:

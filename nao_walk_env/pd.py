@@ -91,3 +91,34 @@ def leg_gains(params_pd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     p = np.array([p1, p4, p1, p2, p3, p4])
     d = np.array([d1, d4, d1, d2, d3, d4])
     return p, d
+
+
+def motor_pd_gains(
+    p_gain: np.ndarray, d_gain: np.ndarray, kv: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The paper's velocity PD as a torque PD run by the motor itself.
+
+    A velocity servo of gain ``kv`` (N m s/rad; the league robots'
+    ``Robot.motor_kv``) given the command ``u`` of :func:`pd_velocity` makes
+    the torque ``kv (u - dq/dt)``, that is::
+
+        tau = kv p (q* - q) + kv (1 + d) (d / (1 + d) dq*/dt - dq/dt)
+
+    a PD of ``kp = kv p`` (N m/rad) and ``kd = kv (1 + d)`` (N m s/rad) towards
+    ``q*`` at the rate ``d / (1 + d) dq*/dt``: the league server's motor
+    command ``(q, dq, kp, kd, tau)`` with ``tau = 0``. The same torque while
+    ``u`` is within the speed limit (the torque PD has none: the joint's torque
+    range caps it); what changes is where the loop closes: at every physics
+    step in the motor, not once a cycle in the agent, so a command that
+    arrives a cycle late delays the targets but not the feedback.
+
+    :param p_gain: the paper's proportional gains (1/s), per joint.
+    :param d_gain: its derivative gains (dimensionless), per joint.
+    :param kv: the velocity servo's gain (N m s/rad), per joint.
+    :return: ``(kp, kd, rate_scale)``: the motor's gains and the factor
+        ``d / (1 + d)`` of the target rate.
+    """
+    p = np.asarray(p_gain, dtype=float)
+    d = np.asarray(d_gain, dtype=float)
+    k = np.asarray(kv, dtype=float)
+    return k * p, k * (1.0 + d), d / (1.0 + d)

@@ -51,6 +51,7 @@ Through the server itself: :mod:`nao_walk_env.sim.league_server`.
 | ``reflex_tau`` | 0.6 | s | time constant of the reflex's yaw-rate energy (*) |
 | ``reflex_landing_window`` | None | rad | ``(low, high)``; a landing outside fires the reflex (*) |
 | ``reflex_landing_after`` | 1.0 | s | landings before this time do not fire the reflex (*) |
+| ``target_lookahead`` | 0.0 | cycles | targets extrapolated this far ahead, for late commands (*) |
 | ``reset_noise`` | 0.01 | rad | joint angle noise at reset (uniform half-width) |
 | ``terrain`` | "flat" | | ``"flat"`` or ``"rough"`` (heightfield) |
 | ``terrain_amplitude`` | 0.02 | m | height range of the rough terrain (0.05 m cells) |
@@ -82,7 +83,7 @@ None; ``randomize_friction``: (float, float) or None; ``randomize_torque``:
 (*) Controller extensions beyond the paper, off by default (then the paper's
 controller, bit for bit): :mod:`nao_walk_env.stance_profile`,
 :mod:`nao_walk_env.heading`, :mod:`nao_walk_env.ankle`,
-:mod:`nao_walk_env.stride_reflex`
+:mod:`nao_walk_env.stride_reflex`, :mod:`nao_walk_env.lookahead`
 (:class:`~nao_walk_env.config.ControllerConfig`). With the reflex on, the
 trial's summary in ``info`` also holds ``reflex_fired``, ``reflex_time_s``
 (when it fired; 0.0 if it did not) and ``reflex_peak_energy`` (the largest

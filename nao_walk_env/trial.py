@@ -30,6 +30,7 @@ from nao_walk_env import cycle_kernel
 from nao_walk_env.controller import CPGController
 from nao_walk_env.fitness import reward_terms
 from nao_walk_env.heading import rotation_rate
+from nao_walk_env.pd import motor_pd_gains
 from nao_walk_env.sim.base import GRAVITY, Simulation, torso_axes
 
 #: m/s or rad/s: no walking robot gets near; beyond it the physics blew up.
@@ -69,6 +70,7 @@ class Trial:
         self.c1, self.c2, self.fall_penalty = float(c1), float(c2), float(fall_penalty)
         self.ctrl: CPGController | None = None
         self.done = True
+        self._motor_pd: tuple | None = None
         kernel = cycle_kernel.KERNEL  # compiled if built: the same bits
         self._after_physics = after_physics if kernel is None else kernel.after_physics
 
@@ -82,6 +84,11 @@ class Trial:
         """
         self.ctrl = ctrl
         self.pushes = list(pushes)
+        # a motor that runs the PD itself gets the paper's gains as its own (pd.motor_pd_gains)
+        self._motor_pd = None
+        if self.sim.motor == "pd":
+            kp, kd, scale = motor_pd_gains(ctrl.p_gain, ctrl.d_gain, self.sim.motor_kv)
+            self._motor_pd = (kp, kd, scale.tolist())
         pos0, orn, lin, ang = self.sim.base()
         self.x0, self.y0 = pos0[0], pos0[1]
         self.pos = self.last_finite_pos = pos0
@@ -137,12 +144,13 @@ class Trial:
         k = self.cycles
         q, qd, fl, fr, other = self.sensors()
         ctrl = self.ctrl
-        if ctrl.uses_torso:
-            torso = (self.axes[0], self.axes[1], self.gyro)
-            u = ctrl.step_list(q, qd, (fl > 0.0, fr > 0.0), residual, torso)
+        torso = (self.axes[0], self.axes[1], self.gyro) if ctrl.uses_torso else None
+        if self._motor_pd is None:
+            sim.command(ctrl.step_list(q, qd, (fl > 0.0, fr > 0.0), residual, torso))
         else:
-            u = ctrl.step_list(q, qd, (fl > 0.0, fr > 0.0), residual)
-        sim.command(u)
+            kp, kd, scale = self._motor_pd
+            q_target, rate = ctrl.step_targets(q, qd, (fl > 0.0, fr > 0.0), residual, torso)
+            sim.command_pd(q_target, [r * c for r, c in zip(rate, scale, strict=True)], kp, kd)
         if self.pushes and self.pushes[0][0] == k:
             sim.push(self.pushes.pop(0)[1])  # acts during the first substep only
         sim.advance()

@@ -96,12 +96,12 @@ def _optimizer_names() -> list[str]:
     return optimizers().names()
 
 
-#: The ask/tell driver: every optimizer plugin on ``NaoWalk-v0``, ``-v1`` and ``T1Walk-v0``.
+#: The ask/tell driver: every optimizer plugin on ``NaoWalk-v0``, ``-v1`` and ``T1Walk-v0``-``v2``.
 ASK_TELL = Driver(
     kind="optimize",
     summary="optimizer plugins, ask/tell",
     env_ids=("nao_walk_env:NaoWalk-v0", "nao_walk_env:NaoWalk-v1", "nao_walk_env:T1Walk-v0",
-             "nao_walk_env:T1Walk-v1"),
+             "nao_walk_env:T1Walk-v1", "nao_walk_env:T1Walk-v2"),
     names=_optimizer_names,
     prepare=_ask_tell_prepare,
     run=_ask_tell_run,

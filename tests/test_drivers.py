@@ -28,6 +28,7 @@ def test_installed_drivers_are_found_through_their_entry_points():
         "NaoWalkResidual-v1": "nao_walk_env:NaoWalkResidual-v1",
         "T1Walk-v0": "nao_walk_env:T1Walk-v0",
         "T1Walk-v1": "nao_walk_env:T1Walk-v1",
+        "T1Walk-v2": "nao_walk_env:T1Walk-v2",
     }
     assert [d.kind for d in reg.on("T1Walk-v0")] == ["optimize"]
     for v in ("v0", "v1"):
@@ -99,7 +100,7 @@ def test_comparison_records_each_runs_driver():
     cfg = prepare_comparison("random,cma,sac", seeds=1, budget=24, check_env=False)
     kinds = {r["entry"]: r["kind"] for r in cfg["runs"]}
     assert kinds == {"random@full": "optimize", "cma@full": "optimize", "sac@full": "sb3"}
-    known = "known: NaoWalk-v0, NaoWalk-v1, T1Walk-v0, T1Walk-v1, NaoWalkRes"
+    known = "known: NaoWalk-v0, NaoWalk-v1, T1Walk-v0, T1Walk-v1, T1Walk-v2, NaoWalkRes"
     with pytest.raises(RunError, match=f"unknown env 'NaoWalk-v9'; {known}"):
         prepare_comparison("cma", seeds=1, budget=24, env_id="NaoWalk-v9")
 

@@ -35,10 +35,12 @@ ACTION = np.full(17, 0.1, dtype=np.float32)
 
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs/results"
-#: The shipped gaits: ``T1Walk-v0``'s (the sequential loop), ``T1Walk-v1``'s (the game loop).
+#: The shipped gaits: ``T1Walk-v0``'s (the sequential loop), ``T1Walk-v1``'s and
+#: ``T1Walk-v2``'s (the game loop; v2: the PD in the server's motors).
 SHIPPED = {
     "T1Walk-v0": RESULTS / "t1-study/chosen-stride60.json",
     "T1Walk-v1": RESULTS / "t1-study-v1/chosen.json",
+    "T1Walk-v2": RESULTS / "t1-study-v2/chosen.json",
 }
 
 
@@ -48,11 +50,19 @@ def _gait(env_id: str) -> np.ndarray:
     return np.array(json.loads(SHIPPED[env_id].read_text())["normalized"], dtype=np.float32)
 
 
+def _gait_kwargs(env_id: str) -> dict:
+    """The shipped gait's env keywords but the engine (e.g. its ``target_lookahead``)."""
+    import json
+
+    kw = json.loads(SHIPPED[env_id].read_text()).get("env_kwargs") or {}
+    return {k: v for k, v in kw.items() if k != "engine"}
+
+
 def _path(
-    engine: str, seconds: float = 1.0, env_id: str = "T1Walk-v0", action=ACTION
+    engine: str, seconds: float = 1.0, env_id: str = "T1Walk-v0", action=ACTION, **kw
 ) -> tuple[np.ndarray, np.ndarray, list, object]:
     """The start's joint angles, the torso's path and the feet's contacts each cycle; the env."""
-    env = gym.make(env_id, engine=engine, reset_noise=0.0, trial_seconds=seconds)
+    env = gym.make(env_id, engine=engine, reset_noise=0.0, trial_seconds=seconds, **kw)
     env.reset(seed=0)
     u = env.unwrapped
     q0, _ = u.sim.joint_states()
@@ -113,6 +123,32 @@ def test_the_game_loop_through_the_server_follows_v1_in_process():
     assert agree >= 0.9
 
 
+@pytest.mark.slow
+def test_the_game_loop_with_the_motor_pd_through_the_server_follows_v2_in_process():
+    """v2: the server's parallel loop, the PD in its motors; the shipped gait, 2 s.
+
+    Measured in four runs (docs/league.md): the start within 0.9 mm, the torso within
+    2.6 mm at 0.1 s, 1.1-1.4 cm at 1 s, 6.0-8.6 cm at 2 s (the server ahead: the runs
+    through it differ among themselves by 2.5 cm); the feet's flags agree on 85-92 % of
+    the cycles.
+    """
+    gait, kw = _gait("T1Walk-v2"), _gait_kwargs("T1Walk-v2")
+    q_in, path_in, feet_in, env = _path("mujoco", 2.0, "T1Walk-v2", gait, **kw)
+    env.close()
+    q_srv, path_srv, feet_srv, env = _path("rcssservermj", 2.0, "T1Walk-v2", gait, **kw)
+    sim = env.unwrapped.sim
+    assert "--sequential" not in sim._proc.args and sim.motor == "pd"
+    env.close()
+    assert np.abs(q_srv - q_in).max() < 0.005
+    assert np.abs(path_srv[0] - path_in[0]).max() < 0.005
+    assert np.abs(path_srv[4] - path_in[4]).max() < 0.015  # 0.1 s
+    assert np.abs(path_srv[49] - path_in[49]).max() < 0.04  # 1 s
+    assert np.abs(path_srv[99] - path_in[99]).max() < 0.12  # 2 s
+    assert path_srv[99][0] > 0.4 and path_in[99][0] > 0.4  # both walk
+    agree = np.mean([a == b for a, b in zip(feet_in, feet_srv, strict=True)])
+    assert agree >= 0.8
+
+
 CHILD = """
 import os, signal, sys
 import gymnasium as gym
@@ -162,9 +198,9 @@ def test_what_the_protocol_cannot_do_is_refused_at_make():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("env_id", ["T1Walk-v0", "T1Walk-v1"])
+@pytest.mark.parametrize("env_id", ["T1Walk-v0", "T1Walk-v1", "T1Walk-v2"])
 def test_nao_walk_play_walks_the_shipped_gait_on_a_running_server(tmp_path, env_id):
-    """Each shipped gait on a server in its loop: v0's sequential, v1's the default."""
+    """Each shipped gait on a server in its loop: v0's sequential, v1's and v2's the default."""
     import json
 
     from nao_walk_env.sim.league_server import _free_port, server_command
@@ -195,7 +231,7 @@ def test_nao_walk_play_walks_the_shipped_gait_on_a_running_server(tmp_path, env_
 
 #: Forward metres in 4 s on the server (the gaits walk 0.52 and 0.37 m/s in their studies,
 #: start included; measured here 1.3-1.6 and 1.26 m).
-MIN_PLAY_M = {"T1Walk-v0": 1.2, "T1Walk-v1": 0.8}
+MIN_PLAY_M = {"T1Walk-v0": 1.2, "T1Walk-v1": 0.8, "T1Walk-v2": 1.2}
 
 
 def test_nao_walk_play_without_a_server_says_so(tmp_path):

@@ -23,7 +23,7 @@ def _ours(caught) -> list[str]:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("env_id", ["T1Walk-v0", "T1Walk-v1"])
+@pytest.mark.parametrize("env_id", ["T1Walk-v0", "T1Walk-v1", "T1Walk-v2"])
 def test_gymnasium_and_sb3_check_env_at_default_kwargs(env_id):
     from gymnasium.utils.env_checker import check_env
     from stable_baselines3.common.env_checker import check_env as sb3_check_env

@@ -92,3 +92,30 @@ def test_the_steady_gait_is_chosen_on_30_s_validation_trials_then_speed():
     with pytest.raises(SelectionError, match="claim3"):
         study.chosen_long([row(0, 0.3, "claim3")])
     assert study.GAITS["steady-long"][2] == study.FRESH
+
+
+def _load_v2():
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
+    spec = importlib.util.spec_from_file_location(
+        "t1_study_v2", Path(__file__).resolve().parents[1] / "experiments" / "t1_study_v2.py"
+    )
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_v2_study_chooses_on_validation_and_claims_on_episodes_no_t1_claim_walked():
+    v2 = _load_v2()
+    rows = [_row("transfer", "validation", 0, 0.5), _row("cma-robust", "validation", 1, 0.7),
+            _row("cma-robust", "validation", 0, 0.68)]  # fmt: skip
+    assert v2._pick(rows, "a gait")["validation"]["speed_mean_mps"] == 0.68
+    bad = [_row("transfer", "claim1", 0, 0.5)]
+    with pytest.raises(SelectionError):
+        v2._pick(bad, "a gait")
+    earlier = set(range(study.EPISODES)) | set(study.FRESH)
+    assert not earlier & set(v2.CLAIM_EPISODES) and len(v2.CLAIM_EPISODES) == study.EPISODES
+    # the robust stage makes a fall dearer than the first search did
+    assert v2.ROBUST["fall_penalty"] > study.ENV_KWARGS["fall_penalty"]
+    assert v2.ROBUST["seeds_per_candidate"] > study.K

@@ -196,6 +196,9 @@ class Simulation(ABC):
     """
 
     engine: str
+    #: What the joint motors take: ``"velocity"`` (:meth:`command`; SimSpark's
+    #: motors) or ``"pd"`` (:meth:`command_pd`; the league server's motor command).
+    motor: str = "velocity"
 
     # -- per reset --------------------------------------------------------------------
 
@@ -253,6 +256,25 @@ class Simulation(ABC):
     @abstractmethod
     def command(self, velocity: np.ndarray | list[float]) -> None:
         """Send all joint angular velocity commands (rad/s)."""
+
+    def command_pd(
+        self,
+        q_target: list[float],
+        qd_target: list[float],
+        kp: np.ndarray,
+        kd: np.ndarray,
+    ) -> None:
+        """Send a PD command per joint, run by the motor at every physics step (``motor="pd"``).
+
+        The torque ``kp (q_target - q) + kd (qd_target - dq/dt)``, clipped to the
+        joint's torque range: the league server's ``(q, dq, kp, kd, 0)``.
+
+        :param q_target: target angles (rad); :param qd_target: target rates (rad/s).
+        :param kp: gains (N m/rad) per joint; :param kd: gains (N m s/rad) per joint.
+        """
+        raise NotImplementedError(
+            f"engine {self.engine!r}: its motors take velocity commands (motor='velocity')"
+        )
 
     @abstractmethod
     def push(self, force: tuple[float, float, float]) -> None:

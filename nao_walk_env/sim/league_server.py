@@ -1,4 +1,4 @@
-"""The league's server itself as an engine: ``engine="rcssservermj"`` (``T1Walk-v0``, ``-v1``).
+"""The league's server itself as an engine: ``engine="rcssservermj"`` (``T1Walk-v0``-``v2``).
 
 :class:`ServerSim` starts ``rcssservermj`` (the installed ``rcsssmj`` package's
 command) on 127.0.0.1 at free ports, in sync mode without real time or
@@ -7,8 +7,10 @@ agent's one message per 20 ms cycle). Its loop follows the setting
 ``command_delay`` (as the in-process binding's): 0, ``--sequential`` (a command
 acts in the cycle it is sent in; ``T1Walk-v0``); 1, the server's default
 parallel loop, which games are played in (a command acts one cycle after the
-percept it answers; ``T1Walk-v1``). It connects as player 1 of a team over TCP
-(4-byte big-endian length prefix, ``(init T1 <team> 1)``) and, through the
+percept it answers; ``T1Walk-v1``, ``-v2``), and ``motor``: ``"velocity"`` (a
+velocity servo, ``(name q_now u 0 kv 0)``) or ``"pd"`` (the paper's PD in the
+server's motors, ``(name q* dq kp kd 0)``; ``T1Walk-v2``). It connects as player
+1 of a team over TCP (4-byte big-endian length prefix, ``(init T1 <team> 1)``) and, through the
 monitor port, places the robot. A trial then runs through the protocol: the
 percepts (``HJ`` joint angles and rates, ``GYR``, ground-truth ``pos`` and
 ``quat``) are the sensors, and each cycle's commands one message of
@@ -218,6 +220,16 @@ class LeagueAgent:
             for e, v, k in zip(self._effectors, u.tolist(), self._kv.tolist(), strict=True)
         )
 
+    def command_pd(self, q_target, qd_target, kp, kd) -> None:
+        """This cycle's PD commands as the server takes them: ``(name q dq kp kd 0)`` per joint."""
+        q = np.degrees(np.asarray(q_target, dtype=float)).tolist()
+        qd = np.degrees(np.asarray(qd_target, dtype=float)).tolist()
+        p, v = np.asarray(kp, dtype=float).tolist(), np.asarray(kd, dtype=float).tolist()
+        self.message = "".join(
+            f"({e} {a!r} {b!r} {c!r} {k!r} 0)"
+            for e, a, b, c, k in zip(self._effectors, q, qd, p, v, strict=True)
+        )
+
     def settle(self, seconds: float = LEAGUE_SETTLE_SECONDS, dt: float = 0.02) -> None:
         """Servo from wherever the joints are to the stance (the in-process start's servo)."""
         q0 = self.robot.stance_pose(self.robot.start_hip_height)
@@ -262,12 +274,17 @@ class ServerSim(Simulation):
     ) -> None:
         settings = dict(settings or {})
         delay = settings.pop("command_delay", 0)
+        motor = settings.pop("motor", "velocity")
         if (time_step, substeps) != (0.005, 4) or terrain != "flat" or gui or settings:
             raise ValueError(
                 "engine='rcssservermj' runs the server's physics on its field: 5 ms x 4 "
                 "substeps, terrain='flat', no GUI (watch with the league's monitor), no "
-                "settings but command_delay"
+                "settings but command_delay and motor"
             )
+        if motor not in ("velocity", "pd"):
+            raise ValueError(f"engine='rcssservermj': motor 'velocity' or 'pd', got {motor!r}")
+        self.motor = motor
+        self.motor_kv = np.asarray(robot.motor_kv, dtype=float)
         if delay not in (0, 1) or isinstance(delay, bool):
             raise ValueError(
                 f"engine='rcssservermj': command_delay 0 (--sequential) or 1 (the server's "
@@ -404,6 +421,10 @@ class ServerSim(Simulation):
     def command(self, velocity: np.ndarray | list[float]) -> None:
         """This cycle's velocity commands (:meth:`LeagueAgent.command`)."""
         self.agent.command(velocity)
+
+    def command_pd(self, q_target, qd_target, kp, kd) -> None:
+        """This cycle's PD commands (:meth:`LeagueAgent.command_pd`; ``motor="pd"``)."""
+        self.agent.command_pd(q_target, qd_target, kp, kd)
 
     def push(self, force: tuple[float, float, float]) -> None:
         raise RuntimeError("engine='rcssservermj' cannot push the robot (no such command)")

@@ -18,7 +18,9 @@ pins ``mujoco==3.5.0``; ``pip install 'nao-walk[league]'``):
   velocities, as SimSpark's motors take them: here each is sent as
   ``(q_now, u, 0, kv, 0)``, a velocity servo of gain ``kv`` (N m s/rad) per joint
   (``Robot.motor_kv``), exactly what :mod:`nao_walk_env.sim.league_server` sends
-  the server;
+  the server. Setting ``motor="pd"`` (``T1Walk-v2``) sends the paper's PD itself
+  instead (:meth:`LeagueSim.command_pd`, ``(q*, dq, kp, kd, 0)``), run by the
+  motors at every 5 ms step;
 - perception as the server's agents have it (setting ``perception="server"``,
   the default): the controller reads the joints' angles and rates from the
   model's own ``jointpos``/``jointvel`` sensors (computed before the cycle's
@@ -62,9 +64,11 @@ LEAGUE_SETTLE_SECONDS = 4.0
 #: A foot touches the ground when its sole's lowest corner is this low (m): the 5 mm
 #: of the soft foot contacts' sink, about, plus the percepts' 1 mm rounding.
 TOUCH_HEIGHT = 0.005
-#: The calibration settings of :class:`LeagueSim` (``settings=``): the MuJoCo binding's
-#: and ``perception`` (``"server"``: as the server's percepts; ``"exact"``).
-LEAGUE_SETTINGS: dict = {**MUJOCO_SETTINGS, "perception": "server"}
+#: The calibration settings of :class:`LeagueSim` (``settings=``): the MuJoCo binding's,
+#: ``perception`` (``"server"``: as the server's percepts; ``"exact"``) and ``motor``
+#: (``"velocity"``: the paper's PD in the agent, velocity servos; ``"pd"``: the PD in the
+#: server's motors, :meth:`LeagueSim.command_pd`).
+LEAGUE_SETTINGS: dict = {**MUJOCO_SETTINGS, "perception": "server", "motor": "velocity"}
 #: The server's world options (rcsssmj's soccer world.xml).
 AIR_DENSITY, AIR_VISCOSITY = 1.2, 2e-5
 #: Default solver iterations of the server's world (MuJoCo's default).
@@ -109,6 +113,11 @@ class LeagueSim(MuJoCoSim):
         if perception not in ("server", "exact"):
             raise ValueError(f"perception must be 'server' or 'exact', got {perception!r}")
         self._server_view = perception == "server"  # read by the start's settling already
+        motor = (kwargs.get("settings") or {}).get("motor", "velocity")
+        if motor not in ("velocity", "pd"):
+            raise ValueError(f"motor must be 'velocity' or 'pd', got {motor!r}")
+        self.motor = motor
+        self._pd_gains_on = False  # whether the position actuators hold a PD command's gains
         self._soles = SoleKinematics(robot)
         super().__init__(**kwargs)
 
@@ -157,11 +166,51 @@ class LeagueSim(MuJoCoSim):
 
     def command(self, velocity: np.ndarray | list[float]) -> None:
         """Joint angular velocity commands (rad/s): the velocity actuators' controls."""
+        if self._pd_gains_on:  # a PD command before: back to the velocity servo
+            self._idle_position_motors()
         if self._delay:
             now = np.zeros(len(velocity)) if self._queued is None else self._queued
             self._queued = np.array(velocity, dtype=float)
             velocity = now
         self.d.ctrl[self._vel_ids] = velocity
+
+    def command_pd(self, q_target, qd_target, kp, kd) -> None:
+        """The server's motor command ``(q, dq, kp, kd, 0)`` per joint (``motor="pd"``).
+
+        As the server's ``ctrl_motor``: the position actuator's control and gain
+        ``kp``, the velocity actuator's control and gain ``kd``. With
+        ``command_delay=1`` a command acts the cycle after (in the first cycle
+        the start's last command, the settling servo's, acts on, as through the
+        server's parallel loop).
+        """
+        cmd = (np.asarray(q_target, dtype=float), np.asarray(qd_target, dtype=float),
+               np.asarray(kp, dtype=float), np.asarray(kd, dtype=float))  # fmt: skip
+        if self._delay:
+            cmd, self._queued = self._queued, cmd
+            if cmd is None:
+                return
+        q, qd, p, v = cmd
+        m, d = self.m, self.d
+        m.actuator_gainprm[self._pos_ids, 0] = p
+        m.actuator_biasprm[self._pos_ids, 1] = -p
+        m.actuator_gainprm[self._vel_ids, 0] = v
+        m.actuator_biasprm[self._vel_ids, 2] = -v
+        d.ctrl[self._pos_ids] = q
+        d.ctrl[self._vel_ids] = qd
+        self._pd_gains_on = True
+
+    def _idle_position_motors(self) -> None:
+        """The position actuators off, the velocity servo at ``motor_kv`` (the start's motors)."""
+        self.m.actuator_gainprm[self._pos_ids, 0] = 0.0
+        self.m.actuator_biasprm[self._pos_ids, 1] = 0.0
+        self.d.ctrl[self._pos_ids] = 0.0
+        self._set_motor_kv(self.motor_kv)
+        self._pd_gains_on = False
+
+    def restore(self) -> None:
+        super().restore()
+        if self._pd_gains_on:
+            self._idle_position_motors()
 
     def joint_lists(self) -> tuple[list[float], list[float]]:
         """Joint angles (rad) and rates (rad/s): the server's percepts, or MuJoCo's state."""

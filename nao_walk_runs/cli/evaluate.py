@@ -243,7 +243,7 @@ def _card_gaits(args: argparse.Namespace) -> list[tuple[str, np.ndarray, dict[st
 
 
 #: The envs a gait (one step per trial) is judged on.
-GAIT_ENVS = ("NaoWalk-v0", "NaoWalk-v1", "T1Walk-v0", "T1Walk-v1")
+GAIT_ENVS = ("NaoWalk-v0", "NaoWalk-v1", "T1Walk-v0", "T1Walk-v1", "T1Walk-v2")
 
 
 def _one_step_env(env_id: str | None) -> str:

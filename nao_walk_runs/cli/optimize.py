@@ -139,10 +139,11 @@ def add_parsers(sub: Any) -> None:
     o.add_argument(
         "--env-id",
         default="NaoWalk-v0",
-        choices=("NaoWalk-v0", "NaoWalk-v1", "T1Walk-v0", "T1Walk-v1"),
+        choices=("NaoWalk-v0", "NaoWalk-v1", "T1Walk-v0", "T1Walk-v1", "T1Walk-v2"),
         help="the env: NaoWalk-v0 (default; the shipped gaits were found on it), NaoWalk-v1 "
-        "(no self-collision, as SimSpark), T1Walk-v0 (the league's Booster T1) or T1Walk-v1 "
-        "(the T1 with the league's one-cycle command delay)",
+        "(no self-collision, as SimSpark), T1Walk-v0 (the league's Booster T1), T1Walk-v1 "
+        "(the T1 with the league's one-cycle command delay) or T1Walk-v2 (the delay, the PD "
+        "in the server's motors)",
     )
     holdout_args(o)
     o.add_argument("--out", help="new run folder (default runs/NAME-seedS-TIME)")

@@ -35,7 +35,7 @@ def add_parsers(sub: Any) -> None:
         help="walk a gait on a running rcssservermj as player N of a team",
         description=DESCRIPTION,
     )
-    p.add_argument("gait", help="a best.json or run folder of a T1Walk-v0 search")
+    p.add_argument("gait", help="a best.json or run folder of a T1Walk search")
     p.add_argument("--host", default="127.0.0.1", help="the server's host (127.0.0.1)")
     p.add_argument("--port", type=int, default=60000, help="the server's agent port (60000)")
     p.add_argument("--team", default="NaoWalk", help="the team name (NaoWalk)")
@@ -50,24 +50,34 @@ def add_parsers(sub: Any) -> None:
 
 def cmd_play(args: argparse.Namespace) -> int:
     """Walk the gait on the server; print the distance walked as JSON."""
-    from nao_walk_env import env_robot
+    from nao_walk_env import env_class
 
     best = load_gait(args.gait)
     env_id = str(best.get("env_id", ""))
-    robot = env_robot(env_id)
-    if "rcssservermj" not in robot.engines:
+    cls = env_class(env_id)
+    if "rcssservermj" not in cls.robot.engines:
         raise CliError(f"{args.gait}: a gait of {env_id}, whose robot the league has not")
     if not (args.seconds > 0 and math.isfinite(args.seconds)):
         raise CliError(f"--seconds must be a positive number, got {args.seconds}")
-    print(json.dumps(play(best, robot, args)), flush=True)
+    kw = best.get("env_kwargs") or {}
+    # the env version's motor interface (T1Walk-v2: the PD in the server's motors)
+    motor = {**cls.engine_defaults, **(kw.get("engine_settings") or {})}.get("motor", "velocity")
+    print(json.dumps(play(best, cls.robot, args, motor)), flush=True)
     return 0
 
 
-def play(best: dict[str, Any], robot: Any, args: argparse.Namespace) -> dict[str, Any]:
-    """Join, beam, settle and walk; the torso's start, end and lowest, and the touchdowns."""
+def play(
+    best: dict[str, Any], robot: Any, args: argparse.Namespace, motor: str = "velocity"
+) -> dict[str, Any]:
+    """Join, beam, settle and walk; the torso's start, end and lowest, and the touchdowns.
+
+    :param motor: ``"velocity"`` (velocity servos, ``T1Walk-v0``/``-v1``) or ``"pd"`` (the
+        paper's PD in the server's motors, ``T1Walk-v2``).
+    """
     from nao_walk_env.config import ControllerConfig, controller_keys
     from nao_walk_env.controller import CPGController
     from nao_walk_env.params import decode
+    from nao_walk_env.pd import motor_pd_gains
     from nao_walk_env.sim.league_server import LeagueAgent
     from nao_walk_env.sim.league_sim import TOUCH_HEIGHT, SoleKinematics
 
@@ -84,14 +94,19 @@ def play(best: dict[str, Any], robot: Any, args: argparse.Namespace) -> dict[str
         agent.exchange(f"(beam {x} {y} {deg})")
         agent.settle()
         ctrl = CPGController(params, 0.02, *kin.ranges, config, robot=robot)
+        kp, kd, scale = motor_pd_gains(ctrl.p_gain, ctrl.d_gain, robot.motor_kv)
         start = list(agent.percept["pos"])
         lowest = start[2]
         for _ in range(int(round(args.seconds / 0.02))):
             p = agent.percept
             lowest = min(lowest, p["pos"][2])
             left, right = kin.sole_heights(p["pos"], p["quat"], p["q"])
-            u = ctrl.step_list(p["q"], p["qd"], (left <= TOUCH_HEIGHT, right <= TOUCH_HEIGHT))
-            agent.command(u)
+            touch = (left <= TOUCH_HEIGHT, right <= TOUCH_HEIGHT)
+            if motor == "pd":
+                q_target, rate = ctrl.step_targets(p["q"], p["qd"], touch)
+                agent.command_pd(q_target, np.asarray(rate) * scale, kp, kd)
+            else:
+                agent.command(ctrl.step_list(p["q"], p["qd"], touch))
             agent.exchange()
         end = list(agent.percept["pos"])
     finally:
