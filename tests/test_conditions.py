@@ -152,6 +152,7 @@ def test_controller_keys_are_every_controller_keyword_of_the_env() -> None:
         "reflex_landing_after": 0.5,
         "stride_update": False,
         "touch_feedback": False,
+        "target_lookahead": 0.5,
     }
     assert set(kw) == CONTROLLER_KEYS
     env = gym.make("NaoWalk-v1", trial_seconds=0.1, **kw)
@@ -159,7 +160,7 @@ def test_controller_keys_are_every_controller_keyword_of_the_env() -> None:
     env.step(env.action_space.sample() * 0)
     ctrl = env.unwrapped.trial.ctrl
     env.close()
-    assert ctrl.config.keywords() == kw
+    assert ctrl.config.keywords() == kw and ctrl.lookahead == 0.5
     assert ctrl.config == ControllerConfig.from_keywords(kw)
 
 
