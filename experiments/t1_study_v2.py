@@ -25,6 +25,11 @@ stages, each rule stated here before it ran:
 - ``claim``: the choice among them (the same rule) on episodes :data:`CLAIM_EPISODES`
   of ``claim1``-``claim3``, which no gait of any T1 study had walked, under the
   T1 card's conditions in-process and flat through the server's parallel loop;
+- ``claim-more``: the claimed gait, unchanged, on :data:`MORE_EPISODES` more flat
+  episodes of each claim set (in-process): 60 episodes cannot show a no-fall
+  rate of 59/60 (60/60's Wilson interval starts at 0.94); the rate is shown when
+  the Wilson 95 % interval of all the flat in-process claim episodes starts
+  above 59/60 (0 falls in 300 do: 0.987);
 - ``report``: ``docs/results/t1-study-v2/``.
 
     python experiments/t1_study_v2.py lookahead --runs /work/runs/t1-study-v2
@@ -34,6 +39,7 @@ stages, each rule stated here before it ran:
     python experiments/t1_study_v2.py compare --runs /work/runs/t1-study-v2
     python experiments/t1_study_v2.py validate --runs /work/runs/t1-study-v2
     python experiments/t1_study_v2.py claim --runs /work/runs/t1-study-v2
+    python experiments/t1_study_v2.py claim-more --runs /work/runs/t1-study-v2
     python experiments/t1_study_v2.py report --runs /work/runs/t1-study-v2
 """
 
@@ -42,6 +48,7 @@ from __future__ import annotations
 import argparse
 import gzip
 import json
+import statistics
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -50,6 +57,7 @@ import t1_study as v0
 
 from nao_walk_runs.atomic import atomic_write_bytes, atomic_write_text
 from nao_walk_runs.cli import main as nao_walk
+from nao_walk_runs.conditions import wilson_interval
 from nao_walk_runs.selection import choose
 
 ENV_ID = "nao_walk_env:T1Walk-v2"
@@ -72,6 +80,8 @@ COMPARE_SEEDS = v0.SEEDS
 COMPARE_BUDGET = v0.BUDGET
 #: Episodes of each claim set: 0-19 and 20-39 were walked by the earlier T1 claims.
 CLAIM_EPISODES = range(40, 60)
+#: ``claim-more``'s episodes of each claim set: 80 each, 240 in all, none walked before.
+MORE_EPISODES = range(60, 140)
 
 
 def _use_v2() -> None:
@@ -213,6 +223,35 @@ def cmd_claim(args: argparse.Namespace) -> None:
     atomic_write_text(args.runs / "chosen.json", json.dumps(gait, indent=1))
 
 
+def cmd_claim_more(args: argparse.Namespace) -> None:
+    pick = json.loads((args.runs / "chosen.json").read_text(encoding="utf-8"))
+    kw = {"target_lookahead": pick["env_kwargs"]["target_lookahead"]}
+    claims = [{"condition": "flat", "engine": "mujoco",
+               **v0.walk(pick["normalized"], kw, s, len(MORE_EPISODES), MORE_EPISODES)}
+              for s in v0.CLAIM_SETS]  # fmt: skip
+    data = "".join(json.dumps(c) + "\n" for c in claims).encode("utf-8")
+    atomic_write_bytes(args.runs / "claims-more.jsonl.gz", gzip.compress(data, 9, mtime=0))
+
+
+def rate_line(claims: Sequence[Mapping[str, Any]], more: Sequence[Mapping[str, Any]]) -> str:
+    """The goal's no-fall rate on every flat in-process claim episode of the gait."""
+    eps = [e for c in (*claims, *more) if (c["condition"], c["engine"]) == ("flat", "mujoco")
+           for e in c["per_episode"]]  # fmt: skip
+    k, n = sum(not e["fell"] for e in eps), len(eps)
+    n_more = sum(len(c["per_episode"]) for c in more)
+    lo, hi = wilson_interval(k, n)
+    need_k, need_n, _ = v0.GOAL
+    speeds = [e["mean_forward_speed_mps"] for e in eps]
+    return (
+        f"All {n} flat claim episodes (mujoco; the {n - n_more} above and {n_more} more, "
+        f"episodes {MORE_EPISODES.start}-{MORE_EPISODES.stop - 1} of each set, "
+        f"`claims-more.jsonl.gz`): {k}/{n} without a fall, Wilson 95 % {lo:.3f}-{hi:.3f}, at "
+        f"{statistics.fmean(speeds):.3f} m/s (sd {statistics.stdev(speeds):.3f}). The no-fall "
+        f"rate's interval {'clears' if lo >= need_k / need_n else 'does not clear'} "
+        f"{need_k}/{need_n} ({need_k / need_n:.3f})."
+    )
+
+
 def lookahead_lines(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     out = ["| `target_lookahead` (cycles) | validation: no fall | m/s |", "|---|---|---|"]
     for r in rows:
@@ -265,11 +304,14 @@ def _publish(args: argparse.Namespace) -> tuple[list, list, list, dict]:
     atomic_write_text(args.out / "runs.jsonl", runs)
     atomic_write_bytes(args.out / "claims.jsonl.gz", blob)
     atomic_write_text(args.out / "chosen.json", json.dumps(pick, indent=1) + "\n")
-    return la_rows, rows, claims, pick
+    more_blob = (args.runs / "claims-more.jsonl.gz").read_bytes()
+    atomic_write_bytes(args.out / "claims-more.jsonl.gz", more_blob)
+    more = [json.loads(line) for line in gzip.decompress(more_blob).decode().splitlines()]
+    return la_rows, rows, claims, pick, more
 
 
 def cmd_report(args: argparse.Namespace) -> None:
-    la_rows, rows, claims, pick = _publish(args)
+    la_rows, rows, claims, pick, more = _publish(args)
     la = pick["env_kwargs"]["target_lookahead"]
     staged = [r for r in rows if r["optimizer"] not in COMPARE_OPTIMIZERS]
     compared = [r for r in rows if r["optimizer"] in COMPARE_OPTIMIZERS]
@@ -309,11 +351,15 @@ def cmd_report(args: argparse.Namespace) -> None:
         "`claim1`-`claim3`, which no gait of any T1 study had walked.", "",
         "```json", json.dumps(v0._physical(pick["normalized"])), "```", "",
         *v0.claim_lines(claims), "", v0.verdict(claims), "",
+        "The rate itself (`claim-more`, run after the 60 above, its rule stated before it "
+        "ran): the same gait, unchanged, on 80 more flat episodes of each claim set. "
+        + rate_line(claims, more), "",
         "Beside it, the Nao's shipped `default` on the same claim sets (pushes of 0.5 N s, "
         "physics with torque 7-13 N m; `docs/results/claim-cards/`):", "", *v0.nao_lines(), "",
-        "Data: `lookahead.json`, `runs.jsonl`, `claims.jsonl.gz` (per episode), `chosen.json`. "
-        "Commands: `python experiments/t1_study_v2.py lookahead|search|validate|robust|"
-        "compare|validate|claim|report --runs RUNS`. Play it on a server in its default loop "
+        "Data: `lookahead.json`, `runs.jsonl`, `claims.jsonl.gz` and `claims-more.jsonl.gz` "
+        "(per episode), `chosen.json`. Commands: `python experiments/t1_study_v2.py "
+        "lookahead|search|validate|robust|compare|validate|claim|claim-more|report --runs RUNS`. "
+        "Play it on a server in its default loop "
         "(as in a game): `nao-walk play docs/results/t1-study-v2/chosen.json --port 60000 "
         "--team MyTeam --unum 3`.", "",
     ]  # fmt: skip
@@ -324,7 +370,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("command",
                     choices=("lookahead", "search", "validate", "robust", "compare", "claim",
-                             "report"))
+                             "claim-more", "report"))
     ap.add_argument("--runs", type=Path, default=Path("runs/t1-study-v2"))
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--server-sets", type=int, default=3, help="claim sets walked via the server")
@@ -334,7 +380,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     {"lookahead": cmd_lookahead, "search": cmd_search, "robust": cmd_robust,
      "compare": cmd_compare,
      "validate": cmd_validate,
-     "claim": cmd_claim, "report": cmd_report}[args.command](args)  # fmt: skip
+     "claim": cmd_claim, "claim-more": cmd_claim_more,
+     "report": cmd_report}[args.command](args)  # fmt: skip
 
 
 if __name__ == "__main__":
