@@ -99,54 +99,35 @@ def test_a_trial_through_the_server_follows_the_in_process_trial():
     assert agree >= 0.9
 
 
-@pytest.mark.slow
-def test_the_game_loop_through_the_server_follows_v1_in_process():
-    """v1: the server's parallel loop, commands one cycle late; its shipped gait, 2 s.
-
-    Measured (docs/league.md): the start within 0.5 mm, the torso within 8.5 mm at 0.1 s,
-    1.0 cm at 1 s, 3.6 cm at 2 s; the feet's flags agree on 98 % of the cycles.
-    """
-    gait = _gait("T1Walk-v1")
-    q_in, path_in, feet_in, env = _path("mujoco", 2.0, "T1Walk-v1", gait)
-    env.close()
-    q_srv, path_srv, feet_srv, env = _path("rcssservermj", 2.0, "T1Walk-v1", gait)
-    proc = env.unwrapped.sim._proc
-    assert "--sequential" not in proc.args
-    env.close()
-    assert np.abs(q_srv - q_in).max() < 0.005
-    assert np.abs(path_srv[0] - path_in[0]).max() < 0.005
-    assert np.abs(path_srv[4] - path_in[4]).max() < 0.015  # 0.1 s
-    assert np.abs(path_srv[49] - path_in[49]).max() < 0.04  # 1 s
-    assert np.abs(path_srv[99] - path_in[99]).max() < 0.08  # 2 s
-    assert path_srv[99][0] > 0.3 and path_in[99][0] > 0.3  # both walk
-    agree = np.mean([a == b for a, b in zip(feet_in, feet_srv, strict=True)])
-    assert agree >= 0.9
+#: Per game-loop version: (its motors, the torso's tolerance at 2 s (m), the least forward
+#: metres at 2 s, the least share of cycles whose feet's flags agree). Measured
+#: (docs/league.md), v1 (velocity servos): the start within 0.5 mm, the torso within
+#: 8.5 mm at 0.1 s, 1.0 cm at 1 s, 3.6 cm at 2 s, the feet 98 %; v2 (the PD in the
+#: motors), four runs: 0.9 mm, 2.6 mm, 1.1-1.4 cm, 6.0-8.6 cm (the server ahead: its runs
+#: differ among themselves by 2.5 cm), the feet 85-92 %.
+GAME_LOOP = {"T1Walk-v1": ("velocity", 0.08, 0.3, 0.9), "T1Walk-v2": ("pd", 0.12, 0.4, 0.8)}
 
 
 @pytest.mark.slow
-def test_the_game_loop_with_the_motor_pd_through_the_server_follows_v2_in_process():
-    """v2: the server's parallel loop, the PD in its motors; the shipped gait, 2 s.
-
-    Measured in four runs (docs/league.md): the start within 0.9 mm, the torso within
-    2.6 mm at 0.1 s, 1.1-1.4 cm at 1 s, 6.0-8.6 cm at 2 s (the server ahead: the runs
-    through it differ among themselves by 2.5 cm); the feet's flags agree on 85-92 % of
-    the cycles.
-    """
-    gait, kw = _gait("T1Walk-v2"), _gait_kwargs("T1Walk-v2")
-    q_in, path_in, feet_in, env = _path("mujoco", 2.0, "T1Walk-v2", gait, **kw)
+@pytest.mark.parametrize("env_id", list(GAME_LOOP))
+def test_the_game_loop_through_the_server_follows_the_in_process_trial(env_id):
+    """The server's parallel loop, commands one cycle late; the shipped gait, 2 s."""
+    motor, at_2s, walked, feet = GAME_LOOP[env_id]
+    gait, kw = _gait(env_id), _gait_kwargs(env_id)
+    q_in, path_in, feet_in, env = _path("mujoco", 2.0, env_id, gait, **kw)
     env.close()
-    q_srv, path_srv, feet_srv, env = _path("rcssservermj", 2.0, "T1Walk-v2", gait, **kw)
+    q_srv, path_srv, feet_srv, env = _path("rcssservermj", 2.0, env_id, gait, **kw)
     sim = env.unwrapped.sim
-    assert "--sequential" not in sim._proc.args and sim.motor == "pd"
+    assert "--sequential" not in sim._proc.args and sim.motor == motor
     env.close()
     assert np.abs(q_srv - q_in).max() < 0.005
     assert np.abs(path_srv[0] - path_in[0]).max() < 0.005
     assert np.abs(path_srv[4] - path_in[4]).max() < 0.015  # 0.1 s
     assert np.abs(path_srv[49] - path_in[49]).max() < 0.04  # 1 s
-    assert np.abs(path_srv[99] - path_in[99]).max() < 0.12  # 2 s
-    assert path_srv[99][0] > 0.4 and path_in[99][0] > 0.4  # both walk
+    assert np.abs(path_srv[99] - path_in[99]).max() < at_2s  # 2 s
+    assert path_srv[99][0] > walked and path_in[99][0] > walked  # both walk
     agree = np.mean([a == b for a, b in zip(feet_in, feet_srv, strict=True)])
-    assert agree >= 0.8
+    assert agree >= feet
 
 
 CHILD = """

@@ -147,6 +147,21 @@ def test_v1_is_v0_with_commands_one_cycle_late_bit_for_bit():
     assert gym.make("T1Walk-v1").unwrapped.sim._delay == 1
 
 
+def test_v2_is_v0_with_the_delay_and_the_motor_pd_bit_for_bit():
+    v2 = _trial("T1Walk-v2")
+    assert v2 == _trial("T1Walk-v0", engine_settings={"command_delay": 1, "motor": "pd"})
+    assert v2[1:] != _trial("T1Walk-v1")[1:]
+    sim = gym.make("T1Walk-v2").unwrapped.sim
+    assert sim.motor == "pd" and sim._delay == 1
+
+
+@pytest.mark.parametrize("engine", ["pybullet", "mujoco", "ode"])
+def test_target_lookahead_is_off_at_zero_and_acts_on_every_nao_engine(engine):
+    base = _trial("NaoWalk-v1", engine=engine)
+    assert _trial("NaoWalk-v1", engine=engine, target_lookahead=0.0) == base
+    assert _trial("NaoWalk-v1", engine=engine, target_lookahead=0.5)[1:] != base[1:]
+
+
 def test_the_server_backend_takes_only_a_command_delay_of_0_or_1():
     from nao_walk_env.sim.league_server import ServerSim
 

@@ -100,23 +100,6 @@ def test_the_league_sims_pd_command_is_the_servers_torque_law():
         sim.close()
 
 
-def _trial(env_id: str, **kw) -> tuple:
-    e = gym.make(env_id, trial_seconds=1.0, **kw)
-    obs0, _ = e.reset(seed=3)
-    obs, r, term, trunc, info = e.step(np.full(17, 0.1, dtype=np.float32))
-    e.close()
-    return obs0.tobytes(), obs.tobytes(), r, info["fell"], info["forward_distance_m"]
-
-
-def test_v2_is_v0_with_the_delay_and_the_motor_pd_bit_for_bit():
-    pytest.importorskip("rcsssmj")
-    v2 = _trial("T1Walk-v2")
-    assert v2 == _trial("T1Walk-v0", engine_settings={"command_delay": 1, "motor": "pd"})
-    assert v2[1:] != _trial("T1Walk-v1")[1:]
-    sim = gym.make("T1Walk-v2").unwrapped.sim
-    assert sim.motor == "pd" and sim._delay == 1
-
-
 def test_a_bad_motor_setting_is_refused_and_velocity_engines_have_no_pd_command():
     pytest.importorskip("rcsssmj")
     with pytest.raises(ValueError, match="motor must be 'velocity' or 'pd'"):

@@ -118,6 +118,7 @@ class LeagueSim(MuJoCoSim):
             raise ValueError(f"motor must be 'velocity' or 'pd', got {motor!r}")
         self.motor = motor
         self._pd_gains_on = False  # whether the position actuators hold a PD command's gains
+        self._pd_gains: tuple = (None, None)  # the gain arrays written last (kp, kd)
         self._soles = SoleKinematics(robot)
         super().__init__(**kwargs)
 
@@ -181,7 +182,9 @@ class LeagueSim(MuJoCoSim):
         ``kp``, the velocity actuator's control and gain ``kd``. With
         ``command_delay=1`` a command acts the cycle after (in the first cycle
         the start's last command, the settling servo's, acts on, as through the
-        server's parallel loop).
+        server's parallel loop). The gains are written when the arrays given are
+        other objects than the last command's (the trial passes the same ones each
+        cycle; an array changed in place is not seen).
         """
         cmd = (np.asarray(q_target, dtype=float), np.asarray(qd_target, dtype=float),
                np.asarray(kp, dtype=float), np.asarray(kd, dtype=float))  # fmt: skip
@@ -191,13 +194,16 @@ class LeagueSim(MuJoCoSim):
                 return
         q, qd, p, v = cmd
         m, d = self.m, self.d
-        m.actuator_gainprm[self._pos_ids, 0] = p
-        m.actuator_biasprm[self._pos_ids, 1] = -p
-        m.actuator_gainprm[self._vel_ids, 0] = v
-        m.actuator_biasprm[self._vel_ids, 2] = -v
+        # a trial passes the same gain arrays every cycle: written once, not per cycle
+        if not (self._pd_gains_on and p is self._pd_gains[0] and v is self._pd_gains[1]):
+            m.actuator_gainprm[self._pos_ids, 0] = p
+            m.actuator_biasprm[self._pos_ids, 1] = -p
+            m.actuator_gainprm[self._vel_ids, 0] = v
+            m.actuator_biasprm[self._vel_ids, 2] = -v
+            self._pd_gains = (p, v)
+            self._pd_gains_on = True
         d.ctrl[self._pos_ids] = q
         d.ctrl[self._vel_ids] = qd
-        self._pd_gains_on = True
 
     def _idle_position_motors(self) -> None:
         """The position actuators off, the velocity servo at ``motor_kv`` (the start's motors)."""
